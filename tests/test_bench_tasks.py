@@ -18,7 +18,7 @@ def test_builtin_suite_size_and_variants() -> None:
 
 
 def test_generator_is_deterministic_and_grounded(tmp_path) -> None:
-    from haltnav_agent.agent.goals import resolve_goal
+    from haltnav_agent.grounding import ground
     from haltnav_agent.osmag.parse import load_map
     from haltnav_agent.resources import bundled_map
 
@@ -28,7 +28,8 @@ def test_generator_is_deterministic_and_grounded(tmp_path) -> None:
     m = load_map(bundled_map("home_apartment"))
     for t in a:
         for text in t.instructions.values():
-            assert resolve_goal(m, text).area_id == t.goal_area
+            place = ground(m, text).place
+            assert place is not None and place.area_id == t.goal_area
         assert t.goal_object in m.areas[t.goal_area].objects
         assert t.instructions["L0"].count("door") + t.instructions["L0"].count("opening") >= 1
     path = save_tasks(a, tmp_path / "t.jsonl")

@@ -11,8 +11,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from haltnav_agent.agent.factory import SimSession
-from haltnav_agent.agent.goals import resolve_goal
 from haltnav_agent.agent.report import LiveReporter
+from haltnav_agent.grounding import Candidate, Grounding, ground, ground_area
 from haltnav_agent.osmag.text import area_kind
 
 __all__ = ["ChatSession", "ChatTurn"]
@@ -43,8 +43,7 @@ class ChatSession:
 
     session: SimSession
     echo: Callable[[str], None] = print
-    _pending: tuple[str, ...] = field(default=(), init=False)
-    _pending_object: str | None = field(default=None, init=False)
+    _pending: Grounding | None = field(default=None, init=False)
     _previous_area: str | None = field(default=None, init=False)
     _subscribed: bool = field(default=False, init=False)
 
@@ -76,10 +75,10 @@ class ChatSession:
             return ChatTurn(("Say where the robot should go, or 'quit'.",))
         if low in _QUIT:
             return ChatTurn(("Bye.",), done=True)
-        if self._pending:
-            picked = self._pick(text)
+        if self._pending is not None:
+            picked = self._pick(self._pending, text)
             if picked is not None:
-                return self._go(picked, self._pending_object)
+                return self._go(self._pending.picked(picked))
         if _WHERE.search(low):
             return ChatTurn((f"The robot is in {self._here()}.",))
         if _LIST.search(low):
@@ -92,49 +91,47 @@ class ChatSession:
         if _BACK.search(low):
             if self._previous_area is None:
                 return ChatTurn(("We have not been anywhere yet.",))
-            return self._go(self._previous_area, None)
-        res = resolve_goal(self.session.map, text)
-        if res.status == "resolved" and res.area_id is not None:
-            return self._go(text if res.point else res.area_id, res.object_name)
+            return self._go(ground_area(self.session.map, self._previous_area))
+        res = ground(self.session.map, text)
+        if res.status == "resolved":
+            return self._go(res)
         if res.status == "ambiguous":
-            self._pending = res.candidates
-            self._pending_object = res.object_name
+            self._pending = res
             opts = [
-                f"{i}. {self.session.map.areas[c].label} (level {self.session.map.areas[c].level})"
-                for i, c in enumerate(res.candidates, 1)
+                f"{i}. {c.place.name} (level {c.place.level})" for i, c in enumerate(res.top, 1)
             ]
             return ChatTurn((f"Which one do you mean? {res.message}", *opts))
         return ChatTurn((f"I could not find that: {res.message}.",))
 
-    def _pick(self, text: str) -> str | None:
-        m = self.session.map
-        if text.isdigit() and 1 <= int(text) <= len(self._pending):
-            return self._pending[int(text) - 1]
-        low = text.casefold()
-        hits = [
-            c for c in self._pending if (m.areas[c].name or "").casefold().replace("_", " ")
-            in low.replace("_", " ")
-        ]  # fmt: skip
+    def _pick(self, pending: Grounding, text: str) -> Candidate | None:
+        options = pending.top
+        if text.isdigit() and 1 <= int(text) <= len(options):
+            return options[int(text) - 1]
+        low = text.casefold().replace("_", " ")
+        hits = [c for c in options if c.place.name.casefold().replace("_", " ") in low]
         return hits[0] if len(hits) == 1 else None
 
     def _contents(self, area_text: str) -> ChatTurn:
-        res = resolve_goal(self.session.map, area_text)
-        if res.area_id is None:
+        res = ground(self.session.map, area_text)
+        if res.place is None:
             return ChatTurn((f"I do not know {area_text!r}: {res.message}.",))
-        a = self.session.map.areas[res.area_id]
+        a = self.session.map.areas[res.place.area_id]
         objs = ", ".join(a.objects) or "nothing I know of"
         return ChatTurn((f"In {a.label}: {objs}.",))
 
-    def _go(self, goal: str, object_name: str | None) -> ChatTurn:
-        self._pending, self._pending_object = (), None
+    def _go(self, goal: Grounding) -> ChatTurn:
+        """Drive to a grounded goal; the episode carries it as grounded, with its words."""
+        self._pending = None
         nav = self.session.navigator
         m = self.session.map
         if not self._subscribed:
             nav.subscribe(LiveReporter(m, self.echo, progress_every=50))
             self._subscribed = True
         before = self._here_id()
-        label = m.areas[goal].label if goal in m.areas else goal
-        self.echo(f"Going to {object_name + ' in ' if object_name else ''}{label} ...")
+        place = goal.require()
+        label = place.name if place.point is None else goal.query
+        obj = place.object_name
+        self.echo(f"Going to {obj + ' in ' if obj else ''}{label} ...")
         ep = nav.run(goal)
         if before is not None:
             self._previous_area = before

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Literal
 
 from haltnav_agent.agent.events import EventBus
 from haltnav_agent.executor.types import Observation, Pose, SnippetResult
+from haltnav_agent.grounding import Place
 from haltnav_agent.osmag.model import OsmAGMap
 
 if TYPE_CHECKING:
@@ -26,19 +27,27 @@ __all__ = ["EpisodeGoal", "HistoryEntry", "NavContext"]
 
 @dataclass(frozen=True)
 class EpisodeGoal:
-    """Where the episode must end.
+    """Where the episode must end: the grounded place, carried as such through the episode.
 
     Attributes:
         query: The goal as the user gave it.
-        area_id: The goal area.
+        place: The grounded goal (the planner routes to it as it is).
         point: The goal point ``(x, y, level)`` (an object's or the area's free point).
-        object_name: The object named, if any.
     """
 
     query: str
-    area_id: str
+    place: Place
     point: tuple[float, float, str | None]
-    object_name: str | None = None
+
+    @property
+    def area_id(self) -> str:
+        """The goal area."""
+        return self.place.area_id
+
+    @property
+    def object_name(self) -> str | None:
+        """The object named, if any."""
+        return self.place.object_name
 
 
 @dataclass(frozen=True)

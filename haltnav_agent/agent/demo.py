@@ -69,19 +69,19 @@ def run_demo(
     echo: Callable[[str], None] = print,
 ) -> DemoResult:
     """Run the demo episode, print a live account through ``echo``, and write the picture."""
-    from haltnav_agent.agent.goals import resolve_goal
+    from haltnav_agent.grounding import ground
     from haltnav_agent.osmag.render import render_map
     from haltnav_agent.osmag.write import write_osm
     from haltnav_agent.planning.planner import Planner
 
     m = load_map(bundled_map(map_name))
     planner = Planner(m)
-    start_id = m.find_area(start).id
-    res = resolve_goal(m, goal)
-    if res.area_id is None:
+    start_id = ground(m, start).require().area_id
+    res = ground(m, goal)
+    if res.place is None:
         raise UserError(f"demo goal {goal!r}: {res.message}")
-    blocked = choose_blocked_door(m, planner, start_id, res.area_id)
-    planned = planner.route(start_id, res.area_id)
+    blocked = choose_blocked_door(m, planner, start_id, res.place.area_id)
+    planned = planner.route(start_id, res.place)
     a, b = m.passage(blocked).areas
     echo(f"HaltNav demo on {map_name}: '{goal}' from {m.areas[start_id].label}")
     echo(
@@ -94,7 +94,7 @@ def run_demo(
     )
     session = build_sim_session(m, obstacles=(blocked,), planner=planner)
     session.navigator.subscribe(LiveReporter(m, echo, progress_every=40))
-    ep = session.navigator.run(goal, start=start_id)
+    ep = session.navigator.run(res, start=start_id)
 
     out_dir.mkdir(parents=True, exist_ok=True)
     picture = out_dir / "demo.png"

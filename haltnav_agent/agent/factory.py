@@ -8,9 +8,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from haltnav_agent.agent.goals import resolve_goal
 from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
 from haltnav_agent.errors import UserError
+from haltnav_agent.grounding import Grounding, ground
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.protocols import LLMBackend, LocalPolicy, Monitor
 
@@ -65,12 +65,21 @@ def build_monitor(name: str) -> Monitor | None:
     return make_monitor(name)
 
 
-def default_start(m: OsmAGMap, planner: Planner, goal: str) -> str:
-    """A start area for a goal: the room on the goal's level with the longest route to it."""
-    res = resolve_goal(m, goal)
-    if res.area_id is None:
-        raise UserError(f"goal {goal!r}: {res.message}")
-    target = m.areas[res.area_id]
+def default_start(m: OsmAGMap, planner: Planner, goal: str | Grounding) -> str:
+    """A start area for a goal: the room on the goal's level with the longest route to it.
+
+    Args:
+        m: The map.
+        planner: Routes from each candidate room.
+        goal: The goal, grounded already or as words.
+
+    Raises:
+        UserError: The goal does not ground to one place, or no room has a route to it.
+    """
+    res = goal if isinstance(goal, Grounding) else ground(m, goal)
+    if res.place is None:
+        raise UserError(f"goal {res.query!r}: {res.message}")
+    target = m.areas[res.place.area_id]
     best: tuple[float, str] | None = None
     for a in m.leaf_areas():
         if a.id == target.id or a.area_type != "room" or not m.passages_of(a.id):
@@ -82,7 +91,7 @@ def default_start(m: OsmAGMap, planner: Planner, goal: str) -> str:
         if math.isfinite(cost) and (best is None or cost > best[0]):
             best = (cost, a.id)
     if best is None:
-        raise UserError(f"no room on the map has a route to {goal!r}; give --from")
+        raise UserError(f"no room on the map has a route to {res.query!r}; give --from")
     return best[1]
 
 

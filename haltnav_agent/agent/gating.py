@@ -2,9 +2,11 @@
 
 Large models choose well among all tools. Small local models (SmolLM2-135M) produce valid calls
 under constrained decoding but choose poorly: greedy decoding repeats one call. With guidance on,
-each turn offers only the tools that fit the state (``prepare`` in pydantic-ai's terms) and
-narrows id arguments to the values that are valid now: the passages of the robot's current area,
-the passage a halt concerns, the episode goal. The model still writes the call and its text.
+each turn offers only the tools whose ``prepare`` hook (as in pydantic-ai) claims the state
+after the last typed result, with their id arguments narrowed to the values that are valid now:
+the passages of the robot's current area, the passage a halt concerns, the episode goal. The
+model still writes the call and its text. The hooks live with the tools
+(:mod:`haltnav_agent.agent.tools`); this module only asks them.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from dataclasses import dataclass, field
 
 from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.messages import Message, ToolResultMessage, ToolSpec
+from haltnav_agent.agent.toolkit import Offer, ToolBox, drop_arguments
 
 __all__ = ["TurnGuide", "guide_turn", "narrow_spec"]
 
@@ -35,23 +38,7 @@ class TurnGuide:
 
 def narrow_spec(spec: ToolSpec, drop: Sequence[str]) -> ToolSpec:
     """The spec without the given (optional) arguments and without a branch choice over them."""
-    if not drop:
-        return spec
-    params = dict(spec.parameters)
-    props = {k: v for k, v in (params.get("properties") or {}).items() if k not in drop}
-    params["properties"] = props
-    required = [k for k in params.get("required", []) if k not in drop]
-    # Of an "exactly one of" choice, the branch left standing becomes required.
-    branches = [
-        b.get("required", [])
-        for b in (params.pop("oneOf", None) or params.pop("anyOf", None) or [])
-        if isinstance(b, dict)
-    ]
-    kept = [b for b in branches if b and not set(b) & set(drop)]
-    if len(kept) == 1:
-        required += [k for k in kept[0] if k not in required]
-    params["required"] = required
-    return spec.model_copy(update={"parameters": params})
+    return drop_arguments(spec, drop)
 
 
 def _last_result(transcript: Sequence[Message]) -> ToolResultMessage | None:
@@ -61,42 +48,36 @@ def _last_result(transcript: Sequence[Message]) -> ToolResultMessage | None:
     return None
 
 
-def guide_turn(ctx: NavContext, transcript: Sequence[Message]) -> TurnGuide:
-    """What the next turn may call, given the state and the last tool result."""
-    last = _last_result(transcript)
-    data = (last.data or {}) if last is not None else {}
-    name = last.name if last is not None else ""
-    area = ctx.robot_area()
-    closed = set(ctx.planner.belief.closed)
-    open_doors = tuple(p.id for p in ctx.map.passages_of(area or "") if p.id not in closed)
-    goal = (ctx.goal.query,) if ctx.goal else ()
-    if last is None or last.is_error and name not in ("dispatch_snippet",):
-        return TurnGuide(("get_route",), {"goal": goal})
-    if name in ("invalidate_passage", "block_passage_pair", "block_area"):
-        return TurnGuide(("replan",))
-    if name in ("get_route", "replan"):
-        if data.get("status") != "ok":
-            return TurnGuide(("finish",))
-        nxt = data.get("next_passage")
-        if nxt:
-            # The route's next door first: small models copy the first allowed value readily.
-            ordered = (nxt, *(p for p in open_doors if p != nxt))
-            return TurnGuide(
-                ("dispatch_snippet",), {"target_passage": ordered}, {"dispatch_snippet": ("goal",)}
-            )
-        return TurnGuide(
-            ("dispatch_snippet",), {"goal": ("goal",)}, {"dispatch_snippet": ("target_passage",)}
-        )
-    if name == "dispatch_snippet":
-        status = data.get("status")
-        if ctx.at_goal() and status == "arrived" and data.get("passage") is None:
-            return TurnGuide(("finish",))
-        if status == "halted" and data.get("passage"):
-            p = str(data["passage"])
-            return TurnGuide(
-                ("invalidate_passage", "dispatch_snippet"),
-                {"passage_id": (p,), "target_passage": (p,)},
-                {"dispatch_snippet": ("goal",)},
-            )
-        return TurnGuide(("get_route",), {"goal": goal})
-    return TurnGuide(("get_route",), {"goal": goal})
+def guide_turn(
+    ctx: NavContext, transcript: Sequence[Message], toolbox: ToolBox[NavContext] | None = None
+) -> TurnGuide:
+    """What the next turn may call, given the state and the last tool result.
+
+    Args:
+        ctx: The episode state.
+        transcript: The episode so far; only its last tool result is read.
+        toolbox: The tools to ask (the navigation tools by default). A turn no hook claims
+            offers every tool.
+    """
+    if toolbox is None:
+        from haltnav_agent.agent.tools import make_toolbox
+
+        toolbox = make_toolbox()
+    msg = _last_result(transcript)
+    last = toolbox.output_of(msg) if msg is not None else None
+    offers: list[tuple[str, Offer]] = []
+    for tool in toolbox.tools:
+        offer = tool.prepare(ctx, last) if tool.prepare is not None else Offer()
+        if offer is not None:
+            offers.append((tool.name, offer))
+    if not offers:
+        return TurnGuide(toolbox.names)
+    offers.sort(key=lambda item: item[1].rank)  # stable: equal ranks keep toolbox order
+    values: dict[str, tuple[str, ...]] = {}
+    for _, offer in offers:
+        values.update(offer.values)
+    return TurnGuide(
+        tuple(name for name, _ in offers),
+        values,
+        {name: offer.drop for name, offer in offers if offer.drop},
+    )

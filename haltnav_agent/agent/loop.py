@@ -69,23 +69,17 @@ class LoopResult:
     transcript: tuple[Message, ...]
 
 
-def allowed_values(ctx: NavContext) -> dict[str, tuple[str, ...]]:
-    """Values each id-like argument may take, for constrained decoding."""
-    passages = tuple(ctx.map.passages)
-    areas = tuple(dict.fromkeys(a.name or a.id for a in ctx.map.leaf_areas()))
-    objects = tuple(sorted(ctx.map.object_index))
-    goals = (*areas, *objects)
-    if ctx.goal is not None:
-        goals = (ctx.goal.query, *goals)
-    return {
-        "target_passage": passages,
-        "passage_id": passages,
-        "from_passage": passages,
-        "to_passage": passages,
-        "center": ("robot", *areas),
-        "area_id": areas,
-        "goal": ("goal", *dict.fromkeys(goals)),
-    }
+def allowed_values(
+    ctx: NavContext, toolbox: ToolBox[NavContext] | None = None
+) -> dict[str, tuple[str, ...]]:
+    """Values each id argument of the tools may take, for constrained decoding.
+
+    The arguments and their kinds come from the tools' signatures (``IdOf`` annotations).
+    """
+    from haltnav_agent.agent.tools import NAV_TOOLS
+    from haltnav_agent.agent.tools.ids import allowed_values as from_signatures
+
+    return from_signatures(ctx, toolbox.tools if toolbox is not None else NAV_TOOLS)
 
 
 def _window(transcript: Sequence[Message], n: int) -> list[Message]:
@@ -137,7 +131,7 @@ def run_loop(
     transcript: list[Message] = []
     system = SystemMessage(content=prompts.system)
     calls = prompt_tokens = completion_tokens = errors = idle = 0
-    settings = config.settings.model_copy(update={"allowed_values": allowed_values(ctx)})
+    settings = config.settings.model_copy(update={"allowed_values": allowed_values(ctx, toolbox)})
 
     def result(status: str, message: str) -> LoopResult:
         return LoopResult(
@@ -153,7 +147,7 @@ def run_loop(
             transcript.append(task)
         specs, turn_settings = toolbox.specs, settings
         if config.guided:
-            guide = guide_turn(ctx, transcript)
+            guide = guide_turn(ctx, transcript, toolbox)
             by_name = {sp.name: sp for sp in toolbox.specs}
             specs = tuple(narrow_spec(by_name[n], guide.drop.get(n, ())) for n in guide.tools)
             turn_settings = settings.model_copy(

@@ -78,7 +78,10 @@ class ToolResultMessage(_Frozen):
         name: The tool name.
         content: Compact text for the model.
         is_error: True when the call failed or was rejected; the model may retry.
-        data: The structured result, for apps and tests.
+        data: The structured result as JSON, for wires (MCP), cassettes and apps.
+        output: The typed result (a tool's pydantic output model), for in-process readers
+            such as the guide and the offline dispatcher. It is never serialised: a message
+            rebuilt from JSON has ``None`` here and only ``data``.
     """
 
     kind: Literal["tool_result"] = "tool_result"
@@ -87,6 +90,7 @@ class ToolResultMessage(_Frozen):
     content: str
     is_error: bool = False
     data: dict[str, Any] | None = None
+    output: BaseModel | None = Field(default=None, exclude=True, repr=False)
 
 
 Message = Annotated[

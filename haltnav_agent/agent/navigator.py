@@ -19,9 +19,11 @@ from haltnav_agent.agent.loop import LoopConfig, LoopResult, run_loop
 from haltnav_agent.agent.placement import start_pose
 from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.toolkit import ToolBox
-from haltnav_agent.agent.tools import make_toolbox, set_goal
+from haltnav_agent.agent.tools import make_toolbox
+from haltnav_agent.agent.tools.goal import goal_from
 from haltnav_agent.errors import ExecutorError, ToolRetry
 from haltnav_agent.executor.types import Observation, Pose
+from haltnav_agent.grounding import Grounding, Place, ground
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
 
@@ -102,29 +104,38 @@ class Navigator:
         """Ask the running episode to stop (cooperatively, at the next step)."""
         self.cancel_event.set()
 
-    def start_at(self, start: Pose | str) -> Observation:
-        """Reset the backend at a pose, or at a free point of an area given by name or id."""
+    def start_at(self, start: Pose | Place | str) -> Observation:
+        """Reset the backend at a pose, a grounded place, or a place given as text.
+
+        A point place starts there facing east; an area (or an object's area) at its free point,
+        facing its first passage.
+
+        Raises:
+            UnknownArea, AmbiguousArea, UserError: Text that does not ground to one place.
+        """
         if isinstance(start, str):
-            area = self.map.find_area(start)
-            face = None
-            ps = self.map.passages_of(area.id)
-            if ps:
-                face = ps[0].midpoint
-            start = start_pose(self.map, area.id, face)
+            start = ground(self.map, start).require()
+        if isinstance(start, Place):
+            if start.point is not None:
+                start = Pose(start.point[0], start.point[1], start.level, 0.0)
+            else:
+                ps = self.map.passages_of(start.area_id)
+                start = start_pose(self.map, start.area_id, ps[0].midpoint if ps else None)
         self.observation = self.backend.reset(start)
         return self.observation
 
     def run(
         self,
-        goal: str,
+        goal: str | Grounding,
         *,
-        start: Pose | str | None = None,
+        start: Pose | Place | str | None = None,
         on_event: Callable[[Event], None] | None = None,
     ) -> Episode:
         """Navigate to ``goal`` (an area, an object or ``x,y[,level]``) and return the episode.
 
         Args:
-            goal: The goal in words the map knows.
+            goal: The goal in words the map knows, or grounded already (it is not grounded
+                again; the dispatcher sees its words).
             start: Where to start; by default the robot stays where the last run left it.
             on_event: Receives this episode's events as they happen.
 
@@ -133,10 +144,13 @@ class Navigator:
         """
         ctx = self.open_context(start=start, on_event=on_event)
         start_pose_ = ctx.pose
+        grounding = goal if isinstance(goal, Grounding) else ground(self.map, goal)
+        words = goal if isinstance(goal, str) else goal.query
         try:
-            set_goal(ctx, goal)
+            goal_from(ctx, grounding)
         except ToolRetry as exc:
-            return self.close_context(ctx, start_pose_, goal, "unresolved_goal", exc.message)
+            return self.close_context(ctx, start_pose_, words, "unresolved_goal", exc.message)
+        goal = words
         loop = run_loop(self.llm, ctx, self.toolbox, self.prompts, goal, self.config.loop)
         status = loop.status
         if status == "failed" and ctx.no_route_message:
@@ -147,7 +161,7 @@ class Navigator:
     def open_context(
         self,
         *,
-        start: Pose | str | None = None,
+        start: Pose | Place | str | None = None,
         on_event: Callable[[Event], None] | None = None,
     ) -> NavContext:
         """A fresh episode context at the robot's pose, its event stream wired to subscribers.

@@ -100,16 +100,16 @@ def snippet_to_point(
     index: int = 0,
     max_steps: int = 200,
     *,
+    to_area: str,
     arrive_radius: float = 0.75,
 ) -> Snippet:
-    """A snippet that ends at a point in the robot's area (the last leg to a goal)."""
+    """A snippet that ends at ``point``, grounded in ``to_area`` (the last leg to a goal)."""
     x, y, level = point
-    goal_area = m.area_at(x, y, level)
     return Snippet(
         instruction=instruction,
         target=Target(x, y, level),
         from_area=area,
-        to_area=goal_area.id if goal_area else area,
+        to_area=to_area,
         arrive_radius=arrive_radius,
         max_steps=max_steps,
         index=index,

@@ -97,8 +97,13 @@ class PromptSet:
     """The dispatcher's prompts, loaded once from a folder (the bundled one by default)."""
 
     def __init__(self, directory: Path | None = None) -> None:
+        from haltnav_agent.agent.tools.halt_rule import HALT_RULE
+
         self.directory = directory
-        self.system = load_template("system.md", directory)
+        # The halt rule is stated once, in code, and written into the prompt from there.
+        self.system = render(
+            load_template("system.md", directory), "system.md", **HALT_RULE.prompt_values()
+        )
         self.task = load_template("task.md", directory)
 
     def task_message(

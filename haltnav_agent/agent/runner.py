@@ -11,8 +11,7 @@ from haltnav_agent.agent.factory import build_sim_session, default_start
 from haltnav_agent.agent.loop import LoopConfig
 from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.agent.report import LiveReporter
-from haltnav_agent.executor.types import Pose
-from haltnav_agent.planning.place import parse_place
+from haltnav_agent.grounding import Place, ground
 
 __all__ = ["config_for", "llm_options", "resolve_start", "run_episode"]
 
@@ -33,13 +32,13 @@ def llm_options(llm: str, model: str | None, base_url: str | None) -> dict[str, 
     return {}
 
 
-def resolve_start(session_map: Any, start: str) -> Pose | str:
-    """A start given as text: an area (name or id) or ``x,y[,level]``."""
-    place = parse_place(session_map, start)
-    if place.point is not None:
-        x, y = place.point
-        return Pose(x, y, place.level, 0.0)
-    return start
+def resolve_start(session_map: Any, start: str) -> Place:
+    """A start given as text (an area, an object or ``x,y[,level]``), grounded once.
+
+    Raises:
+        UnknownArea, AmbiguousArea, UserError: It does not ground to one place.
+    """
+    return ground(session_map, start).require()
 
 
 def run_episode(
@@ -80,12 +79,13 @@ def run_episode(
     )  # fmt: skip
     if echo is not None:
         session.navigator.subscribe(LiveReporter(session.map, echo))
-    where: Pose | str = (
+    grounded = ground(session.map, goal)
+    where: Place | str = (
         resolve_start(session.map, start)
         if start
-        else default_start(session.map, session.planner, goal)
+        else default_start(session.map, session.planner, grounded)
     )
-    episode = session.navigator.run(goal, start=where)
+    episode = session.navigator.run(grounded, start=where)
     if write_map is not None:
         from haltnav_agent.osmag.write import write_osm
 

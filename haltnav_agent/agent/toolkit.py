@@ -1,25 +1,40 @@
 """Typed tools: a function with a pydantic argument model and a pydantic result.
 
-The JSON schema of a tool is derived once from its signature. Executing a call never raises into
-the loop: unknown tools, malformed or invalid arguments and tool errors all come back as an error
-result the model can read and correct.
+The JSON schema of a tool is derived once from its signature; id arguments are declared with
+:class:`IdOf` annotations, so the values they may take (enums for constrained decoding) come from
+the signature too. A tool's optional ``prepare`` hook (as in pydantic-ai) says how a guided turn
+offers it, given the state and the last typed result. Executing a call never raises into the
+loop: unknown tools, malformed or invalid arguments and tool errors all come back as an error
+result the model can read and correct. The typed result stays on the message (``output``);
+``data`` is its JSON form for wires and cassettes.
 """
 
 from __future__ import annotations
 
 import inspect
 import json
+import types
 import typing
-from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
-from typing import Any, Generic, TypeVar
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Annotated, Any, Generic, TypeVar, Union, get_args, get_origin
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, ConfigDict, ValidationError
 
 from haltnav_agent.agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.errors import HaltnavError, ToolRetry
 
-__all__ = ["Tool", "ToolBox", "ToolOutput"]
+__all__ = [
+    "IdOf",
+    "Offer",
+    "Prepare",
+    "Tool",
+    "ToolArgs",
+    "ToolBox",
+    "ToolOutput",
+    "drop_arguments",
+    "id_arguments",
+]
 
 Ctx = TypeVar("Ctx")
 
@@ -34,6 +49,90 @@ class ToolOutput(BaseModel):
         return json.dumps(self.model_dump(mode="json"), separators=(",", ":"))
 
 
+class ToolArgs(BaseModel):
+    """Base of tool argument models: unknown arguments are an error the model can read."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+@dataclass(frozen=True)
+class IdOf:
+    """Marks a string argument as an id of some kind of map element.
+
+    Used as ``Annotated[str, IdOf("passage")]``; the JSON schema is unchanged, and the context
+    that renders a tool says which values each kind allows now.
+
+    Attributes:
+        kind: The kind of element (``passage``, ``area``, ``place``...).
+        keywords: Words allowed besides the ids (``robot``, ``goal``), listed first.
+    """
+
+    kind: str
+    keywords: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Offer:
+    """How a guided turn offers one tool, as its ``prepare`` hook decides.
+
+    Attributes:
+        values: Narrowed allowed values per argument name (the first is the one expected).
+        drop: Optional arguments left out of the schema this turn.
+        rank: Offered tools are listed by rank (lowest first), then in toolbox order.
+    """
+
+    values: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    drop: tuple[str, ...] = ()
+    rank: int = 0
+
+
+Prepare = Callable[[Ctx, ToolOutput | None], Offer | None]
+"""``prepare(ctx, last)``: the offer for a guided turn after the typed result ``last`` (``None``
+at the start and after an error), or ``None`` to leave the tool out of that turn."""
+
+
+def _id_of(annotation: Any) -> IdOf | None:
+    if get_origin(annotation) is Annotated:
+        hit = next((x for x in annotation.__metadata__ if isinstance(x, IdOf)), None)
+        return hit if hit is not None else _id_of(get_args(annotation)[0])
+    if get_origin(annotation) in (Union, types.UnionType):
+        return next((h for a in get_args(annotation) if (h := _id_of(a)) is not None), None)
+    return None
+
+
+def id_arguments(args_model: type[BaseModel]) -> dict[str, IdOf]:
+    """The arguments of a model declared as ids, by name."""
+    out: dict[str, IdOf] = {}
+    for name, info in args_model.model_fields.items():
+        hit = next((x for x in info.metadata if isinstance(x, IdOf)), None) or _id_of(
+            info.annotation
+        )
+        if hit is not None:
+            out[name] = hit
+    return out
+
+
+def drop_arguments(spec: ToolSpec, drop: Sequence[str]) -> ToolSpec:
+    """The spec without the given (optional) arguments and without a branch choice over them."""
+    if not drop:
+        return spec
+    params = dict(spec.parameters)
+    props = {k: v for k, v in (params.get("properties") or {}).items() if k not in drop}
+    params["properties"] = props
+    required = [k for k in params.get("required", []) if k not in drop]
+    # Of an "exactly one of" choice, the branch left standing becomes required.
+    branches = [
+        b.get("required", [])
+        for b in (params.pop("oneOf", None) or params.pop("anyOf", None) or [])
+        if isinstance(b, dict)
+    ]
+    kept = [b for b in branches if b and not set(b) & set(drop)]
+    if len(kept) == 1:
+        required += [k for k in kept[0] if k not in required]
+    params["required"] = required
+    return spec.model_copy(update={"parameters": params})
+
+
 @dataclass(frozen=True)
 class Tool(Generic[Ctx]):
     """One tool: ``fn(ctx, args) -> result`` with its schema derived from the signature.
@@ -44,6 +143,9 @@ class Tool(Generic[Ctx]):
         args_model: The pydantic model of the arguments.
         result_model: The pydantic model of the result.
         fn: The implementation.
+        prepare: How a guided turn offers the tool (see :data:`Prepare`); ``None`` offers it
+            unchanged in every turn.
+        id_args: The arguments declared with :class:`IdOf`, by name.
     """
 
     name: str
@@ -51,9 +153,13 @@ class Tool(Generic[Ctx]):
     args_model: type[BaseModel]
     result_model: type[ToolOutput]
     fn: Callable[[Ctx, Any], ToolOutput]
+    prepare: Prepare[Ctx] | None = None
+    id_args: Mapping[str, IdOf] = field(default_factory=dict)
 
     @classmethod
-    def from_function(cls, fn: Callable[[Ctx, Any], ToolOutput]) -> Tool[Ctx]:
+    def from_function(
+        cls, fn: Callable[[Ctx, Any], ToolOutput], *, prepare: Prepare[Ctx] | None = None
+    ) -> Tool[Ctx]:
         """Build a tool from ``def name(ctx, args: ArgsModel) -> ResultModel``."""
         hints = typing.get_type_hints(fn)
         params = list(inspect.signature(fn).parameters)
@@ -63,7 +169,15 @@ class Tool(Generic[Ctx]):
         result_model = hints["return"]
         doc = inspect.getdoc(fn) or ""
         description = doc.split("\n\n")[0].replace("\n", " ").strip()
-        return cls(fn.__name__, description, args_model, result_model, fn)
+        return cls(
+            fn.__name__,
+            description,
+            args_model,
+            result_model,
+            fn,
+            prepare,
+            id_arguments(args_model),
+        )
 
     @property
     def spec(self) -> ToolSpec:
@@ -77,6 +191,21 @@ class Tool(Generic[Ctx]):
             parameters=params,
             result_schema=result,
         )
+
+    def render(
+        self,
+        values: Mapping[str, Sequence[str]] | None = None,
+        drop: Sequence[str] = (),
+        *,
+        enums: bool = False,
+    ) -> ToolSpec:
+        """The spec for one turn: ``drop`` left out and, with ``enums``, ``values`` as enums."""
+        spec = drop_arguments(self.spec, drop)
+        if enums and values:
+            from haltnav_agent.agent.codecs.common import with_allowed_values
+
+            spec = with_allowed_values(spec, values)
+        return spec
 
 
 class ToolBox(Generic[Ctx]):
@@ -92,6 +221,11 @@ class ToolBox(Generic[Ctx]):
         return tuple(self._tools)
 
     @property
+    def tools(self) -> tuple[Tool[Ctx], ...]:
+        """The tools in declaration order."""
+        return tuple(self._tools.values())
+
+    @property
     def specs(self) -> tuple[ToolSpec, ...]:
         """Every tool's spec, derived once."""
         return self._specs
@@ -99,6 +233,24 @@ class ToolBox(Generic[Ctx]):
     def get(self, name: str) -> Tool[Ctx] | None:
         """The tool of that name, if any."""
         return self._tools.get(name)
+
+    def output_of(self, message: ToolResultMessage) -> ToolOutput | None:
+        """The typed result of a tool's answer; ``None`` for an error or another box's tool.
+
+        A message rebuilt from JSON (a cassette) has lost its typed result; it is validated
+        again from ``data`` with the named tool's result model.
+        """
+        if message.is_error:
+            return None
+        if isinstance(message.output, ToolOutput):
+            return message.output
+        tool = self._tools.get(message.name)
+        if tool is None or message.data is None:
+            return None
+        try:
+            return tool.result_model.model_validate(message.data)
+        except ValidationError:
+            return None
 
     def execute(self, ctx: Ctx, call: ToolCall) -> ToolResultMessage:
         """Run one call and answer it; every failure becomes an error result."""
@@ -134,6 +286,7 @@ class ToolBox(Generic[Ctx]):
             content=result.to_text(),
             is_error=result.status == "error",
             data=result.model_dump(mode="json"),
+            output=result,
         )
 
     @staticmethod

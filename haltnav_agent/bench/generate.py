@@ -12,11 +12,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from haltnav_agent.agent.goals import resolve_goal
 from haltnav_agent.agent.placement import free_point
 from haltnav_agent.bench.instructions import instructions_for_route
 from haltnav_agent.bench.tasks import BenchTask, ObstacleSpec
 from haltnav_agent.errors import NoRoute
+from haltnav_agent.grounding import ground
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.osmag.text import area_kind
@@ -99,6 +99,11 @@ def _obstacle(
     return None
 
 
+def _grounded_area(m: OsmAGMap, text: str) -> str | None:
+    place = ground(m, text).place
+    return place.area_id if place is not None else None
+
+
 def generate_tasks(
     map_ref: str | Path, n: int, *, seed: int = 0, map_name: str | None = None
 ) -> list[BenchTask]:
@@ -132,7 +137,7 @@ def generate_tasks(
         obj = objects[0] if len(m.object_index[objects[0].casefold()]) == 1 else rng.choice(objects)
         sx, sy = free_point(m.areas[start])
         instr = instructions_for_route(m, route.areas, route.passages, (sx, sy), obj)
-        if any(resolve_goal(m, text).area_id != goal for text in instr.values()):
+        if any(_grounded_area(m, text) != goal for text in instr.values()):
             continue  # an instruction that does not ground to the goal is no fair task
         gx, gy = free_point(area)
         yaw = round(rng.uniform(-math.pi, math.pi), 3)

@@ -40,6 +40,7 @@ from haltnav_agent.embed.driven import (
 )
 from haltnav_agent.errors import HaltnavError, UserError
 from haltnav_agent.executor.types import Pose
+from haltnav_agent.grounding import Place, ground
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
 
@@ -174,12 +175,10 @@ class NavSession:
         """Put the robot at a pose, an area (name or id) or ``x,y[,level]``."""
         self.navigator.start_at(self._start(start))
 
-    def _start(self, start: Pose | str) -> Pose | str:
+    def _start(self, start: Pose | str) -> Pose | Place:
         if isinstance(start, Pose):
             return start
-        from haltnav_agent.agent.runner import resolve_start
-
-        return resolve_start(self.map, start)
+        return ground(self.map, start).require()
 
     def go(self, goal: str, *, start: Pose | str | None = None) -> Episode:
         """Navigate to ``goal`` with the session's dispatcher model; blocks until it ends.

@@ -344,6 +344,31 @@ class OsmAGMap:
                 f"no passage with id {passage_id!r}", element_id=passage_id
             ) from None
 
+    def areas_named(self, ref: str, level: str | None = None) -> tuple[Area, ...]:
+        """Areas whose name is ``ref``: exact first, then case-insensitive.
+
+        Where several match, ``level`` keeps those on that level (all when none is on it), and a
+        single leaf among structures of the same name wins. The grounder's name stage and
+        :meth:`find_area` both use this, so they cannot disagree.
+        """
+        leaves = set(self.leaf_ids)
+        for exact in (True, False):
+            hits = [
+                a
+                for a in self.areas.values()
+                if a.name is not None
+                and (a.name == ref if exact else a.name.casefold() == ref.strip().casefold())
+            ]
+            if level is not None:
+                hits = [a for a in hits if a.level == level] or hits
+            if len(hits) > 1:
+                leaf_hits = [a for a in hits if a.id in leaves]
+                if len(leaf_hits) == 1:
+                    return (leaf_hits[0],)
+            if hits:
+                return tuple(hits)
+        return ()
+
     def find_area(self, ref: str, level: str | None = None) -> Area:
         """Resolve an area by id, exact name, or case-insensitive name.
 
@@ -357,26 +382,15 @@ class OsmAGMap:
         """
         if ref in self.areas:
             return self.areas[ref]
-        for exact in (True, False):
-            hits = [
-                a
-                for a in self.areas.values()
-                if a.name is not None
-                and (a.name == ref if exact else a.name.casefold() == ref.strip().casefold())
-            ]
-            if level is not None:
-                hits = [a for a in hits if a.level == level] or hits
-            if len(hits) == 1:
-                return hits[0]
-            if len(hits) > 1:
-                leaves = [a for a in hits if a.id in set(self.leaf_ids)]
-                if len(leaves) == 1:
-                    return leaves[0]
-                raise AmbiguousArea(
-                    f"{len(hits)} areas are named {ref!r} (levels "
-                    f"{', '.join(sorted({str(a.level) for a in hits}))}); give an id or a level",
-                    candidates=tuple(a.id for a in hits),
-                )
+        hits = self.areas_named(ref, level)
+        if len(hits) == 1:
+            return hits[0]
+        if hits:
+            raise AmbiguousArea(
+                f"{len(hits)} areas are named {ref!r} (levels "
+                f"{', '.join(sorted({str(a.level) for a in hits}))}); give an id or a level",
+                candidates=tuple(a.id for a in hits),
+            )
         raise UnknownArea(f"no area with id or name {ref!r}", element_id=ref)
 
     def area_at(self, x: float, y: float, level: str | None) -> Area | None:

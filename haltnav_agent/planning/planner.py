@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from haltnav_agent.errors import NoRoute, UnknownPassage, UserError
+from haltnav_agent.grounding import Place, ground, ground_point
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.assemble import assemble_route, describe_no_route
 from haltnav_agent.planning.attach import Attacher, Attachment
@@ -19,7 +20,6 @@ from haltnav_agent.planning.belief import BeliefState, Blocked, pair_key
 from haltnav_agent.planning.costs import CostTable, build_costs
 from haltnav_agent.planning.graph import PassageGraph
 from haltnav_agent.planning.grid import GridParams
-from haltnav_agent.planning.place import Place, parse_place, place_at
 from haltnav_agent.planning.route import Route
 from haltnav_agent.planning.search import End, search
 
@@ -201,14 +201,18 @@ class Planner:
     # ---- queries -----------------------------------------------------------------------------
 
     def place(self, where: PlaceLike) -> Place:
-        """Resolve a place: a :class:`Place`, its text form, or an ``(x, y[, level])`` tuple."""
+        """A place to route from or to; a grounded :class:`Place` is used as it is.
+
+        Text and ``(x, y[, level])`` tuples go through the grounder; an object that several
+        areas hold becomes one place whose nearest holder the route picks.
+        """
         if isinstance(where, Place):
             return where
         if isinstance(where, str):
-            return parse_place(self.map, where)
+            return ground(self.map, where).require(any_holder=True)
         if isinstance(where, tuple) and len(where) in (2, 3):
             level = where[2] if len(where) == 3 else None
-            return place_at(self.map, float(where[0]), float(where[1]), level)
+            return ground_point(self.map, float(where[0]), float(where[1]), level).require()
         raise UserError(f"cannot use {where!r} as a place: give a name, id or (x, y, level)")
 
     def _ends(self, place: Place) -> list[End]:

@@ -18,13 +18,13 @@ import numpy as np
 from haltnav_agent.agent.codecs.openai import tools_to_openai
 from haltnav_agent.agent.context import EpisodeGoal, HistoryEntry, NavContext
 from haltnav_agent.agent.events import EventBus
-from haltnav_agent.agent.goals import resolve_goal
 from haltnav_agent.agent.loop import task_message
 from haltnav_agent.agent.placement import free_point, start_pose
 from haltnav_agent.agent.prompts import PromptSet, phrase_snippet
 from haltnav_agent.agent.tools import make_toolbox
 from haltnav_agent.errors import UserError
 from haltnav_agent.executor.types import Observation
+from haltnav_agent.grounding import ground
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.text import area_kind, neighbourhood, render_subgraph
 from haltnav_agent.planning.belief import BeliefState
@@ -84,11 +84,10 @@ def _context(m: OsmAGMap, state: PromptState, area_id: str) -> NavContext:
         observation=obs,
     )
     ctx.history.extend(state.history)
-    res = resolve_goal(m, state.goal)
-    if res.status == "resolved" and res.area_id is not None:
-        x, y = free_point(m.areas[res.area_id])
-        point = res.point or (x, y, m.areas[res.area_id].level)
-        ctx.goal = EpisodeGoal(state.goal, res.area_id, point, res.object_name)
+    place = ground(m, state.goal).place
+    if place is not None:
+        x, y = place.point or free_point(m.areas[place.area_id])
+        ctx.goal = EpisodeGoal(state.goal, place, (x, y, place.level))
     return ctx
 
 

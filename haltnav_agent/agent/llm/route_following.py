@@ -25,9 +25,21 @@ from haltnav_agent.agent.messages import (
     Usage,
     UserMessage,
 )
+from haltnav_agent.agent.tools import (
+    BeliefOutput,
+    DispatchOutput,
+    HaltRule,
+    RouteOutput,
+    SubgraphOutput,
+    make_toolbox,
+)
 from haltnav_agent.osmag.model import OsmAGMap
 
 __all__ = ["RouteFollowingLLM"]
+
+# Reads the typed results of the navigation tools (and rebuilds them from ``data`` for a
+# transcript loaded from JSON).
+_BOX = make_toolbox()
 
 _GOAL = re.compile(r"^GOAL:\s*(.+)$", re.MULTILINE)
 
@@ -38,7 +50,7 @@ def _estimate_tokens(text: str) -> int:
 
 
 class RouteFollowingLLM:
-    """Follows the planner's route, snippet by snippet, and reacts to halts.
+    """Follows the planner's route, snippet by snippet, and answers halts by the halt rule.
 
     Args:
         map: Used for better phrasing of instructions (doors, openings, stairs); optional.
@@ -61,8 +73,7 @@ class RouteFollowingLLM:
         invalidate_after_failures: int | None = None,
     ) -> None:
         self.map = map
-        self.collision_retries = collision_retries
-        self.mid_area_m = mid_area_m
+        self.rule = HaltRule(collision_retries=collision_retries, mid_area_m=mid_area_m)
         self.invalidate_after_failures = invalidate_after_failures
         self._ids = itertools.count(1)
 
@@ -103,7 +114,6 @@ class RouteFollowingLLM:
         if not results:
             return "query_osmag_subgraph", {"center": "robot", "hops": 2}
         last = results[-1]
-        data = last.data or {}
         if last.is_error:
             streak = 0
             for r in reversed(results):
@@ -113,30 +123,30 @@ class RouteFollowingLLM:
             if streak >= 2:
                 return "finish", {"success": False, "message": f"giving up: {last.content[:300]}"}
             return "get_route", {"goal": goal}
-        if last.name == "query_osmag_subgraph":
+        out = _BOX.output_of(last)
+        if isinstance(out, SubgraphOutput):
             return "get_route", {"goal": goal}
-        if last.name in ("get_route", "replan"):
-            return self._follow(data, goal)
-        if last.name in ("invalidate_passage", "block_area", "block_passage_pair"):
-            return "replan", {}
-        if last.name == "dispatch_snippet":
+        if isinstance(out, RouteOutput):
+            return self._follow(out)
+        if isinstance(out, BeliefOutput):
+            return self.rule.then, {}
+        if isinstance(out, DispatchOutput):
             call = calls.get(last.tool_call_id)
-            return self._after_dispatch(data, call, results, calls, goal)
+            return self._after_dispatch(out, call, results, calls, goal)
         return "get_route", {"goal": goal}
 
-    def _follow(self, route: dict[str, Any], goal: str) -> tuple[str, dict[str, Any]]:
-        if route.get("status") != "ok":
-            why = str(route.get("message", ""))[:300]
+    def _follow(self, route: RouteOutput) -> tuple[str, dict[str, Any]]:
+        if route.status != "ok":
+            why = route.message[:300]
             return "finish", {"success": False, "message": f"no route: {why}"}
-        names = route.get("area_names") or []
-        nxt = route.get("next_passage")
-        if nxt:
+        names = route.area_names
+        if route.next_passage:
             return "dispatch_snippet", {
-                "instruction": self._phrase(route, names),
-                "target_passage": nxt,
+                "instruction": self._phrase(route),
+                "target_passage": route.next_passage,
             }
         here = (names[0] if names else "room").replace("_", " ")
-        obj = route.get("goal_object")
+        obj = route.goal_object
         text = (
             f"Go to the {obj} in the {here} and stop there."
             if obj
@@ -146,79 +156,54 @@ class RouteFollowingLLM:
 
     def _after_dispatch(
         self,
-        data: dict[str, Any],
+        out: DispatchOutput,
         call: ToolCall | None,
         results: list[ToolResultMessage],
         calls: dict[str, ToolCall],
         goal: str,
     ) -> tuple[str, dict[str, Any]]:
-        status = data.get("status")
         args = (call.arguments or {}) if call else {}
-        passage = data.get("passage") or args.get("target_passage")
-        if status == "arrived" and data.get("at_goal") and args.get("goal") is not None:
-            where = data.get("area_name") or "the goal"
+        passage = out.passage or args.get("target_passage")
+        if out.status == "arrived" and out.at_goal and args.get("goal") is not None:
+            where = out.area_name or "the goal"
             return "finish", {"success": True, "message": f"arrived in {where}"}
-        if status == "arrived":
+        if out.status == "arrived":
             return "get_route", {"goal": goal}
-        if status == "halted" and data.get("halt_kind") == "visual" and passage:
-            return self._invalidate(data, passage, results, calls)
         tries = _attempts(results, calls, passage, args.get("goal"))
-        if status == "halted" and call is not None:
-            # A collision halt is weak evidence: retry, then treat the passage as blocked.
-            if tries <= self.collision_retries:
-                return "dispatch_snippet", dict(args)
-            if passage:
-                reason = data.get("reason") or "repeated collisions"
-                return "invalidate_passage", {"passage_id": passage, "reason": str(reason)[:200]}
+        if out.status == "halted":
+            answer = self.rule.answer(
+                out,
+                passage,
+                tries=tries,
+                entry=_entry_passage(results, calls),
+                # Halted again at a passage whose stretch was already blocked: the robot is
+                # past that stretch (routes start at the robot), so the passage is blocked.
+                pair_blocked=any(
+                    c.name == "block_passage_pair"
+                    and (c.arguments or {}).get("to_passage") == passage
+                    for c in calls.values()
+                ),
+                can_retry=call is not None,
+            )
+            if answer is not None:
+                return answer.tool, dict(args) if answer.arguments is None else answer.arguments
         limit = self.invalidate_after_failures
         if passage and limit is not None and tries >= limit:
-            reason = data.get("reason") or f"snippet {status} {tries} times"
+            reason = out.reason or f"snippet {out.status} {tries} times"
             return "invalidate_passage", {"passage_id": passage, "reason": str(reason)[:200]}
-        if passage is None and tries > self.collision_retries:
-            msg = f"could not reach the goal: {status}"
+        if passage is None and tries > self.rule.collision_retries:
+            msg = f"could not reach the goal: {out.status}"
             return "finish", {"success": False, "message": msg}
         return "get_route", {"goal": goal}
 
-    def _invalidate(
-        self,
-        data: dict[str, Any],
-        passage: str,
-        results: list[ToolResultMessage],
-        calls: dict[str, ToolCall],
-    ) -> tuple[str, dict[str, Any]]:
-        reason = str(data.get("reason") or "blocked")[:200]
-        ev = data.get("evidence") or {}
-        obstacle = ev.get("nearest_obstacle_m")
-        door = ev.get("passage_distance_m")
-        entry = _entry_passage(results, calls)
-        area = data.get("area")
-        mid_area = (
-            isinstance(obstacle, int | float)
-            and isinstance(door, int | float)
-            and door - obstacle >= self.mid_area_m
-        )
-        # Halted again at a passage whose stretch was already blocked: the robot is past that
-        # stretch (routes start at the robot), so it is the passage itself that is blocked.
-        already = any(
-            c.name == "block_passage_pair" and (c.arguments or {}).get("to_passage") == passage
-            for c in calls.values()
-        )
-        if mid_area and entry and area and entry != passage and not already:
-            return "block_passage_pair", {
-                "area_id": area,
-                "from_passage": entry,
-                "to_passage": passage,
-                "reason": reason,
-            }
-        return "invalidate_passage", {"passage_id": passage, "reason": reason}
-
-    def _phrase(self, route: dict[str, Any], names: list[str]) -> str:
-        if self.map is not None and route.get("areas") and route.get("passages"):
+    def _phrase(self, route: RouteOutput) -> str:
+        names = route.area_names
+        if self.map is not None and route.areas and route.passages:
             from haltnav_agent.agent.prompts import phrase_snippet
 
             try:
-                p = self.map.passage(route["passages"][0])
-                return phrase_snippet(self.map, route["areas"][0], p)
+                p = self.map.passage(route.passages[0])
+                return phrase_snippet(self.map, route.areas[0], p)
             except Exception:  # phrasing is cosmetic; never let it stop the episode
                 pass
         src = names[0] if names else "area"
@@ -250,15 +235,15 @@ def _attempts(
     """How many dispatches toward the same target failed in a row, counting back."""
     n = 0
     for r in reversed(results):
+        out = _BOX.output_of(r)
+        if isinstance(out, BeliefOutput):
+            break  # the belief changed: earlier tries do not count
         if r.name != "dispatch_snippet":
-            if r.name in ("invalidate_passage", "block_passage_pair", "replan"):
-                break
             continue
         c = calls.get(r.tool_call_id)
         a = (c.arguments or {}) if c else {}
         same = a.get("target_passage") == passage if passage else a.get("goal") == goal_arg
-        status = (r.data or {}).get("status")
-        if not same or status == "arrived":
+        if not same or (isinstance(out, DispatchOutput) and out.status == "arrived"):
             break
         n += 1
     return n
@@ -267,7 +252,8 @@ def _attempts(
 def _entry_passage(results: list[ToolResultMessage], calls: dict[str, ToolCall]) -> str | None:
     """The passage the robot last arrived through (where the current area was entered)."""
     for r in reversed(results):
-        if r.name == "dispatch_snippet" and (r.data or {}).get("status") == "arrived":
+        out = _BOX.output_of(r)
+        if isinstance(out, DispatchOutput) and out.status == "arrived":
             c = calls.get(r.tool_call_id)
             return ((c.arguments or {}) if c else {}).get("target_passage")
     return None

@@ -1,0 +1,157 @@
+"""Tool ``dispatch_snippet``: hand one door-to-door snippet to the executor and wait for its end."""
+
+from __future__ import annotations
+
+from pydantic import ConfigDict, Field
+
+from haltnav_agent.agent.context import HistoryEntry, NavContext
+from haltnav_agent.agent.events import HaltRaised, SnippetDispatched, SnippetEnded
+from haltnav_agent.agent.placement import snippet_through, snippet_to_point
+from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
+from haltnav_agent.agent.tools.goal import GOAL_KEYWORD, place_point
+from haltnav_agent.agent.tools.halt_rule import HALT_RULE
+from haltnav_agent.agent.tools.ids import GoalRef, PassageId
+from haltnav_agent.agent.tools.results import DispatchOutput, RouteOutput
+from haltnav_agent.errors import ToolRetry
+from haltnav_agent.grounding import ground
+
+__all__ = ["TOOL", "DispatchArgs", "dispatch_snippet"]
+
+
+class DispatchArgs(ToolArgs):
+    """Arguments of dispatch_snippet."""
+
+    # "Exactly one of": constrained decoders honour it; the wire codecs strip it for APIs
+    # that reject a top-level oneOf.
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={"oneOf": [{"required": ["target_passage"]}, {"required": ["goal"]}]},
+    )
+
+    instruction: str = Field(min_length=1, max_length=400, description="What the robot should do.")
+    target_passage: PassageId | None = Field(
+        None, description="Id of a passage of the robot's current area to go through."
+    )
+    goal: GoalRef | None = Field(
+        None, description='"goal" (the episode goal) or a place in the current area.'
+    )
+
+
+def _scalar_evidence(ev: object) -> dict[str, float | str | bool | None]:
+    out: dict[str, float | str | bool | None] = {}
+    if isinstance(ev, dict):
+        for k, v in ev.items():
+            if isinstance(v, bool | str) or v is None:
+                out[str(k)] = v
+            elif isinstance(v, int | float):
+                out[str(k)] = round(float(v), 3)
+    return out
+
+
+def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
+    """Hand one door-to-door snippet to the executor and wait until it ends.
+
+    Give target_passage (a passage of the robot's current area) or goal; the result says
+    arrived, halted (with the reason and the passage concerned), stopped or failed.
+    """
+    if (args.target_passage is None) == (args.goal is None):
+        raise ToolRetry("give exactly one of target_passage or goal")
+    if ctx.total_steps >= ctx.max_total_steps:
+        raise ToolRetry(f"the episode's step budget ({ctx.max_total_steps}) is spent; call finish")
+    area = ctx.robot_area()
+    index = len(ctx.snippet_results)
+    budget = min(ctx.snippet_max_steps, ctx.max_total_steps - ctx.total_steps)
+    if args.target_passage is not None:
+        passage = ctx.map.passage(args.target_passage)
+        if area not in passage.areas:
+            options = ", ".join(p.id for p in ctx.map.passages_of(area or ""))
+            raise ToolRetry(
+                f"passage {passage.id} does not touch the robot's area {area}; "
+                f"its passages are: {options or 'none'}"
+            )
+        if passage.id in ctx.planner.belief.closed:
+            raise ToolRetry(f"passage {passage.id} is invalidated in the map; replan first")
+        snippet = snippet_through(
+            ctx.map, passage, area or passage.areas[0], args.instruction, index, budget
+        )
+    else:
+        goal_text = args.goal or GOAL_KEYWORD
+        if goal_text.strip().lower() == GOAL_KEYWORD:
+            if ctx.goal is None:
+                raise ToolRetry("no episode goal yet: call get_route with the goal first")
+            target, to_area = ctx.goal.point, ctx.goal.area_id
+        else:
+            res = ground(ctx.map, goal_text)
+            if res.place is None:
+                raise ToolRetry(f"goal {goal_text!r}: {res.message}")
+            target, to_area = place_point(ctx, res.place), res.place.area_id
+        snippet = snippet_to_point(
+            ctx.map, target, area, args.instruction, index, budget, to_area=to_area
+        )
+
+    ctx.events.emit(
+        SnippetDispatched(
+            index, snippet.instruction, snippet.target_passage, snippet.from_area, snippet.to_area
+        )
+    )
+    result = ctx.executor.run(snippet, start_observation=ctx.observation)
+    ctx.observation = ctx.executor.last_observation or ctx.observation
+    ctx.snippet_results.append(result)
+    ctx.total_steps += result.steps
+    now = ctx.robot_area()
+    note = ""
+    out = DispatchOutput(
+        status=result.status,
+        steps=result.steps,
+        area=now,
+        area_name=ctx.map.areas[now].label if now is not None and now in ctx.map.areas else None,
+        pose=list(result.final_pose.as_list()),
+        passage=snippet.target_passage,
+        reason=result.message,
+        at_goal=ctx.at_goal(),
+    )
+    if result.halt is not None:
+        h = result.halt
+        ctx.halts.append(h)
+        ctx.events.emit(HaltRaised(h.halt_kind, h.reason, h.passage, h.score))
+        note = f"{h.halt_kind} halt: {h.reason}"
+        out = out.model_copy(
+            update={
+                "halt_kind": h.halt_kind,
+                "reason": h.reason,
+                "passage": h.passage or snippet.target_passage,
+                "evidence": _scalar_evidence(dict(h.evidence)),
+            }
+        )
+    ctx.history.append(
+        HistoryEntry(index, snippet.instruction, snippet.target_passage, result.status, now, note)
+    )
+    ctx.events.emit(SnippetEnded(index, result.status, result.steps, now, result.message))
+    return out
+
+
+def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
+    """Offered after a route, and after a halt at P (the halt rule's retry).
+
+    After a route it goes through the route's next passage, or to the goal in the goal area;
+    after a halt at P, through P again.
+    """
+    if isinstance(last, RouteOutput) and last.status == "ok":
+        if last.next_passage:
+            closed = set(ctx.planner.belief.closed)
+            doors = [p.id for p in ctx.map.passages_of(ctx.robot_area() or "")]
+            # The route's next door first: small models copy the first allowed value readily.
+            ordered = (
+                last.next_passage,
+                *(p for p in doors if p not in closed and p != last.next_passage),
+            )
+            return Offer({"target_passage": ordered}, drop=("goal",))
+        return Offer({"goal": (GOAL_KEYWORD,)}, drop=("target_passage",))
+    if isinstance(last, DispatchOutput) and last.halted_at is not None:
+        rank = HALT_RULE.rank("dispatch_snippet", last)
+        if rank is not None:
+            return Offer({"target_passage": (last.halted_at,)}, drop=("goal",), rank=rank)
+    return None
+
+
+TOOL: Tool[NavContext] = Tool.from_function(dispatch_snippet, prepare=prepare)

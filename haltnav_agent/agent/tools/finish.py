@@ -1,0 +1,48 @@
+"""Tool ``finish``: end the episode, saying whether the goal was reached."""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from haltnav_agent.agent.context import NavContext
+from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
+from haltnav_agent.agent.tools.results import DispatchOutput, FinishOutput, RouteOutput
+from haltnav_agent.errors import ToolRetry
+
+__all__ = ["TOOL", "FinishArgs", "finish", "reached_goal"]
+
+
+class FinishArgs(ToolArgs):
+    """Arguments of finish."""
+
+    success: bool = Field(description="True when the robot reached the goal.")
+    message: str = Field("", max_length=400, description="A short report for the user.")
+
+
+def finish(ctx: NavContext, args: FinishArgs) -> FinishOutput:
+    """End the episode, saying whether the goal was reached."""
+    if args.success and not ctx.at_goal():
+        raise ToolRetry(
+            f"the robot is not at the goal yet ({ctx.distance_to_goal():.1f} m away, in "
+            f"{ctx.robot_area()}); keep navigating, or finish with success=false"
+        )
+    ctx.finished = "succeeded" if args.success else "failed"
+    ctx.finish_message = args.message
+    return FinishOutput(status="ok", success=args.success, message=args.message)
+
+
+def reached_goal(ctx: NavContext, last: DispatchOutput) -> bool:
+    """Whether the last leg (a snippet to the goal, not through a passage) arrived there."""
+    return ctx.at_goal() and last.status == "arrived" and last.passage is None
+
+
+def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
+    """Once the last leg arrived at the goal, or when the planner finds no route."""
+    if isinstance(last, RouteOutput) and last.status != "ok":
+        return Offer()
+    if isinstance(last, DispatchOutput) and reached_goal(ctx, last):
+        return Offer()
+    return None
+
+
+TOOL: Tool[NavContext] = Tool.from_function(finish, prepare=prepare)

@@ -1,0 +1,58 @@
+"""Id arguments of the navigation tools, declared by type, and the values each may take now.
+
+An argument typed :data:`PassageId` takes a passage id; :data:`AreaRef` an area name or id;
+:data:`CenterRef` an area or ``robot``; :data:`GoalRef` ``goal`` (the episode goal) or a place.
+Constrained decoders and guided turns read the allowed values from here, so they follow the
+signatures instead of a list of argument names.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Annotated, Any
+
+from haltnav_agent.agent.context import NavContext
+from haltnav_agent.agent.toolkit import IdOf, Tool
+
+__all__ = ["AreaRef", "CenterRef", "GoalRef", "PassageId", "allowed_values", "id_values"]
+
+PassageId = Annotated[str, IdOf("passage")]
+AreaRef = Annotated[str, IdOf("area")]
+CenterRef = Annotated[str, IdOf("area", keywords=("robot",))]
+GoalRef = Annotated[str, IdOf("place", keywords=("goal",))]
+
+
+def id_values(ctx: NavContext, of: IdOf) -> tuple[str, ...]:
+    """The values an id argument of kind ``of`` may take in this episode's state.
+
+    Raises:
+        ValueError: ``of.kind`` is not a kind this module knows.
+    """
+    m = ctx.map
+    areas = tuple(dict.fromkeys(a.name or a.id for a in m.leaf_areas()))
+    if of.kind == "passage":
+        values: tuple[str, ...] = tuple(m.passages)
+    elif of.kind == "area":
+        values = areas
+    elif of.kind == "place":
+        goal = (ctx.goal.query,) if ctx.goal is not None else ()
+        values = tuple(dict.fromkeys((*goal, *areas, *sorted(m.object_index))))
+    else:
+        raise ValueError(f"unknown id kind {of.kind!r}: use passage, area or place")
+    return (*of.keywords, *values)
+
+
+def allowed_values(ctx: NavContext, tools: Iterable[Tool[Any]]) -> dict[str, tuple[str, ...]]:
+    """Allowed values per argument name over ``tools``, for constrained decoding.
+
+    Backends take one list per argument name; where two tools give the same name different
+    kinds, the lists are joined.
+    """
+    out: dict[str, tuple[str, ...]] = {}
+    for tool in tools:
+        for name, of in tool.id_args.items():
+            values = id_values(ctx, of)
+            if name in out and out[name] != values:
+                values = tuple(dict.fromkeys((*out[name], *values)))
+            out[name] = values
+    return out

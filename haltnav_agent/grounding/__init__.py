@@ -1,0 +1,28 @@
+"""Grounding: what a person or a model names (a room, an object, a phrase, a point) as a place.
+
+One grounder serves every entry point; it needs the map only, so it sits just above
+:mod:`haltnav_agent.osmag` and below the planner, which routes from and to its :class:`Place`.
+"""
+
+from haltnav_agent.grounding.ground import (
+    Candidate,
+    Evidence,
+    Grounding,
+    GroundStatus,
+    ground,
+    ground_area,
+    ground_point,
+)
+from haltnav_agent.grounding.place import Place, PlaceKind
+
+__all__ = [
+    "Candidate",
+    "Evidence",
+    "GroundStatus",
+    "Grounding",
+    "Place",
+    "PlaceKind",
+    "ground",
+    "ground_area",
+    "ground_point",
+]

@@ -1,0 +1,110 @@
+"""Guided turns: the tools' prepare hooks decide what a turn offers, on the typed last result."""
+
+from __future__ import annotations
+
+import pytest
+from pydantic import Field
+
+from haltnav_agent.agent.context import NavContext
+from haltnav_agent.agent.factory import build_sim_session
+from haltnav_agent.agent.gating import guide_turn
+from haltnav_agent.agent.messages import ToolResultMessage
+from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolBox, ToolOutput
+from haltnav_agent.agent.tools import (
+    NAV_TOOLS,
+    BeliefOutput,
+    DispatchOutput,
+    FinishOutput,
+    RouteOutput,
+    SubgraphOutput,
+    set_goal,
+)
+from haltnav_agent.agent.tools.ids import PassageId, allowed_values
+from haltnav_agent.testing import ScriptedLLM
+
+
+@pytest.fixture(scope="module")
+def ctx() -> NavContext:
+    s = build_sim_session("home_apartment", llm=ScriptedLLM([]), monitor="none")
+    c = s.navigator.open_context(start="study")
+    set_goal(c, "kitchen")
+    return c
+
+
+def result(out: ToolOutput, name: str = "some_tool", error: bool = False) -> ToolResultMessage:
+    return ToolResultMessage(
+        tool_call_id="c", name=name, content="", is_error=error, output=out, data={}
+    )
+
+
+def test_start_and_errors_offer_a_route_to_the_goal(ctx: NavContext) -> None:
+    for transcript in ([], [result(SubgraphOutput(status="ok"))]):
+        g = guide_turn(ctx, transcript)
+        assert g.tools == ("get_route",) and g.allowed_values == {"goal": ("kitchen",)}
+    failed = DispatchOutput(status="error")
+    assert guide_turn(ctx, [result(failed, error=True)]).tools == ("get_route",)
+
+
+def test_after_a_route_the_next_passage_comes_first(ctx: NavContext) -> None:
+    doors = [p.id for p in ctx.map.passages_of(ctx.robot_area() or "")]
+    nxt = doors[-1]
+    g = guide_turn(ctx, [result(RouteOutput(status="ok", next_passage=nxt))])
+    assert g.tools == ("dispatch_snippet",) and g.drop == {"dispatch_snippet": ("goal",)}
+    assert g.allowed_values["target_passage"][0] == nxt
+    assert set(g.allowed_values["target_passage"]) == set(doors)
+    last_leg = guide_turn(ctx, [result(RouteOutput(status="ok"))])
+    assert last_leg.allowed_values == {"goal": ("goal",)}
+    assert last_leg.drop == {"dispatch_snippet": ("target_passage",)}
+    assert guide_turn(ctx, [result(RouteOutput(status="no_route"))]).tools == ("finish",)
+
+
+def test_a_halt_offers_the_halt_rules_answers_in_order(ctx: NavContext) -> None:
+    halted = DispatchOutput(status="halted", passage="p9", halt_kind="visual")
+    g = guide_turn(ctx, [result(halted)])
+    assert g.tools == ("invalidate_passage", "dispatch_snippet")
+    assert g.allowed_values == {"passage_id": ("p9",), "target_passage": ("p9",)}
+    assert guide_turn(ctx, [result(BeliefOutput(status="ok"))]).tools == ("replan",)
+    # Matched on the type, not the tool name: the name a result carries does not matter.
+    assert guide_turn(ctx, [result(BeliefOutput(status="ok"), "renamed")]).tools == ("replan",)
+
+
+def test_a_snippet_that_neither_arrived_nor_halted_asks_for_a_route(ctx: NavContext) -> None:
+    stopped = DispatchOutput(status="stopped", passage="p9")
+    assert guide_turn(ctx, [result(stopped)]).tools == ("get_route",)
+    assert guide_turn(ctx, [result(FinishOutput(status="ok"))]).tools == ("get_route",)
+
+
+class BeepArgs(ToolArgs):
+    """Arguments of beep."""
+
+    near: PassageId = Field(description="The passage to beep at.")
+
+
+class BeepOutput(ToolOutput):
+    """A beep."""
+
+
+def beep(ctx: NavContext, args: BeepArgs) -> BeepOutput:
+    """Beep at a passage."""
+    del ctx, args
+    return BeepOutput(status="ok")
+
+
+def beep_prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
+    del ctx
+    if isinstance(last, DispatchOutput) and last.halted_at:
+        return Offer({"near": (last.halted_at,)}, rank=-1)
+    return None
+
+
+def test_a_new_tool_is_one_definition_plus_a_registry_entry(ctx: NavContext) -> None:
+    box = ToolBox((*NAV_TOOLS, Tool.from_function(beep, prepare=beep_prepare)))
+    halted = DispatchOutput(status="halted", passage="p9", halt_kind="visual")
+    g = guide_turn(ctx, [result(halted)], box)
+    assert g.tools == ("beep", "invalidate_passage", "dispatch_snippet")
+    assert g.allowed_values["near"] == ("p9",)
+    # Its id argument gets the map's passages from its type, like the built-in tools'.
+    assert allowed_values(ctx, box.tools)["near"] == tuple(ctx.map.passages)
+    # Without a prepare hook a tool is offered in every guided turn, unchanged.
+    free = ToolBox((*NAV_TOOLS, Tool.from_function(beep)))
+    assert "beep" in guide_turn(ctx, [], free).tools

@@ -1,0 +1,181 @@
+"""The navigation tools: grounded goals carried as places, typed results, ids by signature."""
+
+from __future__ import annotations
+
+import pytest
+
+from haltnav_agent.agent.context import NavContext
+from haltnav_agent.agent.events import SnippetDispatched
+from haltnav_agent.agent.factory import build_sim_session
+from haltnav_agent.agent.messages import ToolCall, ToolResultMessage, message_adapter
+from haltnav_agent.agent.prompts import PromptSet
+from haltnav_agent.agent.runner import resolve_start
+from haltnav_agent.agent.toolkit import IdOf
+from haltnav_agent.agent.tools import (
+    HALT_RULE,
+    NAV_TOOLS,
+    DispatchOutput,
+    HaltRule,
+    RouteOutput,
+    make_toolbox,
+    set_goal,
+)
+from haltnav_agent.agent.tools.ids import allowed_values
+from haltnav_agent.testing import ScriptedLLM
+
+BOX = make_toolbox()
+
+
+@pytest.fixture(scope="module")
+def session():  # type: ignore[no-untyped-def]
+    return build_sim_session("home_apartment", llm=ScriptedLLM([]), monitor="none")
+
+
+def context(session, start: str = "study") -> NavContext:  # type: ignore[no-untyped-def]
+    session.planner.reset_belief(record=False)
+    return session.navigator.open_context(start=start)
+
+
+def call(ctx: NavContext, name: str, **args: object) -> ToolResultMessage:
+    return BOX.execute(ctx, ToolCall(id=f"c_{name}", name=name, arguments=args))
+
+
+def test_the_route_goes_to_the_grounded_place_as_it_is(session) -> None:
+    ctx = context(session)
+    goal = set_goal(ctx, "kitchen")
+    res = call(ctx, "get_route", goal="kitchen")
+    assert not res.is_error and ctx.last_route is not None
+    # The planner got the episode's grounded place, not a point to ground again.
+    assert ctx.last_route.goal is goal.place
+    assert ctx.last_route.areas[-1] == goal.area_id
+
+
+def test_other_words_for_the_same_place_keep_the_goal(session) -> None:
+    ctx = context(session)
+    goal = set_goal(ctx, "kitchen")
+    call(ctx, "get_route", goal="the kitchen")
+    assert ctx.goal is goal
+    call(ctx, "get_route", goal="the fridge in the kitchen")
+    assert ctx.goal is not goal and ctx.goal is not None
+    assert ctx.goal.object_name == "fridge" and ctx.goal.area_id == goal.area_id
+
+
+def test_get_route_takes_the_goal_keyword_its_enum_offers(session) -> None:
+    ctx = context(session)
+    res = call(ctx, "get_route", goal="goal")
+    assert res.is_error and "no episode goal yet" in res.content
+    set_goal(ctx, "kitchen")
+    assert "goal" in allowed_values(ctx, NAV_TOOLS)["goal"]
+    res = call(ctx, "get_route", goal="goal")
+    assert not res.is_error and isinstance(res.output, RouteOutput)
+
+
+def test_last_leg_ends_in_the_grounded_goal_area(session) -> None:
+    ctx = context(session, start="kitchen")
+    goal = set_goal(ctx, "fridge")
+    seen: list[SnippetDispatched] = []
+    ctx.events.subscribe(lambda ev: seen.append(ev) if isinstance(ev, SnippetDispatched) else None)
+    res = call(ctx, "dispatch_snippet", instruction="Go to the fridge.", goal="goal")
+    assert isinstance(res.output, DispatchOutput)
+    assert seen and seen[0].to_area == goal.area_id
+
+
+def test_a_start_may_be_an_object(session) -> None:
+    m = session.map
+    place = resolve_start(m, "fridge")
+    obs = session.navigator.start_at(place)
+    assert m.area_at(obs.pose.x, obs.pose.y, obs.pose.level).id == m.find_area("kitchen").id
+
+
+def test_results_keep_their_type_and_serialise_only_as_data(session) -> None:
+    ctx = context(session)
+    set_goal(ctx, "kitchen")
+    res = call(ctx, "get_route", goal="kitchen")
+    assert isinstance(res.output, RouteOutput) and res.output.next_passage
+    assert res.data == res.output.model_dump(mode="json")
+    wire = message_adapter.dump_python([res], mode="json")[0]
+    assert "output" not in wire
+    again = message_adapter.validate_python([wire])[0]
+    assert isinstance(again, ToolResultMessage) and again.output is None
+    # A transcript rebuilt from JSON still reads as typed results.
+    assert BOX.output_of(again) == res.output
+    err = call(ctx, "get_route", goal="the swimming pool")
+    assert err.is_error and err.output is None and BOX.output_of(err) is None
+
+
+def test_id_arguments_are_declared_by_type() -> None:
+    tools = {t.name: t for t in NAV_TOOLS}
+    assert tools["dispatch_snippet"].id_args == {
+        "target_passage": IdOf("passage"),
+        "goal": IdOf("place", ("goal",)),
+    }
+    assert set(tools["block_passage_pair"].id_args) == {"area_id", "from_passage", "to_passage"}
+    assert tools["finish"].id_args == {}
+
+
+def test_allowed_values_from_signatures_match_the_old_table(session) -> None:
+    ctx = context(session)
+    set_goal(ctx, "the fridge in the kitchen")
+    m = ctx.map
+    passages = tuple(m.passages)
+    areas = tuple(dict.fromkeys(a.name or a.id for a in m.leaf_areas()))
+    goals = ("the fridge in the kitchen", *areas, *sorted(m.object_index))
+    # The table loop.py wrote by argument name before ids were declared by type.
+    assert allowed_values(ctx, NAV_TOOLS) == {
+        "target_passage": passages,
+        "passage_id": passages,
+        "from_passage": passages,
+        "to_passage": passages,
+        "center": ("robot", *areas),
+        "area_id": areas,
+        "goal": ("goal", *dict.fromkeys(goals)),
+    }
+
+
+def test_enums_are_rendered_only_when_asked(session) -> None:
+    tool = next(t for t in NAV_TOOLS if t.name == "dispatch_snippet")
+    values = {"target_passage": ("p1", "p2")}
+    assert tool.render(values) == tool.spec
+    narrowed = tool.render(values, drop=("goal",), enums=True)
+    props = narrowed.parameters["properties"]
+    assert props["target_passage"]["enum"] == ["p1", "p2"] and "goal" not in props
+    assert "target_passage" in narrowed.parameters["required"]
+
+
+def test_the_halt_rule_is_stated_from_one_place() -> None:
+    system = PromptSet().system
+    for sentence in HALT_RULE.prompt_values().values():
+        assert sentence in system
+    assert "$" not in system
+    halted = DispatchOutput(status="halted", passage="p1", halt_kind="visual", reason="door")
+    assert halted.to_text().endswith(HALT_RULE.hint)
+    assert "retry it twice" in HaltRule(collision_retries=2).prompt_values()["collision_halt_rule"]
+
+
+def _halt(kind: str, **ev: float) -> DispatchOutput:
+    return DispatchOutput(
+        status="halted", passage="p2", halt_kind=kind, reason="x", area="a", evidence=ev
+    )
+
+
+def test_halt_rule_answers() -> None:
+    rule = HaltRule()
+    common = {"entry": "p1", "pair_blocked": False, "can_retry": True}
+    visual = rule.answer(_halt("visual"), "p2", tries=1, **common)  # type: ignore[arg-type]
+    assert visual is not None and visual.tool == "invalidate_passage"
+    mid = _halt("visual", nearest_obstacle_m=1.0, passage_distance_m=4.0)
+    pair = rule.answer(mid, "p2", tries=1, **common)  # type: ignore[arg-type]
+    assert pair is not None and pair.tool == "block_passage_pair"
+    assert pair.arguments == {
+        "area_id": "a",
+        "from_passage": "p1",
+        "to_passage": "p2",
+        "reason": "x",
+    }
+    again = rule.answer(mid, "p2", tries=1, entry="p1", pair_blocked=True, can_retry=True)
+    assert again is not None and again.tool == "invalidate_passage"
+    retry = rule.answer(_halt("collision"), "p2", tries=1, **common)  # type: ignore[arg-type]
+    assert retry is not None and retry.tool == "dispatch_snippet" and retry.arguments is None
+    spent = rule.answer(_halt("collision"), "p2", tries=2, **common)  # type: ignore[arg-type]
+    assert spent is not None and spent.tool == "invalidate_passage"
+    assert rule.answer(_halt("collision"), None, tries=2, **common) is None  # type: ignore[arg-type]
