@@ -13,10 +13,16 @@ if TYPE_CHECKING:
     import numpy as np
     import numpy.typing as npt
 
-    from haltnav_agent.agent.messages import LLMResponse, LLMSettings, Message, ToolSpec
-    from haltnav_agent.executor.types import ActionSpace, Observation, Pose, Snippet
-    from haltnav_agent.rvh.types import Decision, TraversabilityScore
-    from haltnav_agent.synth.types import PerturbResult
+    from haltnav_agent.messages import LLMResponse, LLMSettings, Message, ToolSpec
+    from haltnav_agent.types import (
+        ActionSpace,
+        Decision,
+        Observation,
+        PerturbResult,
+        Pose,
+        Snippet,
+        TraversabilityScore,
+    )
 
 __all__ = ["Backend", "Inpainter", "LLMBackend", "LocalPolicy", "Monitor", "Scorer"]
 

@@ -16,14 +16,6 @@ import numpy.typing as npt
 from haltnav_agent.agent.llm.fake_openai_server import FakeOpenAIServer, RecordedRequest
 from haltnav_agent.agent.llm.scripted import FunctionLLM, LLMRequest, ScriptedLLM
 from haltnav_agent.errors import BackendError
-from haltnav_agent.executor.types import (
-    Action,
-    ActionSpace,
-    Observation,
-    Pose,
-    Snippet,
-    Target,
-)
 from haltnav_agent.promptkit import (
     Cassette,
     CassetteLLM,
@@ -33,7 +25,18 @@ from haltnav_agent.promptkit import (
     render_map_prompts,
     render_prompts,
 )
-from haltnav_agent.rvh.types import Continue, Decision, Halt, TraversabilityScore
+from haltnav_agent.types import (
+    Action,
+    ActionSpace,
+    Continue,
+    Decision,
+    Halt,
+    Observation,
+    Pose,
+    Snippet,
+    Target,
+    TraversabilityScore,
+)
 
 __all__ = [
     "Cassette",

@@ -11,9 +11,9 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.synth.perturb import CvCompositor
 from haltnav_agent.synth.types import LabelledFrame, PlanContext
+from haltnav_agent.types import Pose
 
 H, W = 96, 128
 HFOV = 79.0

@@ -6,9 +6,9 @@ import pytest
 
 from haltnav_agent.agent.demo import choose_blocked_door
 from haltnav_agent.agent.factory import build_sim_session, default_start
-from haltnav_agent.agent.messages import AssistantMessage, ToolResultMessage
 from haltnav_agent.agent.tools import NAV_TOOLS
 from haltnav_agent.errors import UserError
+from haltnav_agent.messages import AssistantMessage, ToolResultMessage
 from haltnav_agent.resources import bundled_maps
 
 MAPS = [p.stem for p in bundled_maps()]

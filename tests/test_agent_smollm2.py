@@ -6,9 +6,9 @@ import pytest
 
 from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.loop import LoopConfig
-from haltnav_agent.agent.messages import AssistantMessage, ToolResultMessage
 from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.agent.tools import NAV_TOOLS
+from haltnav_agent.messages import AssistantMessage, ToolResultMessage
 
 
 @pytest.mark.slow

@@ -2,10 +2,10 @@ from __future__ import annotations
 
 from pydantic import BaseModel, Field
 
-from haltnav_agent.agent.messages import ToolCall
 from haltnav_agent.agent.toolkit import Tool, ToolBox, ToolOutput
 from haltnav_agent.agent.tools import NAV_TOOLS
 from haltnav_agent.errors import ToolRetry, UnknownPassage
+from haltnav_agent.messages import ToolCall
 
 
 class AddArgs(BaseModel):

@@ -17,7 +17,8 @@ import pytest
 from pydantic import BaseModel, Field
 
 from haltnav_agent.agent.codecs import anthropic, common, hermes, mcp, openai
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import LLMError
+from haltnav_agent.messages import (
     AssistantMessage,
     SystemMessage,
     ToolCall,
@@ -25,7 +26,6 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     UserMessage,
 )
-from haltnav_agent.errors import LLMError
 
 GOLDEN = Path(__file__).parent / "golden"
 

@@ -25,12 +25,12 @@ from haltnav_agent.executor.drive import (
 from haltnav_agent.executor.policies.builtin import BuiltinPolicy
 from haltnav_agent.executor.policies.http_client import HttpPolicy
 from haltnav_agent.executor.policies.http_server import PolicyServer
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.planning import Planner
 from haltnav_agent.resources import bundled_map
 from haltnav_agent.testing import GridWorldBackend, box_walls
+from haltnav_agent.types import Pose
 
 
 @pytest.fixture(scope="module")

@@ -18,9 +18,9 @@ from haltnav_agent.agent.events import (
     SnippetEnded,
     StepTaken,
 )
-from haltnav_agent.agent.messages import ToolCall
 from haltnav_agent.embed import NavSession
 from haltnav_agent.errors import MapError, UserError
+from haltnav_agent.messages import ToolCall
 from haltnav_agent.osmag.parse import load_map
 
 BEDROOM_DOOR = "-200014"  # hallway <-> master_bedroom; the detour goes through the bathroom

@@ -9,9 +9,17 @@ import pytest
 
 from haltnav_agent.errors import ExecutorError
 from haltnav_agent.executor.executor import Executor, arrived_at
-from haltnav_agent.executor.types import Action, Pose, Snippet, SnippetResult, StepEvent, Target
-from haltnav_agent.rvh.types import Continue, Halt
 from haltnav_agent.testing import FunctionMonitor, GridWorldBackend, ScriptedPolicy, box_walls
+from haltnav_agent.types import (
+    Action,
+    Continue,
+    Halt,
+    Pose,
+    Snippet,
+    SnippetResult,
+    StepEvent,
+    Target,
+)
 
 F, L, R, S = Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT, Action.STOP
 

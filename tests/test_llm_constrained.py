@@ -17,8 +17,8 @@ from haltnav_agent.agent.codecs.hermes import parse_tool_calls
 from haltnav_agent.agent.llm.constrained import SchemaDecoder
 from haltnav_agent.agent.llm.json_numbers import number_feasible
 from haltnav_agent.agent.llm.vocab import TokenTrie, VocabIndex
-from haltnav_agent.agent.messages import ToolSpec
 from haltnav_agent.errors import LLMError
+from haltnav_agent.messages import ToolSpec
 
 MULTI = [
     '": "', '", "', '{"', '"}', '",', "name", "arguments", "passage_id", "p1", "p12", "10",

@@ -9,7 +9,8 @@ from collections.abc import Iterator
 import pytest
 
 from haltnav_agent.agent.llm.openai_chat import OpenAIChatLLM
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import LLMError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMSettings,
     Message,
@@ -19,7 +20,6 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     UserMessage,
 )
-from haltnav_agent.errors import LLMError
 from haltnav_agent.testing import FakeOpenAIServer
 
 TOOLS = (

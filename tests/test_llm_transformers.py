@@ -15,7 +15,8 @@ import pytest
 
 from haltnav_agent.agent.codecs.hermes import render_messages
 from haltnav_agent.agent.llm.transformers_llm import TransformersLLM
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import DependencyMissing, LLMError, UserError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMSettings,
     Message,
@@ -25,7 +26,6 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     UserMessage,
 )
-from haltnav_agent.errors import DependencyMissing, LLMError, UserError
 
 torch = pytest.importorskip("torch")
 transformers = pytest.importorskip("transformers")

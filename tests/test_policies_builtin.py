@@ -15,12 +15,12 @@ from haltnav_agent.errors import UserError
 from haltnav_agent.executor.drive import drive_route, trajectory_crosses
 from haltnav_agent.executor.executor import Executor
 from haltnav_agent.executor.policies.builtin import BuiltinPolicy, NoiseModel
-from haltnav_agent.executor.types import Pose, Snippet, SnippetResult, Target
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.planning import Planner
 from haltnav_agent.resources import bundled_map, bundled_maps
 from haltnav_agent.testing import GridWorldBackend, Wall, box_walls, two_rooms
+from haltnav_agent.types import Pose, Snippet, SnippetResult, Target
 
 
 def _drive(

@@ -28,8 +28,8 @@ from haltnav_agent.executor.policies.wire import (
     to_robot,
     to_world,
 )
-from haltnav_agent.executor.types import Pose, SnippetResult
 from haltnav_agent.testing import GridWorldBackend, two_rooms
+from haltnav_agent.types import Pose, SnippetResult
 
 START = Pose(1.0, 1.0, None, 0.0)
 

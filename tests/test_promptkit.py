@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import UserError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMSettings,
     SystemMessage,
@@ -15,7 +16,6 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     UserMessage,
 )
-from haltnav_agent.errors import UserError
 from haltnav_agent.promptkit import (
     Cassette,
     CassetteLLM,

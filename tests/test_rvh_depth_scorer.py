@@ -9,9 +9,9 @@ import numpy.typing as npt
 import pytest
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Pose, Snippet, Target
 from haltnav_agent.rvh.depth_scorer import DepthGeometryScorer
 from haltnav_agent.rvh.geometry import CameraModel
+from haltnav_agent.types import Pose, Snippet, Target
 
 W, H, CAM_H = 320, 240, 0.88
 

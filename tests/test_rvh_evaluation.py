@@ -17,8 +17,8 @@ from haltnav_agent.rvh.evaluation import (
     load_frames,
     save_frame,
 )
-from haltnav_agent.rvh.types import TraversabilityScore
 from haltnav_agent.testing import ScriptedScorer
+from haltnav_agent.types import TraversabilityScore
 
 
 def label(i: int, blocked: bool, category: str = "box") -> FrameLabel:

@@ -13,11 +13,10 @@ import numpy as np
 import pytest
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Observation, Pose, Snippet, Target
 from haltnav_agent.rvh.http_scorer import OpenAIVisionScorer, parse_verdict
 from haltnav_agent.rvh.monitor import HaltingMonitor
-from haltnav_agent.rvh.types import Continue, Halt
 from haltnav_agent.testing import FakeOpenAIServer, check_scorer
+from haltnav_agent.types import Continue, Halt, Observation, Pose, Snippet, Target
 
 SNIP = Snippet(
     instruction="go through the door",

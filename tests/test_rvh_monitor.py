@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Observation, Pose, Snippet, SnippetResult, Target
 from haltnav_agent.protocols import Monitor
 from haltnav_agent.rvh.depth_scorer import DepthGeometryScorer
 from haltnav_agent.rvh.monitor import (
@@ -18,7 +17,6 @@ from haltnav_agent.rvh.monitor import (
     NullMonitor,
     make_monitor,
 )
-from haltnav_agent.rvh.types import Continue, Halt, TraversabilityScore
 from haltnav_agent.testing import (
     GridWorldBackend,
     ScriptedScorer,
@@ -26,6 +24,16 @@ from haltnav_agent.testing import (
     box_walls,
     check_monitor,
     check_scorer,
+)
+from haltnav_agent.types import (
+    Continue,
+    Halt,
+    Observation,
+    Pose,
+    Snippet,
+    SnippetResult,
+    Target,
+    TraversabilityScore,
 )
 
 SNIP = Snippet(

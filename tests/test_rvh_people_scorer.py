@@ -12,10 +12,10 @@ import numpy.typing as npt
 import pytest
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Pose, Snippet, Target
 from haltnav_agent.rvh.geometry import CameraModel
 from haltnav_agent.rvh.people_scorer import Detection, PeopleClutterScorer, hog_people_detector
 from haltnav_agent.testing import GridWorldBackend, Wall, box_walls, check_scorer
+from haltnav_agent.types import Pose, Snippet, Target
 
 W, H = 320, 240
 CAM = CameraModel(W, H)

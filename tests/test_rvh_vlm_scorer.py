@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Pose, Snippet, Target
 from haltnav_agent.testing import check_scorer
+from haltnav_agent.types import Pose, Snippet, Target
 
 torch = pytest.importorskip("torch")
 transformers = pytest.importorskip("transformers")

@@ -12,9 +12,9 @@ from haltnav_agent.executor.sim.geodesic import GeodesicGrid, _dijkstra, _Layout
 from haltnav_agent.executor.sim.obstacles import BoxSpec
 from haltnav_agent.executor.sim.raster import GridSpec
 from haltnav_agent.executor.sim.world import World
-from haltnav_agent.executor.types import Pose, Target
 from haltnav_agent.osmag import load_map
 from haltnav_agent.resources import bundled_map
+from haltnav_agent.types import Pose, Target
 from tests.sim_support import make_map, rect, two_levels, two_rooms
 
 

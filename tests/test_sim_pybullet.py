@@ -14,9 +14,9 @@ from haltnav_agent.executor.sim.obstacles import BoxSpec, PeopleSpec
 from haltnav_agent.executor.sim.raycast import Raycaster
 from haltnav_agent.executor.sim.simulator import Simulator
 from haltnav_agent.executor.sim.world import World
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.osmag import load_map
 from haltnav_agent.resources import bundled_map
+from haltnav_agent.types import Pose
 from tests.sim_support import rooms_of_each_kind, two_rooms
 
 pytest.importorskip("pybullet")

@@ -11,8 +11,8 @@ from haltnav_agent.executor.sim.camera import Camera
 from haltnav_agent.executor.sim.obstacles import BoxSpec, PeopleSpec, WetFloorSignSpec
 from haltnav_agent.executor.sim.raycast import Raycaster
 from haltnav_agent.executor.sim.world import World
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.osmag import load_map
+from haltnav_agent.types import Pose
 from tests.sim_support import REAL_MAPS, rooms_of_each_kind, two_rooms
 
 CAM = Camera()

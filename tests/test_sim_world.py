@@ -17,8 +17,8 @@ from haltnav_agent.executor.sim.obstacles import (
 )
 from haltnav_agent.executor.sim.walls import wall_areas
 from haltnav_agent.executor.sim.world import World
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.osmag import load_map
+from haltnav_agent.types import Pose
 from tests.sim_support import REAL_MAPS, make_map, rect, two_levels, two_rooms
 
 

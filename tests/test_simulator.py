@@ -12,8 +12,8 @@ from haltnav_agent.errors import ExecutorError, UserError
 from haltnav_agent.executor.sim.motion import _closest
 from haltnav_agent.executor.sim.obstacles import BoxSpec, PeopleSpec
 from haltnav_agent.executor.sim.simulator import Simulator
-from haltnav_agent.executor.types import Action, ActionSpace, Observation, Pose
 from haltnav_agent.protocols import Backend
+from haltnav_agent.types import Action, ActionSpace, Observation, Pose
 from tests.sim_support import two_levels, two_rooms
 
 

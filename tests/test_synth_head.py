@@ -9,13 +9,12 @@ import pytest
 from synth_support import corridor, toy_frames
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Pose, Snippet, Target
 from haltnav_agent.protocols import Scorer
-from haltnav_agent.rvh.types import TraversabilityScore
 from haltnav_agent.synth.dataset import DatasetWriter
 from haltnav_agent.synth.evaluate import evaluate_scorer, format_reports
 from haltnav_agent.synth.head import HaltingHeadScorer, train_head
 from haltnav_agent.synth.records import load_split
+from haltnav_agent.types import Pose, Snippet, Target, TraversabilityScore
 
 pytest.importorskip("torch")
 
@@ -91,9 +90,9 @@ def test_bad_weights_are_refused(tmp_path: Path) -> None:
 
 
 def test_head_drives_the_rvh_monitor(trained: tuple[Path, Path]) -> None:
-    from haltnav_agent.executor.types import Observation
     from haltnav_agent.rvh.monitor import HaltingMonitor
     from haltnav_agent.rvh.scorers import make_scorer
+    from haltnav_agent.types import Observation
 
     root, weights = trained
     head = make_scorer("halting_head", weights=str(weights))

@@ -121,9 +121,9 @@ def test_bad_configs_are_named() -> None:
 def test_label_rule_follows_the_straight_way() -> None:
     from haltnav_agent.executor.sim.obstacles import BoxSpec
     from haltnav_agent.executor.sim.simulator import Simulator
-    from haltnav_agent.executor.types import Pose
     from haltnav_agent.synth.bottlenecks import inward_normal
     from haltnav_agent.synth.physics import _Scene
+    from haltnav_agent.types import Pose
 
     m = load_map(bundled_map(MAP))
     aps = find_approaches(m, Planner(m), MAP, np.random.default_rng(0), max_routes=30)

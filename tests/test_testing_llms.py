@@ -7,7 +7,8 @@ from collections.abc import Sequence
 import pytest
 
 from haltnav_agent.agent.llm.tokens import estimate_tokens
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import LLMError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMResponse,
     LLMSettings,
@@ -19,7 +20,6 @@ from haltnav_agent.agent.messages import (
     Usage,
     UserMessage,
 )
-from haltnav_agent.errors import LLMError
 from haltnav_agent.protocols import LLMBackend
 from haltnav_agent.testing import FunctionLLM, ScriptedLLM
 

@@ -33,10 +33,10 @@ from typing import Any
 
 from haltnav_agent.executor.drive import drive_route
 from haltnav_agent.executor.policies.builtin import BuiltinPolicy, NoiseModel
-from haltnav_agent.executor.types import Observation, Pose, Snippet
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.resources import bundled_map, bundled_maps
+from haltnav_agent.types import Observation, Pose, Snippet
 
 
 @dataclass

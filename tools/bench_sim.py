@@ -30,9 +30,9 @@ from haltnav_agent.executor.sim.camera import Camera
 from haltnav_agent.executor.sim.raycast import Raycaster
 from haltnav_agent.executor.sim.simulator import Simulator
 from haltnav_agent.executor.sim.world import World
-from haltnav_agent.executor.types import Action, Pose
 from haltnav_agent.osmag import OsmAGMap, load_map
 from haltnav_agent.resources import bundled_map
+from haltnav_agent.types import Action, Pose
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real"
 

@@ -17,7 +17,7 @@ import tempfile
 import time
 
 from haltnav_agent.agent.llm.transformers_llm import TransformersLLM
-from haltnav_agent.agent.messages import (
+from haltnav_agent.messages import (
     LLMSettings,
     Message,
     SystemMessage,

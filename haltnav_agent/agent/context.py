@@ -12,14 +12,14 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
 from haltnav_agent.agent.events import EventBus
-from haltnav_agent.executor.types import Observation, Pose, SnippetResult
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.types import Observation, Pose, SnippetResult
 
 if TYPE_CHECKING:
     from haltnav_agent.executor.executor import Executor
     from haltnav_agent.planning.planner import Planner
     from haltnav_agent.planning.route import Route
-    from haltnav_agent.rvh.types import Halt
+    from haltnav_agent.types import Halt
 
 __all__ = ["EpisodeGoal", "HistoryEntry", "NavContext"]
 

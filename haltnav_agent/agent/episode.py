@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from haltnav_agent.agent.events import Event
-from haltnav_agent.agent.messages import Message
-from haltnav_agent.executor.types import Pose, SnippetResult
+from haltnav_agent.messages import Message
+from haltnav_agent.types import Pose, SnippetResult
 
 __all__ = ["EPISODE_STATUSES", "Episode", "EpisodeStatus"]
 

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.messages import Message, ToolResultMessage, ToolSpec
+from haltnav_agent.messages import Message, ToolResultMessage, ToolSpec
 
 __all__ = ["TurnGuide", "guide_turn", "narrow_spec"]
 

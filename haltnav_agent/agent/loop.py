@@ -13,7 +13,10 @@ from dataclasses import dataclass, field
 from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.events import LLMCalled, ToolExecuted
 from haltnav_agent.agent.gating import guide_turn, narrow_spec
-from haltnav_agent.agent.messages import (
+from haltnav_agent.agent.prompts import PromptSet
+from haltnav_agent.agent.toolkit import ToolBox
+from haltnav_agent.errors import HaltnavError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMSettings,
     Message,
@@ -21,9 +24,6 @@ from haltnav_agent.agent.messages import (
     ToolResultMessage,
     UserMessage,
 )
-from haltnav_agent.agent.prompts import PromptSet
-from haltnav_agent.agent.toolkit import ToolBox
-from haltnav_agent.errors import HaltnavError
 from haltnav_agent.osmag.text import render_subgraph
 from haltnav_agent.protocols import LLMBackend
 

@@ -21,9 +21,9 @@ from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.toolkit import ToolBox
 from haltnav_agent.agent.tools import make_toolbox, set_goal
 from haltnav_agent.errors import ExecutorError, ToolRetry
-from haltnav_agent.executor.types import Observation, Pose
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
+from haltnav_agent.types import Observation, Pose
 
 if TYPE_CHECKING:
     from haltnav_agent.planning.planner import Planner

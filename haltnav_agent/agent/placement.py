@@ -8,8 +8,8 @@ from typing import TYPE_CHECKING
 from shapely.geometry import Point as ShapelyPoint
 from shapely.geometry import Polygon
 
-from haltnav_agent.executor.types import Pose, Snippet, Target
 from haltnav_agent.osmag.model import Area, OsmAGMap, Passage
+from haltnav_agent.types import Pose, Snippet, Target
 
 if TYPE_CHECKING:
     from haltnav_agent.planning.planner import Planner

@@ -11,8 +11,8 @@ from haltnav_agent.agent.factory import build_sim_session, default_start
 from haltnav_agent.agent.loop import LoopConfig
 from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.agent.report import LiveReporter
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.planning.place import parse_place
+from haltnav_agent.types import Pose
 
 __all__ = ["config_for", "llm_options", "resolve_start", "run_episode"]
 

@@ -16,8 +16,8 @@ from typing import Any, Generic, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
-from haltnav_agent.agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.errors import HaltnavError, ToolRetry
+from haltnav_agent.messages import ToolCall, ToolResultMessage, ToolSpec
 
 __all__ = ["Tool", "ToolBox", "ToolOutput"]
 

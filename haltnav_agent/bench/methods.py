@@ -18,8 +18,8 @@ from typing import Any
 from haltnav_agent.bench.metrics import EpisodeTrace, score_episode
 from haltnav_agent.bench.tasks import EpisodeSpec, ObstacleSpec
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Pose, Snippet, Target
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.types import Pose, Snippet, Target
 
 __all__ = ["METHODS", "MethodSpec", "clear_obstacles", "inject_obstacle", "run_episode_spec"]
 

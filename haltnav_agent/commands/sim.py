@@ -88,9 +88,9 @@ def render_cmd(
     """Render the robot's RGB-D view at --pose on MAP (a file or a bundled map name)."""
     from haltnav_agent.executor.sim.images import depth_colour, depth_mm16, write_png
     from haltnav_agent.executor.sim.simulator import Simulator
-    from haltnav_agent.executor.types import Pose
     from haltnav_agent.osmag.parse import load_map
     from haltnav_agent.resources import bundled_map
+    from haltnav_agent.types import Pose
 
     try:
         x, y, level, yaw = parse_pose(pose)

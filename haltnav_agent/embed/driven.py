@@ -16,10 +16,10 @@ from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.episode import Episode
 from haltnav_agent.agent.events import ToolExecuted
 from haltnav_agent.agent.loop import LoopResult
-from haltnav_agent.agent.messages import AssistantMessage, Message, ToolCall, ToolResultMessage
 from haltnav_agent.agent.navigator import Navigator
 from haltnav_agent.agent.toolkit import Tool, ToolBox, ToolOutput
-from haltnav_agent.executor.types import Pose
+from haltnav_agent.messages import AssistantMessage, Message, ToolCall, ToolResultMessage
+from haltnav_agent.types import Pose
 
 __all__ = [
     "SESSION_TOOLS",

@@ -15,10 +15,10 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
-from haltnav_agent.agent.messages import ToolCall
 from haltnav_agent.agent.toolkit import Tool
 from haltnav_agent.embed.session import NavSession
 from haltnav_agent.errors import DependencyMissing
+from haltnav_agent.messages import ToolCall
 
 if TYPE_CHECKING:
     from langchain_core.tools import StructuredTool

@@ -17,10 +17,10 @@ import itertools
 import json
 from typing import TYPE_CHECKING, Annotated, Any
 
-from haltnav_agent.agent.messages import ToolCall, ToolResultMessage
 from haltnav_agent.agent.toolkit import Tool
 from haltnav_agent.embed.session import NavSession
 from haltnav_agent.errors import DependencyMissing
+from haltnav_agent.messages import ToolCall, ToolResultMessage
 
 if TYPE_CHECKING:
     from mcp.server import MCPServer

@@ -17,10 +17,10 @@ from typing import Any
 from haltnav_agent.agent.codecs.common import parse_tool_call
 from haltnav_agent.agent.codecs.openai import message_to_openai, tools_to_openai
 from haltnav_agent.agent.episode import Episode
-from haltnav_agent.agent.messages import ToolCall, ToolResultMessage
 from haltnav_agent.agent.tools import make_toolbox
 from haltnav_agent.embed.driven import error_result, session_toolbox
 from haltnav_agent.embed.session import NavSession
+from haltnav_agent.messages import ToolCall, ToolResultMessage
 
 __all__ = ["DispatchResult", "OpenAIToolDispatcher", "openai_tool_definitions"]
 

@@ -27,7 +27,6 @@ from haltnav_agent.agent.events import (
     SnippetDispatched,
     SnippetEnded,
 )
-from haltnav_agent.agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
 from haltnav_agent.agent.toolkit import Tool, ToolBox
 from haltnav_agent.agent.tools import set_goal
@@ -39,9 +38,10 @@ from haltnav_agent.embed.driven import (
     session_toolbox,
 )
 from haltnav_agent.errors import HaltnavError, UserError
-from haltnav_agent.executor.types import Pose
+from haltnav_agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
+from haltnav_agent.types import Pose
 
 if TYPE_CHECKING:
     from haltnav_agent.agent.factory import SimSession

@@ -22,7 +22,10 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 from haltnav_agent.agent.episode import Episode
 from haltnav_agent.agent.events import Event, HaltRaised, MapUpdated, Replanned
-from haltnav_agent.agent.messages import (
+from haltnav_agent.agent.navigator import Navigator
+from haltnav_agent.agent.toolkit import ToolBox
+from haltnav_agent.errors import DependencyMissing
+from haltnav_agent.messages import (
     LLMResponse,
     LLMSettings,
     Message,
@@ -30,9 +33,6 @@ from haltnav_agent.agent.messages import (
     ToolResultMessage,
     ToolSpec,
 )
-from haltnav_agent.agent.navigator import Navigator
-from haltnav_agent.agent.toolkit import ToolBox
-from haltnav_agent.errors import DependencyMissing
 from haltnav_agent.protocols import LLMBackend
 
 if TYPE_CHECKING:

@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.executor.executor import Executor
-from haltnav_agent.executor.types import Pose, SnippetResult, StepEvent
 from haltnav_agent.osmag.model import Area, OsmAGMap
 from haltnav_agent.protocols import Backend, LocalPolicy
+from haltnav_agent.types import Pose, SnippetResult, StepEvent
 
 if TYPE_CHECKING:
     from haltnav_agent.planning import Planner

@@ -26,8 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from haltnav_agent.errors import ExecutorError, HaltnavError
-from haltnav_agent.executor.types import (
+from haltnav_agent.protocols import Backend, LocalPolicy, Monitor
+from haltnav_agent.types import (
     Action,
+    Halt,
     Observation,
     Pose,
     Snippet,
@@ -35,8 +37,6 @@ from haltnav_agent.executor.types import (
     SnippetStatus,
     StepEvent,
 )
-from haltnav_agent.protocols import Backend, LocalPolicy, Monitor
-from haltnav_agent.rvh.types import Halt
 
 __all__ = ["Executor", "arrived_at"]
 

@@ -14,12 +14,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
-from haltnav_agent.executor.types import Snippet, Target
 from haltnav_agent.osmag.classify import is_corridor
 from haltnav_agent.osmag.model import Area, OsmAGMap, Passage, Point
 from haltnav_agent.planning.costs import passage_level_in
 from haltnav_agent.planning.place import Place
 from haltnav_agent.planning.route import Route
+from haltnav_agent.types import Snippet, Target
 
 __all__ = [
     "Phrase",

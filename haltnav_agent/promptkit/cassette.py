@@ -6,7 +6,7 @@ unified diff as soon as a request differs from the recording: a changed prompt t
 schema, tool result or loop. Given ``live=`` a real backend, it sends the requests to that model
 instead and fails when the tool calls it produces differ from the recorded ones (a changed model).
 
-A cassette is a JSON file; messages use :data:`~haltnav_agent.agent.messages.message_adapter`.
+A cassette is a JSON file; messages use :data:`~haltnav_agent.messages.message_adapter`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,8 @@ from typing import Any
 
 from pydantic import TypeAdapter
 
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import UserError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMResponse,
     LLMSettings,
@@ -27,7 +28,6 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     message_adapter,
 )
-from haltnav_agent.errors import UserError
 from haltnav_agent.promptkit.snapshots import describe_diff
 from haltnav_agent.protocols import LLMBackend
 

@@ -24,10 +24,10 @@ from haltnav_agent.agent.placement import free_point, start_pose
 from haltnav_agent.agent.prompts import PromptSet, phrase_snippet
 from haltnav_agent.agent.tools import make_toolbox
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Observation
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.text import area_kind, neighbourhood, render_subgraph
 from haltnav_agent.planning.belief import BeliefState
+from haltnav_agent.types import Observation
 
 __all__ = ["PROMPT_FILES", "PromptState", "default_states", "render_map_prompts", "render_prompts"]
 

@@ -15,7 +15,7 @@ from haltnav_agent.rvh.monitor import (
     make_monitor,
 )
 from haltnav_agent.rvh.scorers import SCORERS, make_scorer, make_scorers
-from haltnav_agent.rvh.types import Continue, Decision, Halt, HaltKind, TraversabilityScore
+from haltnav_agent.types import Continue, Decision, Halt, HaltKind, TraversabilityScore
 
 __all__ = [
     "MONITOR_KINDS",

@@ -20,8 +20,8 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Pose, Snippet, Target
 from haltnav_agent.protocols import Scorer
+from haltnav_agent.types import Pose, Snippet, Target
 
 __all__ = [
     "FrameLabel",

@@ -30,9 +30,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.osmag.model import OsmAGMap, Passage
 from haltnav_agent.rvh.evaluation import FrameLabel, LabelledFrame, save_frame
+from haltnav_agent.types import Pose
 
 __all__ = ["Approach", "FrameSetSpec", "approaches", "generate_frames", "write_frame_set"]
 

@@ -3,7 +3,7 @@
 The camera is a level pinhole camera at ``camera_height_m`` looking along the robot's heading,
 with square pixels: ``fx = fy = (W / 2) / tan(HFOV / 2)`` and the principal point at the image
 centre. The robot frame has ``forward`` along the heading and ``left`` 90 degrees
-counter-clockwise of it, matching :class:`~haltnav_agent.executor.types.Pose` (yaw 0 = east,
+counter-clockwise of it, matching :class:`~haltnav_agent.types.Pose` (yaw 0 = east,
 counter-clockwise).
 """
 
@@ -17,7 +17,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from haltnav_agent.executor.types import Pose, Snippet
+from haltnav_agent.types import Pose, Snippet
 
 __all__ = [
     "CameraModel",

@@ -35,9 +35,8 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import BackendError, UserError
-from haltnav_agent.executor.types import Pose, Snippet
 from haltnav_agent.rvh.prompting import DEFAULT_PROMPT, load_prompt, render_question
-from haltnav_agent.rvh.types import TraversabilityScore
+from haltnav_agent.types import Pose, Snippet, TraversabilityScore
 
 __all__ = ["OpenAIVisionScorer", "encode_png_data_url", "parse_verdict"]
 

@@ -4,7 +4,7 @@
 term is bottom-up (the robot keeps bumping: the snippet ends); the visual term is top-down (the
 way to the snippet's target passage looks blocked: the agent also invalidates the passage and
 replans). The executor calls :meth:`HaltingMonitor.check` after every step and stops on a
-:class:`~haltnav_agent.rvh.types.Halt`.
+:class:`~haltnav_agent.types.Halt`.
 
 The visual term is only evaluated while the target passage is *ahead and in range* (midpoint
 within ``max_score_distance_m`` and inside the field of view), so clutter far away or behind the
@@ -22,11 +22,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Observation, Snippet
 from haltnav_agent.protocols import Monitor, Scorer
 from haltnav_agent.rvh.depth_scorer import DepthGeometryScorer
 from haltnav_agent.rvh.geometry import passage_view
-from haltnav_agent.rvh.types import Continue, Decision, Halt, TraversabilityScore
+from haltnav_agent.types import Continue, Decision, Halt, Observation, Snippet, TraversabilityScore
 
 __all__ = [
     "MONITOR_KINDS",

@@ -40,9 +40,8 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Pose, Snippet
 from haltnav_agent.rvh.geometry import CameraModel, PassageView, passage_view
-from haltnav_agent.rvh.types import TraversabilityScore
+from haltnav_agent.types import Pose, Snippet, TraversabilityScore
 
 __all__ = ["Detection", "PeopleClutterScorer", "hog_people_detector"]
 

@@ -7,9 +7,9 @@ import string
 from pathlib import Path
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Pose, Snippet
 from haltnav_agent.resources import prompt_path
 from haltnav_agent.rvh.geometry import passage_view
+from haltnav_agent.types import Pose, Snippet
 
 __all__ = ["DEFAULT_PROMPT", "load_prompt", "render_question"]
 

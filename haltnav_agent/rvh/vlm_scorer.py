@@ -19,9 +19,8 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import DependencyMissing, UserError
-from haltnav_agent.executor.types import Pose, Snippet
 from haltnav_agent.rvh.prompting import DEFAULT_PROMPT, load_prompt, render_question
-from haltnav_agent.rvh.types import TraversabilityScore
+from haltnav_agent.types import Pose, Snippet, TraversabilityScore
 
 __all__ = ["VLMScorer", "answer_token_ids"]
 

@@ -16,10 +16,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from haltnav_agent.errors import NoRoute, PlanningError, UserError
-from haltnav_agent.executor.types import Pose, Snippet
 from haltnav_agent.osmag.classify import is_corridor
 from haltnav_agent.osmag.model import Area, OsmAGMap, Passage
 from haltnav_agent.planning.route import Route
+from haltnav_agent.types import Pose, Snippet
 
 if TYPE_CHECKING:
     from haltnav_agent.planning.planner import Planner

@@ -18,7 +18,7 @@ import numpy.typing as npt
 from haltnav_agent.errors import BackendError, DependencyMissing, UserError
 from haltnav_agent.synth.perturb import DEFAULT_CAMERA, CameraModel, check_rgbd, plan_placement
 from haltnav_agent.synth.sprites import SPRITE_KINDS, SPRITE_SIZE_M
-from haltnav_agent.synth.types import PerturbResult
+from haltnav_agent.types import PerturbResult
 
 __all__ = ["PROMPTS", "DiffusionInpainter", "check_model_dir"]
 

@@ -90,7 +90,7 @@ def evaluate_scorer(
         pose = r.pose()
         snippet = r.snippet()
         if pose is None:
-            from haltnav_agent.executor.types import Pose
+            from haltnav_agent.types import Pose
 
             pose = Pose(0.0, 0.0)
         t0 = time.perf_counter()

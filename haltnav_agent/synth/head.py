@@ -21,9 +21,8 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import DependencyMissing, UserError
-from haltnav_agent.executor.types import Pose, Snippet
-from haltnav_agent.rvh.types import TraversabilityScore
 from haltnav_agent.synth.types import passage_geometry
+from haltnav_agent.types import Pose, Snippet, TraversabilityScore
 
 if TYPE_CHECKING:
     from haltnav_agent.synth.head_net import HaltingHeadNet, HeadConfig

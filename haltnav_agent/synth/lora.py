@@ -22,10 +22,9 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import BackendError, DependencyMissing, UserError
-from haltnav_agent.executor.types import Pose, Snippet
-from haltnav_agent.rvh.types import TraversabilityScore
 from haltnav_agent.synth.dataset import build_prompt
 from haltnav_agent.synth.types import ANSWERS, PlanContext, passage_geometry
+from haltnav_agent.types import Pose, Snippet, TraversabilityScore
 
 __all__ = [
     "DEFAULT_TARGET_MODULES",

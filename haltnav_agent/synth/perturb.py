@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.synth.sprites import SPRITE_KINDS, SPRITE_SIZE_M, draw_sprite
-from haltnav_agent.synth.types import PerturbResult
+from haltnav_agent.types import PerturbResult
 
 __all__ = [
     "DEFAULT_CAMERA",

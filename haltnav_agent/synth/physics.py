@@ -30,9 +30,9 @@ from haltnav_agent.errors import UserError
 from haltnav_agent.executor.sim.geodesic import GeodesicGrid
 from haltnav_agent.executor.sim.obstacles import BoxSpec, ObstacleSpec, PeopleSpec, WetFloorSignSpec
 from haltnav_agent.executor.sim.simulator import Simulator
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.synth.bottlenecks import Approach, approach_poses, find_approaches, inward_normal
 from haltnav_agent.synth.types import Label, LabelledFrame, PlanContext, passage_geometry
+from haltnav_agent.types import Pose
 
 __all__ = ["OBSTACLE_KINDS", "PhysicsConfig", "PhysicsSummary", "run_physics"]
 

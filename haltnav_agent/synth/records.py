@@ -12,9 +12,9 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Pose, Snippet
 from haltnav_agent.synth.imageio import read_depth, read_rgb
 from haltnav_agent.synth.types import PlanContext
+from haltnav_agent.types import Pose, Snippet
 
 __all__ = ["DatasetRecord", "load_split"]
 

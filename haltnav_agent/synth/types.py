@@ -1,4 +1,8 @@
-"""Value types of the synthesis pipeline: labelled frames, plan context and perturbation results."""
+"""Value types of the synthesis pipeline: labelled frames and plan context.
+
+:class:`~haltnav_agent.types.PerturbResult` (the Inpainter protocol's result) lives on the ground
+floor and is re-exported here.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +13,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from haltnav_agent.executor.types import Pose, Snippet, Target
+from haltnav_agent.types import PerturbResult, Pose, Snippet, Target
 
 __all__ = [
     "ANSWERS",
@@ -120,29 +124,3 @@ class LabelledFrame:
     def passage_distance_bearing(self) -> tuple[float | None, float | None]:
         """Distance and bearing of the target passage from the camera, when known."""
         return passage_geometry(self.pose, self.context.passage_segment)
-
-
-@dataclass(frozen=True, eq=False)
-class PerturbResult:
-    """An image edited into an obstructed one.
-
-    Attributes:
-        rgb: The edited ``uint8`` image.
-        depth: The depth with the obstacle written in, or None (no input depth, or a backend
-            that cannot know the obstacle's geometry).
-        mask: ``bool`` ``(H, W)``: the pixels the obstacle covers.
-        kind: The obstacle kind drawn (``box``, ``cleaning_cart``, ``wet_floor_sign``, ``people``).
-        status: ``edited``, or ``unchanged`` when nothing could be placed (see ``message``).
-        distance_m: Estimated distance of the obstacle's floor contact from the camera.
-        depth_source: How ``distance_m`` was found: ``depth`` or ``horizon`` (pinhole estimate).
-        message: A short account.
-    """
-
-    rgb: npt.NDArray[np.uint8]
-    depth: npt.NDArray[np.float32] | None
-    mask: npt.NDArray[np.bool_]
-    kind: str
-    status: Literal["edited", "unchanged"] = "edited"
-    distance_m: float | None = None
-    depth_source: Literal["depth", "horizon", "none"] = "none"
-    message: str = ""

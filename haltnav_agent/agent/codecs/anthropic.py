@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from haltnav_agent.agent.codecs.common import parse_tool_call, wire_parameters
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import LLMError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMResponse,
     Message,
@@ -19,7 +20,6 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     Usage,
 )
-from haltnav_agent.errors import LLMError
 
 __all__ = [
     "AnthropicConversation",

@@ -7,7 +7,7 @@ import json
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from haltnav_agent.agent.messages import (
+from haltnav_agent.messages import (
     AssistantMessage,
     Message,
     ToolCall,

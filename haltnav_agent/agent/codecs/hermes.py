@@ -15,7 +15,7 @@ from typing import Any
 
 from haltnav_agent.agent.codecs.common import parse_tool_call, result_text
 from haltnav_agent.agent.codecs.openai import tools_to_openai
-from haltnav_agent.agent.messages import (
+from haltnav_agent.messages import (
     AssistantMessage,
     Message,
     SystemMessage,

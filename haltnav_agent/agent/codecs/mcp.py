@@ -10,8 +10,8 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from haltnav_agent.agent.codecs.common import parse_tool_call, wire_parameters
-from haltnav_agent.agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.errors import UserError
+from haltnav_agent.messages import ToolCall, ToolResultMessage, ToolSpec
 
 __all__ = [
     "tool_call_from_mcp",

@@ -16,7 +16,8 @@ from haltnav_agent.agent.codecs.common import (
     result_text,
     wire_parameters,
 )
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import LLMError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMResponse,
     Message,
@@ -24,7 +25,6 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     Usage,
 )
-from haltnav_agent.errors import LLMError
 
 __all__ = [
     "assistant_from_openai",

@@ -25,8 +25,8 @@ from haltnav_agent.agent.llm.json_numbers import (
     number_feasible,
 )
 from haltnav_agent.agent.llm.vocab import BoolMask, TokenTrie, VocabIndex
-from haltnav_agent.agent.messages import ToolSpec
 from haltnav_agent.errors import LLMError
+from haltnav_agent.messages import ToolSpec
 
 __all__ = ["CALL_PREFIX", "CALL_SUFFIX", "ConstrainedCall", "SchemaDecoder", "TokenLM"]
 

@@ -20,7 +20,7 @@ from typing import Any, cast
 from haltnav_agent.agent.codecs.openai import message_to_openai
 from haltnav_agent.agent.llm.scripted import Reply, to_assistant
 from haltnav_agent.agent.llm.tokens import estimate_tokens
-from haltnav_agent.agent.messages import LLMResponse
+from haltnav_agent.messages import LLMResponse
 
 __all__ = ["FakeOpenAIServer", "RecordedRequest"]
 

@@ -30,8 +30,8 @@ from haltnav_agent.agent.codecs.openai import (
     tools_to_openai,
 )
 from haltnav_agent.agent.llm.tokens import estimate_usage
-from haltnav_agent.agent.messages import LLMResponse, LLMSettings, Message, ToolSpec
 from haltnav_agent.errors import LLMError
+from haltnav_agent.messages import LLMResponse, LLMSettings, Message, ToolSpec
 
 __all__ = ["DEFAULT_BASE_URL", "OpenAIChatLLM"]
 

@@ -14,7 +14,7 @@ import re
 from collections.abc import Sequence
 from typing import Any
 
-from haltnav_agent.agent.messages import (
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMResponse,
     LLMSettings,

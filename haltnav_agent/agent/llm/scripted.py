@@ -12,7 +12,8 @@ from typing import Any, Literal, TypeAlias
 
 from haltnav_agent.agent.codecs.common import next_call_index, parse_tool_call
 from haltnav_agent.agent.llm.tokens import estimate_usage
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import LLMError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMResponse,
     LLMSettings,
@@ -20,7 +21,6 @@ from haltnav_agent.agent.messages import (
     ToolCall,
     ToolSpec,
 )
-from haltnav_agent.errors import LLMError
 
 __all__ = ["CallShorthand", "FunctionLLM", "LLMRequest", "Reply", "ScriptedLLM", "to_assistant"]
 

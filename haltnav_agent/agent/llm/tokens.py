@@ -10,7 +10,7 @@ import json
 from collections.abc import Sequence
 
 from haltnav_agent.agent.codecs.openai import message_to_openai, tools_to_openai
-from haltnav_agent.agent.messages import AssistantMessage, Message, ToolSpec, Usage
+from haltnav_agent.messages import AssistantMessage, Message, ToolSpec, Usage
 
 __all__ = ["CHARS_PER_TOKEN", "estimate_tokens", "estimate_usage"]
 

@@ -29,7 +29,8 @@ from haltnav_agent.agent.codecs.hermes import messages_to_template, parse_tool_c
 from haltnav_agent.agent.codecs.openai import tools_to_openai
 from haltnav_agent.agent.llm.constrained import SchemaDecoder
 from haltnav_agent.agent.llm.vocab import VocabIndex
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import DependencyMissing, LLMError, UserError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMResponse,
     LLMSettings,
@@ -38,7 +39,6 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     Usage,
 )
-from haltnav_agent.errors import DependencyMissing, LLMError, UserError
 from haltnav_agent.resources import prompt_path
 
 __all__ = ["LoadReport", "SMOLLM2_DIST", "TransformersLLM", "models_cache_dir"]

@@ -28,7 +28,7 @@ import numpy as np
 
 from haltnav_agent.executor.policies.localmap import DepthCamera, LocalMap, obstacle_points
 from haltnav_agent.executor.policies.noise import NoiseModel, perturb
-from haltnav_agent.executor.types import Action, ActionSpace, Observation, Pose, Snippet
+from haltnav_agent.types import Action, ActionSpace, Observation, Pose, Snippet
 
 __all__ = ["BuiltinPolicy", "NoiseModel"]
 

@@ -17,7 +17,7 @@ from urllib.parse import urlsplit
 
 from haltnav_agent.errors import BackendError, UserError
 from haltnav_agent.executor.policies.wire import parse_actions, request_body
-from haltnav_agent.executor.types import Observation, Snippet
+from haltnav_agent.types import Observation, Snippet
 
 __all__ = ["HttpPolicy"]
 

@@ -30,8 +30,8 @@ from haltnav_agent.executor.policies.wire import (
     decode_rgb,
     to_world,
 )
-from haltnav_agent.executor.types import Action, ActionSpace, Observation, Pose, Snippet, Target
 from haltnav_agent.protocols import LocalPolicy
+from haltnav_agent.types import Action, ActionSpace, Observation, Pose, Snippet, Target
 
 __all__ = ["PolicyServer"]
 

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from haltnav_agent.executor.types import Pose
+from haltnav_agent.types import Pose
 
 __all__ = ["DepthCamera", "LocalMap", "obstacle_points"]
 

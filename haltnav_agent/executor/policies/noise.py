@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Action
+from haltnav_agent.types import Action
 
 __all__ = ["NoiseModel", "perturb"]
 

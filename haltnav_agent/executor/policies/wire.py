@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import BackendError, UserError
-from haltnav_agent.executor.types import Observation, Pose, Snippet
+from haltnav_agent.types import Observation, Pose, Snippet
 
 __all__ = [
     "DEPTH_SCALE",

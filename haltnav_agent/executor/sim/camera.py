@@ -6,7 +6,7 @@ principal point at the image centre (``cx = (W-1)/2``, as in
 :class:`haltnav_agent.rvh.geometry.CameraModel`). Row 0 is the top of the image and column 0 its
 left. Depth is the z-buffer distance along the optical axis (not the ray length), float32
 metres; where nothing is within ``max_depth`` it is 0 (``beyond="zero"``, the
-:class:`~haltnav_agent.executor.types.Observation` convention) or ``max_depth``
+:class:`~haltnav_agent.types.Observation` convention) or ``max_depth``
 (``beyond="clip"``, habitat's clipping).
 """
 
@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Pose
+from haltnav_agent.types import Pose
 
 __all__ = ["Camera", "Frame", "Renderer"]
 

@@ -25,7 +25,7 @@ import numpy.typing as npt
 
 from haltnav_agent.executor.sim.raster import GridSpec
 from haltnav_agent.executor.sim.world import World
-from haltnav_agent.executor.types import Pose, Target
+from haltnav_agent.types import Pose, Target
 
 __all__ = ["DistanceField", "GeodesicGrid", "PointLike"]
 

@@ -24,7 +24,7 @@ from haltnav_agent.executor.sim.camera import Camera, Frame
 from haltnav_agent.executor.sim.obstacles import ObstacleShape
 from haltnav_agent.executor.sim.palette import CEILING_RGB, FLOOR_RGB
 from haltnav_agent.executor.sim.world import World
-from haltnav_agent.executor.types import Pose
+from haltnav_agent.types import Pose
 
 __all__ = ["PybulletRenderer"]
 

@@ -26,7 +26,7 @@ from haltnav_agent.executor.sim.palette import (
 )
 from haltnav_agent.executor.sim.raster import GridSpec
 from haltnav_agent.executor.sim.world import World
-from haltnav_agent.executor.types import Pose
+from haltnav_agent.types import Pose
 
 __all__ = ["Raycaster"]
 

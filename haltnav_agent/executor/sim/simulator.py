@@ -17,8 +17,8 @@ from haltnav_agent.executor.sim.camera import Camera, Frame, Renderer
 from haltnav_agent.executor.sim.geodesic import GeodesicGrid, PointLike
 from haltnav_agent.executor.sim.obstacles import ObstacleSpec
 from haltnav_agent.executor.sim.world import World
-from haltnav_agent.executor.types import Action, ActionSpace, Observation, Pose
 from haltnav_agent.osmag.model import OsmAGMap, level_sort_key
+from haltnav_agent.types import Action, ActionSpace, Observation, Pose
 
 __all__ = ["RENDERERS", "Simulator"]
 

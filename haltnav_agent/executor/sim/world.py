@@ -32,8 +32,8 @@ from haltnav_agent.executor.sim.obstacles import (
 )
 from haltnav_agent.executor.sim.palette import DOOR, MaterialTable
 from haltnav_agent.executor.sim.walls import LevelGeometry, build_levels, wall_areas
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.osmag.model import Area, OsmAGMap
+from haltnav_agent.types import Pose
 
 __all__ = ["LevelLink", "LevelPrims", "MoveResult", "World"]
 
