@@ -219,7 +219,7 @@ def instrument(
         DependencyMissing: ``opentelemetry-api`` is not installed.
     """
     trace = _trace()
-    from haltnav_agent import __version__
+    from haltnav_agent._version import __version__
 
     nav = target if isinstance(target, Navigator) else target.navigator
     provider = tracer_provider or trace.get_tracer_provider()

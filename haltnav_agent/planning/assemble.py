@@ -3,22 +3,47 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import Protocol
 
-from haltnav_agent.osmag.model import Point
+from haltnav_agent.osmag.model import OsmAGMap, Point
+from haltnav_agent.planning.attach import Attachment
+from haltnav_agent.planning.belief import BeliefState
 from haltnav_agent.planning.costs import PairPath, passage_level_in
+from haltnav_agent.planning.graph import PassageGraph
 from haltnav_agent.planning.place import Place
 from haltnav_agent.planning.route import Leg, Route, RoutePoint
 from haltnav_agent.planning.search import End, SearchResult
 
-if TYPE_CHECKING:
-    from haltnav_agent.planning.planner import Planner
+__all__ = ["PlannerView", "assemble_route", "describe_no_route"]
 
-__all__ = ["assemble_route", "describe_no_route"]
+
+class PlannerView(Protocol):
+    """What assembly reads from the planner; structural, so the planner's module may import this."""
+
+    @property
+    def map(self) -> OsmAGMap:
+        """The map."""
+        ...
+
+    @property
+    def graph(self) -> PassageGraph:
+        """The passage graph."""
+        ...
+
+    @property
+    def belief(self) -> BeliefState:
+        """The current belief."""
+        ...
+
+    def attachment(
+        self, area_id: str, point: tuple[float, float], level: str | None = None
+    ) -> Attachment:
+        """The attachment of a point to its area's passages."""
+        ...
 
 
 def _leg(
-    pl: Planner,
+    pl: PlannerView,
     area_index: int,
     entry: int | None,
     exit_: int | None,
@@ -51,7 +76,7 @@ def _leg(
 
 
 def assemble_route(
-    pl: Planner,
+    pl: PlannerView,
     sp: Place,
     gp: Place,
     starts: Sequence[End],
@@ -99,7 +124,9 @@ def assemble_route(
     )
 
 
-def describe_no_route(pl: Planner, sp: Place, gp: Place, res: SearchResult, open_ok: bool) -> str:
+def describe_no_route(
+    pl: PlannerView, sp: Place, gp: Place, res: SearchResult, open_ok: bool
+) -> str:
     """Say what cuts the start off from the goal.
 
     Args:

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from haltnav_agent.synth.dataset import DatasetSummary
+    from haltnav_agent.synth.types import DatasetSummary
 
 __all__ = ["render_card"]
 

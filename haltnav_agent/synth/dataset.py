@@ -32,7 +32,6 @@ import json
 import math
 from collections import Counter
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal
@@ -40,7 +39,7 @@ from typing import Any, Literal
 from haltnav_agent.errors import UserError
 from haltnav_agent.synth.card import render_card
 from haltnav_agent.synth.imageio import write_depth_png, write_rgb
-from haltnav_agent.synth.types import ANSWERS, LabelledFrame, PlanContext
+from haltnav_agent.synth.types import ANSWERS, DatasetSummary, LabelledFrame, PlanContext
 
 __all__ = [
     "SPLITS",
@@ -151,36 +150,6 @@ def assign_splits(
         out[scene] = split
         filled[split] += scene_sizes[scene]
     return out
-
-
-@dataclass(frozen=True)
-class DatasetSummary:
-    """What a finished dataset holds.
-
-    Attributes:
-        status: ``written``, or ``empty`` when no frame was added.
-        root: The dataset folder.
-        frames: Frames per split.
-        scenes: Scenes per split.
-        counts: ``(split, obstacle_kind, label) -> frames``.
-        placements: ``(placement, label) -> frames``.
-        sources: Frames per source.
-        maps: Frames per map (the scene prefix before ``:``).
-    """
-
-    status: Literal["written", "empty"]
-    root: Path
-    frames: Mapping[str, int]
-    scenes: Mapping[str, int]
-    counts: Mapping[tuple[str, str, str], int]
-    placements: Mapping[tuple[str, str], int] = field(default_factory=dict)
-    sources: Mapping[str, int] = field(default_factory=dict)
-    maps: Mapping[str, int] = field(default_factory=dict)
-
-    @property
-    def total(self) -> int:
-        """All frames."""
-        return sum(self.frames.values())
 
 
 class DatasetWriter:

@@ -1,4 +1,4 @@
-"""Value types of the synthesis pipeline: labelled frames and plan context.
+"""Value types of the synthesis pipeline: labelled frames, plan context and dataset summaries.
 
 :class:`~haltnav_agent.types.PerturbResult` (the Inpainter protocol's result) lives on the ground
 floor and is re-exported here.
@@ -7,7 +7,9 @@ floor and is re-exported here.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -17,6 +19,7 @@ from haltnav_agent.types import PerturbResult, Pose, Snippet, Target
 
 __all__ = [
     "ANSWERS",
+    "DatasetSummary",
     "FrameSource",
     "Label",
     "LabelledFrame",
@@ -124,3 +127,33 @@ class LabelledFrame:
     def passage_distance_bearing(self) -> tuple[float | None, float | None]:
         """Distance and bearing of the target passage from the camera, when known."""
         return passage_geometry(self.pose, self.context.passage_segment)
+
+
+@dataclass(frozen=True)
+class DatasetSummary:
+    """What a finished dataset holds.
+
+    Attributes:
+        status: ``written``, or ``empty`` when no frame was added.
+        root: The dataset folder.
+        frames: Frames per split.
+        scenes: Scenes per split.
+        counts: ``(split, obstacle_kind, label) -> frames``.
+        placements: ``(placement, label) -> frames``.
+        sources: Frames per source.
+        maps: Frames per map (the scene prefix before ``:``).
+    """
+
+    status: Literal["written", "empty"]
+    root: Path
+    frames: Mapping[str, int]
+    scenes: Mapping[str, int]
+    counts: Mapping[tuple[str, str, str], int]
+    placements: Mapping[tuple[str, str], int] = field(default_factory=dict)
+    sources: Mapping[str, int] = field(default_factory=dict)
+    maps: Mapping[str, int] = field(default_factory=dict)
+
+    @property
+    def total(self) -> int:
+        """All frames."""
+        return sum(self.frames.values())
