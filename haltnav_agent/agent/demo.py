@@ -14,6 +14,7 @@ from haltnav_agent.agent.episode import Episode
 from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.report import LiveReporter
 from haltnav_agent.errors import NoRoute, UserError
+from haltnav_agent.osmag.classify import is_door
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.resources import bundled_map
@@ -47,7 +48,7 @@ def choose_blocked_door(m: OsmAGMap, planner: object, start: str, goal_area: str
     """
     route = planner.route(start, goal_area)  # type: ignore[attr-defined]
     # Prefer real doors (not wide openings) near the goal: the robot drives a while first.
-    order = sorted(reversed(route.passages), key=lambda pid: m.passage(pid).width >= 1.6)
+    order = sorted(reversed(route.passages), key=lambda pid: not is_door(m.passage(pid)))
     for pid in order:
         planner.invalidate_passage(pid, "probe")  # type: ignore[attr-defined]
         try:

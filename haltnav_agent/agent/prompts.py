@@ -11,6 +11,7 @@ from pathlib import Path
 from string import Template
 
 from haltnav_agent.errors import UserError
+from haltnav_agent.osmag.classify import is_door
 from haltnav_agent.osmag.model import OsmAGMap, Passage
 from haltnav_agent.osmag.text import area_kind
 from haltnav_agent.resources import prompt_path
@@ -85,7 +86,7 @@ def phrase_snippet(
     kind = area_kind(m.areas[other])
     if kind in ("stairs", "elevator"):
         case = kind
-    elif passage.width >= 1.6:
+    elif not is_door(passage):
         case = "opening"
     else:
         case = "door"

@@ -17,6 +17,7 @@ from haltnav_agent.agent.placement import free_point
 from haltnav_agent.bench.instructions import instructions_for_route
 from haltnav_agent.bench.tasks import BenchTask, ObstacleSpec
 from haltnav_agent.errors import NoRoute
+from haltnav_agent.osmag.classify import is_door
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.osmag.text import area_kind
@@ -79,7 +80,7 @@ def _obstacle(
     check: Callable[[ObstacleSpec], bool] | None = None,
 ) -> ObstacleSpec | None:
     # Doors (not wide openings) on the route, nearest the goal first, whose closing leaves a way.
-    doors = [p for p in passages if m.passage(p).width < 1.6]
+    doors = [p for p in passages if is_door(m.passage(p))]
     rng.shuffle(doors)
     for pid in doors:
         planner.invalidate_passage(pid, "probe")  # type: ignore[attr-defined]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from haltnav_agent.osmag.classify import is_door
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.text import area_kind
 
@@ -59,7 +60,7 @@ def instructions_for_route(
         mid = m.passage(pid).midpoint
         h = math.atan2(mid[1] - prev[1], mid[0] - prev[0])
         into = _name(m, areas[i + 1])
-        door = "door" if m.passage(pid).width < 1.6 else "opening"
+        door = "door" if is_door(m.passage(pid)) else "opening"
         if heading is None:
             steps.append(f"Leave the {_name(m, areas[i])} through the {door} into the {into}")
         else:

@@ -11,9 +11,20 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from haltnav_agent.osmag.model import AREA_TYPES, Area, AreaType
+from haltnav_agent.osmag.model import AREA_TYPES, Area, AreaType, Passage
 
-__all__ = ["AREA_TYPE_KEYS", "ClassifyRules", "classify_area", "is_corridor"]
+__all__ = [
+    "AREA_TYPE_KEYS",
+    "DOOR_MAX_WIDTH_M",
+    "ClassifyRules",
+    "classify_area",
+    "is_corridor",
+    "is_door",
+]
+
+# Real door frames are 0.8-1.2 m (double doors about 1.5 m); anything wider is an archway or a
+# corridor join, which instructions call an opening and which never carries a closable leaf.
+DOOR_MAX_WIDTH_M = 1.6
 
 # The draft standard spells it ``osmAG:areatype``; every real file uses ``osmAG:areaType``.
 AREA_TYPE_KEYS = ("osmAG:areaType", "osmAG:areatype")
@@ -86,3 +97,8 @@ def is_corridor(area: Area, rules: ClassifyRules = DEFAULT_RULES) -> bool:
     if area.tags.get("indoor") == "corridor" or area.tags.get("osmAG:areaType") == "corridor":
         return True
     return bool(area.name and rules.corridor_name.search(area.name))
+
+
+def is_door(passage: Passage) -> bool:
+    """True for a door, False for a wide opening (:data:`DOOR_MAX_WIDTH_M` or wider)."""
+    return passage.width < DOOR_MAX_WIDTH_M
