@@ -17,7 +17,6 @@ from haltnav_agent.cli import cli
 from haltnav_agent.errors import UnknownPassage, UserError
 from haltnav_agent.executor.drive import (
     drive_route,
-    free_point_near,
     make_policy,
     route_start_pose,
     trajectory_crosses,
@@ -88,15 +87,6 @@ def test_start_pose_is_free_and_faces_the_first_door(apartment: tuple[OsmAGMap, 
     assert area.contains(pose.x, pose.y)
     mx, my = m.passage(route.passages[0]).midpoint
     assert abs(pose.yaw - math.atan2(my - pose.y, mx - pose.x)) < 1e-9
-
-
-def test_free_point_near_moves_off_walls() -> None:
-    from haltnav_agent.osmag.model import Area
-
-    square = Area("a", None, None, "room", ((0, 0), (4, 0), (4, 4), (0, 4)), ())
-    assert free_point_near(square, 2.0, 2.0) == (2.0, 2.0)
-    x, y = free_point_near(square, 0.1, 2.0)
-    assert x == pytest.approx(0.47, abs=0.03) and y == pytest.approx(2.0, abs=0.05)
 
 
 def test_trajectory_crosses() -> None:

@@ -16,12 +16,12 @@ from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.episode import Episode
 from haltnav_agent.agent.events import EpisodeFinished, Event, EventBus, StepTaken
 from haltnav_agent.agent.loop import LoopConfig, LoopResult, run_loop
-from haltnav_agent.agent.placement import start_pose
 from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.toolkit import ToolBox
 from haltnav_agent.agent.tools import make_toolbox, set_goal
 from haltnav_agent.errors import ExecutorError, ToolRetry
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.osmag.placement import start_pose
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
 from haltnav_agent.types import Observation, Pose
 

@@ -1,15 +1,16 @@
-"""Where snippets end and where robots start: points chosen on the map's geometry."""
+"""Where snippets end: points chosen on the map's geometry.
+
+``free_point`` and ``start_pose`` live in :mod:`haltnav_agent.osmag.placement` and are
+re-exported here.
+"""
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING
 
-from shapely.geometry import Point as ShapelyPoint
-from shapely.geometry import Polygon
-
-from haltnav_agent.osmag.model import Area, OsmAGMap, Passage
-from haltnav_agent.types import Pose, Snippet, Target
+from haltnav_agent.osmag.model import OsmAGMap, Passage
+from haltnav_agent.osmag.placement import free_point, start_pose
+from haltnav_agent.types import Snippet, Target
 
 if TYPE_CHECKING:
     from haltnav_agent.planning.planner import Planner
@@ -21,38 +22,6 @@ __all__ = [
     "snippet_to_point",
     "start_pose",
 ]
-
-
-def free_point(area: Area, clearance: float = 0.45) -> tuple[float, float]:
-    """A point inside ``area`` at least ``clearance`` from its walls where possible.
-
-    The point nearest the centroid among those with the clearance; the polygon's representative
-    point when the area is too narrow for it.
-    """
-    poly = Polygon(area.polygon)
-    if not poly.is_valid:
-        poly = poly.buffer(0)
-    for c in (clearance, clearance / 2, 0.0):
-        inner = poly.buffer(-c) if c > 0 else poly
-        if inner.is_empty:
-            continue
-        cx, cy = area.centroid
-        cpt = ShapelyPoint(cx, cy)
-        if inner.contains(cpt):
-            return (cx, cy)
-        # The boundary point of the shrunk polygon nearest the centroid, nudged inwards.
-        nearest = (
-            inner.exterior.interpolate(inner.exterior.project(cpt))
-            if hasattr(inner, "exterior")
-            else inner.representative_point()
-        )
-        rp = inner.representative_point()
-        x = nearest.x + 0.05 * (rp.x - nearest.x)
-        y = nearest.y + 0.05 * (rp.y - nearest.y)
-        if inner.contains(ShapelyPoint(x, y)):
-            return (x, y)
-        return (rp.x, rp.y)
-    return area.centroid
 
 
 def goal_point(
@@ -114,11 +83,3 @@ def snippet_to_point(
         max_steps=max_steps,
         index=index,
     )
-
-
-def start_pose(m: OsmAGMap, area_id: str, face: tuple[float, float] | None = None) -> Pose:
-    """A start pose in an area's free point, facing ``face`` (or east)."""
-    area = m.areas[area_id]
-    x, y = free_point(area)
-    yaw = math.atan2(face[1] - y, face[0] - x) if face else 0.0
-    return Pose(x, y, area.level, yaw)

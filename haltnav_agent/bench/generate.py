@@ -13,13 +13,13 @@ from pathlib import Path
 from typing import Any
 
 from haltnav_agent.agent.goals import resolve_goal
-from haltnav_agent.agent.placement import free_point
 from haltnav_agent.bench.instructions import instructions_for_route
 from haltnav_agent.bench.tasks import BenchTask, ObstacleSpec
 from haltnav_agent.errors import NoRoute
 from haltnav_agent.osmag.classify import is_door
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
+from haltnav_agent.osmag.placement import free_point
 from haltnav_agent.osmag.text import area_kind
 from haltnav_agent.resources import bundled_map, bundled_maps
 

@@ -15,7 +15,8 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.executor.executor import Executor
-from haltnav_agent.osmag.model import Area, OsmAGMap
+from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.osmag.placement import clear_point as free_point_near
 from haltnav_agent.protocols import Backend, LocalPolicy
 from haltnav_agent.types import Pose, SnippetResult, StepEvent
 
@@ -139,34 +140,6 @@ def make_policy(spec: str | LocalPolicy | None, *, seed: int | None = 0) -> Loca
             return HttpPolicy(spec)
         raise UserError(f"unknown policy {spec!r}: use 'builtin' or the http:// URL of a server")
     return spec
-
-
-def free_point_near(area: Area, x: float, y: float, clearance: float = 0.45) -> tuple[float, float]:
-    """``(x, y)`` if it is ``clearance`` inside ``area``'s walls, else the nearest point that is.
-
-    Narrow areas get the largest clearance they allow (halving it down to none).
-    """
-    from shapely.geometry import Point as ShapelyPoint
-    from shapely.geometry import Polygon
-
-    poly = Polygon(area.polygon)
-    if not poly.is_valid:
-        poly = poly.buffer(0)
-    here = ShapelyPoint(x, y)
-    c = clearance
-    while c > 0.01:
-        inner = poly.buffer(-c)
-        if not inner.is_empty:
-            if inner.contains(here):
-                return (x, y)
-            # Nearest point of the shrunk area, pulled a hair inside it.
-            near = inner.boundary.interpolate(inner.boundary.project(here))
-            inside = inner.buffer(-0.02)
-            if not inside.is_empty:
-                near = inside.boundary.interpolate(inside.boundary.project(here))
-            return (near.x, near.y)
-        c /= 2.0
-    return (x, y)
 
 
 def route_start_pose(m: OsmAGMap, route: Route) -> Pose:
