@@ -8,7 +8,6 @@ from pydantic import Field
 from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.gating import guide_turn
-from haltnav_agent.agent.messages import ToolResultMessage
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolBox, ToolOutput
 from haltnav_agent.agent.tools import (
     NAV_TOOLS,
@@ -20,6 +19,7 @@ from haltnav_agent.agent.tools import (
     set_goal,
 )
 from haltnav_agent.agent.tools.ids import PassageId, allowed_values
+from haltnav_agent.messages import ToolResultMessage
 from haltnav_agent.testing import ScriptedLLM
 
 

@@ -7,7 +7,6 @@ import pytest
 from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.events import SnippetDispatched
 from haltnav_agent.agent.factory import build_sim_session
-from haltnav_agent.agent.messages import ToolCall, ToolResultMessage, message_adapter
 from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.runner import resolve_start
 from haltnav_agent.agent.toolkit import IdOf
@@ -21,6 +20,7 @@ from haltnav_agent.agent.tools import (
     set_goal,
 )
 from haltnav_agent.agent.tools.ids import allowed_values
+from haltnav_agent.messages import ToolCall, ToolResultMessage, message_adapter
 from haltnav_agent.testing import ScriptedLLM
 
 BOX = make_toolbox()

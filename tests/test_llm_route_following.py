@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.llm.route_following import RouteFollowingLLM
-from haltnav_agent.agent.messages import (
+from haltnav_agent.agent.tools import NAV_TOOLS, DispatchOutput
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMSettings,
     SystemMessage,
     ToolResultMessage,
     message_adapter,
 )
-from haltnav_agent.agent.tools import NAV_TOOLS, DispatchOutput
 
 
 def test_decisions_are_the_same_on_a_transcript_rebuilt_from_json() -> None:

@@ -16,16 +16,16 @@ from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.episode import Episode
 from haltnav_agent.agent.events import EpisodeFinished, Event, EventBus, StepTaken
 from haltnav_agent.agent.loop import LoopConfig, LoopResult, run_loop
-from haltnav_agent.agent.placement import start_pose
 from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.toolkit import ToolBox
 from haltnav_agent.agent.tools import make_toolbox
 from haltnav_agent.agent.tools.goal import goal_from
 from haltnav_agent.errors import ExecutorError, ToolRetry
-from haltnav_agent.executor.types import Observation, Pose
 from haltnav_agent.grounding import Grounding, Place, ground
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.osmag.placement import start_pose
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
+from haltnav_agent.types import Observation, Pose
 
 if TYPE_CHECKING:
     from haltnav_agent.planning.planner import Planner

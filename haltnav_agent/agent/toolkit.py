@@ -21,8 +21,8 @@ from typing import Annotated, Any, Generic, TypeVar, Union, get_args, get_origin
 
 from pydantic import BaseModel, ConfigDict, ValidationError
 
-from haltnav_agent.agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.errors import HaltnavError, ToolRetry
+from haltnav_agent.messages import ToolCall, ToolResultMessage, ToolSpec
 
 __all__ = [
     "IdOf",

@@ -1,18 +1,25 @@
-"""Value types of the synthesis pipeline: labelled frames, plan context and perturbation results."""
+"""Value types of the synthesis pipeline: labelled frames, plan context and dataset summaries.
+
+:class:`~haltnav_agent.types.PerturbResult` (the Inpainter protocol's result) lives on the ground
+floor and is re-exported here.
+"""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 
-from haltnav_agent.executor.types import Pose, Snippet, Target
+from haltnav_agent.types import PerturbResult, Pose, Snippet, Target
 
 __all__ = [
     "ANSWERS",
+    "DatasetSummary",
     "FrameSource",
     "Label",
     "LabelledFrame",
@@ -122,27 +129,31 @@ class LabelledFrame:
         return passage_geometry(self.pose, self.context.passage_segment)
 
 
-@dataclass(frozen=True, eq=False)
-class PerturbResult:
-    """An image edited into an obstructed one.
+@dataclass(frozen=True)
+class DatasetSummary:
+    """What a finished dataset holds.
 
     Attributes:
-        rgb: The edited ``uint8`` image.
-        depth: The depth with the obstacle written in, or None (no input depth, or a backend
-            that cannot know the obstacle's geometry).
-        mask: ``bool`` ``(H, W)``: the pixels the obstacle covers.
-        kind: The obstacle kind drawn (``box``, ``cleaning_cart``, ``wet_floor_sign``, ``people``).
-        status: ``edited``, or ``unchanged`` when nothing could be placed (see ``message``).
-        distance_m: Estimated distance of the obstacle's floor contact from the camera.
-        depth_source: How ``distance_m`` was found: ``depth`` or ``horizon`` (pinhole estimate).
-        message: A short account.
+        status: ``written``, or ``empty`` when no frame was added.
+        root: The dataset folder.
+        frames: Frames per split.
+        scenes: Scenes per split.
+        counts: ``(split, obstacle_kind, label) -> frames``.
+        placements: ``(placement, label) -> frames``.
+        sources: Frames per source.
+        maps: Frames per map (the scene prefix before ``:``).
     """
 
-    rgb: npt.NDArray[np.uint8]
-    depth: npt.NDArray[np.float32] | None
-    mask: npt.NDArray[np.bool_]
-    kind: str
-    status: Literal["edited", "unchanged"] = "edited"
-    distance_m: float | None = None
-    depth_source: Literal["depth", "horizon", "none"] = "none"
-    message: str = ""
+    status: Literal["written", "empty"]
+    root: Path
+    frames: Mapping[str, int]
+    scenes: Mapping[str, int]
+    counts: Mapping[tuple[str, str, str], int]
+    placements: Mapping[tuple[str, str], int] = field(default_factory=dict)
+    sources: Mapping[str, int] = field(default_factory=dict)
+    maps: Mapping[str, int] = field(default_factory=dict)
+
+    @property
+    def total(self) -> int:
+        """All frames."""
+        return sum(self.frames.values())

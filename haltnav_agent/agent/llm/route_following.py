@@ -14,7 +14,15 @@ import re
 from collections.abc import Sequence
 from typing import Any
 
-from haltnav_agent.agent.messages import (
+from haltnav_agent.agent.tools import (
+    BeliefOutput,
+    DispatchOutput,
+    HaltRule,
+    RouteOutput,
+    SubgraphOutput,
+    make_toolbox,
+)
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMResponse,
     LLMSettings,
@@ -24,14 +32,6 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     Usage,
     UserMessage,
-)
-from haltnav_agent.agent.tools import (
-    BeliefOutput,
-    DispatchOutput,
-    HaltRule,
-    RouteOutput,
-    SubgraphOutput,
-    make_toolbox,
 )
 from haltnav_agent.osmag.model import OsmAGMap
 

@@ -85,9 +85,7 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
             if res.place is None:
                 raise ToolRetry(f"goal {goal_text!r}: {res.message}")
             target, to_area = place_point(ctx, res.place), res.place.area_id
-        snippet = snippet_to_point(
-            ctx.map, target, area, args.instruction, index, budget, to_area=to_area
-        )
+        snippet = snippet_to_point(target, area, args.instruction, index, budget, to_area=to_area)
 
     ctx.events.emit(
         SnippetDispatched(

@@ -9,13 +9,41 @@ follows it; all of them read it from :data:`HALT_RULE`.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal, Protocol
 
-if TYPE_CHECKING:
-    from haltnav_agent.agent.tools.results import DispatchOutput
+__all__ = ["HALT_RULE", "HaltAnswer", "HaltReport", "HaltRule"]
 
-__all__ = ["HALT_RULE", "HaltAnswer", "HaltRule"]
+
+class HaltReport(Protocol):
+    """What the rule reads of a halted snippet (``DispatchOutput`` has it)."""
+
+    @property
+    def halted_at(self) -> str | None:
+        """The passage a halt concerns, if the snippet halted before one."""
+        ...
+
+    @property
+    def halt_kind(self) -> str | None:
+        """``visual``, ``collision``... (None when it did not halt)."""
+        ...
+
+    @property
+    def reason(self) -> str:
+        """The monitor's reason."""
+        ...
+
+    @property
+    def area(self) -> str | None:
+        """The area the robot stands in now."""
+        ...
+
+    @property
+    def evidence(self) -> Mapping[str, float | str | bool | None]:
+        """The monitor's scalar evidence (distances in metres)."""
+        ...
+
 
 _TIMES = {1: "once", 2: "twice"}
 
@@ -71,7 +99,7 @@ class HaltRule:
             ),
         }
 
-    def rank(self, tool: str, out: DispatchOutput) -> int | None:
+    def rank(self, tool: str, out: HaltReport) -> int | None:
         """Where ``tool`` stands among the answers offered after ``out`` (``None``: not one)."""
         if out.halted_at is None or tool not in self.answers:
             return None
@@ -79,7 +107,7 @@ class HaltRule:
 
     def answer(
         self,
-        out: DispatchOutput,
+        out: HaltReport,
         passage: str | None,
         *,
         tries: int,
