@@ -86,7 +86,7 @@ class Grounding:
     Attributes:
         status: ``resolved`` (``place`` is set), ``ambiguous`` (the best candidates tie) or
             ``unknown`` (nothing matches, or the query cannot name a place).
-        query: The query as given.
+        query: The query as given, without surrounding blanks.
         place: The grounded place, when resolved.
         candidates: Every candidate, best first (ties keep map order).
         message: A sentence for people and LLMs.
