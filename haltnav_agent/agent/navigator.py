@@ -150,13 +150,12 @@ class Navigator:
             goal_from(ctx, grounding)
         except ToolRetry as exc:
             return self.close_context(ctx, start_pose_, words, "unresolved_goal", exc.message)
-        goal = words
-        loop = run_loop(self.llm, ctx, self.toolbox, self.prompts, goal, self.config.loop)
+        loop = run_loop(self.llm, ctx, self.toolbox, self.prompts, words, self.config.loop)
         status = loop.status
         if status == "failed" and ctx.no_route_message:
             # finish(success=false) right after the planner said no route is left.
             status = "no_route"
-        return self.close_context(ctx, start_pose_, goal, status, loop.message, loop)
+        return self.close_context(ctx, start_pose_, words, status, loop.message, loop)
 
     def open_context(
         self,

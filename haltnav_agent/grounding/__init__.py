@@ -4,7 +4,7 @@ One grounder serves every entry point; it needs the map only, so it sits just ab
 :mod:`haltnav_agent.osmag` and below the planner, which routes from and to its :class:`Place`.
 """
 
-from haltnav_agent.grounding.ground import (
+from haltnav_agent.grounding.grounder import (
     Candidate,
     Evidence,
     Grounding,
