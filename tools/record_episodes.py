@@ -28,31 +28,18 @@ from haltnav_agent.agent.llm.route_following import RouteFollowingLLM
 from haltnav_agent.agent.loop import LoopConfig
 from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.errors import UserError
+from haltnav_agent.messages import (
+    AssistantMessage,
+    LLMResponse,
+    LLMSettings,
+    Message,
+    ToolCall,
+    ToolSpec,
+    UserMessage,
+    message_adapter,
+)
 from haltnav_agent.protocols import LLMBackend
 from haltnav_agent.resources import bundled_maps
-
-try:
-    from haltnav_agent.messages import (
-        AssistantMessage,
-        LLMResponse,
-        LLMSettings,
-        Message,
-        ToolCall,
-        ToolSpec,
-        UserMessage,
-        message_adapter,
-    )
-except ImportError:  # a checkout from before the message types moved to the ground floor
-    from haltnav_agent.agent.messages import (  # type: ignore[no-redef]
-        AssistantMessage,
-        LLMResponse,
-        LLMSettings,
-        Message,
-        ToolCall,
-        ToolSpec,
-        UserMessage,
-        message_adapter,
-    )
 
 
 class Recorder:
