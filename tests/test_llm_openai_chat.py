@@ -7,7 +7,11 @@ import time
 from collections.abc import Iterator
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
+from haltnav_agent.agent.episode import EPISODE_STATUSES, Episode
+from haltnav_agent.agent.factory import SimSession, build_sim_session
 from haltnav_agent.agent.llm.openai_chat import OpenAIChatLLM
 from haltnav_agent.agent.messages import (
     AssistantMessage,
@@ -19,7 +23,7 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     UserMessage,
 )
-from haltnav_agent.errors import LLMError
+from haltnav_agent.errors import LLMError, UserError
 from haltnav_agent.testing import FakeOpenAIServer
 
 TOOLS = (
@@ -161,10 +165,10 @@ def test_server_enforces_answered_tool_calls_like_the_real_api(server: FakeOpenA
         }
     )
     with pytest.raises(LLMError, match="HTTP 400: An assistant message with 'tool_calls' must be"):
-        llm._post_with_retries(json.dumps(body).encode())
+        llm._post(json.dumps(body).encode())
     body["messages"].append({"role": "tool", "tool_call_id": "call_2", "content": "x"})
     with pytest.raises(LLMError, match="must be a response to a preceeding message"):
-        llm._post_with_retries(json.dumps(body).encode())
+        llm._post(json.dumps(body).encode())
 
 
 def test_retries_500_then_succeeds(server: FakeOpenAIServer) -> None:
@@ -275,3 +279,333 @@ def test_extra_headers_and_no_key(
         llm.complete(START, (), LLMSettings())
         headers = open_srv.requests[0].headers
     assert "authorization" not in headers and headers["x-org"] == "lab"
+
+
+# ---- hostile replies: every body ends in a response or an LLMError ---------------------------
+
+# What transformers serve answers when its parser cannot read the model's <tool_call> (HTTP 400).
+UNPARSABLE = (
+    "json parser could not parse region as JSON.\n"
+    'Content: \'\\n{"name": "get_route", "arguments": {"goal": 1.0, "type": "function"}}'
+    ', "description": "A function"}\'\n'
+    "Error: Extra data: line 2 column 64 (char 64)"
+)
+
+
+@pytest.mark.parametrize(
+    "usage",
+    [
+        [1, 2],
+        {"prompt_tokens": [12], "completion_tokens": 3},
+        {"prompt_tokens": float("nan"), "completion_tokens": 3},
+        {"prompt_tokens": float("inf"), "completion_tokens": 3},
+        {"prompt_tokens": "12", "completion_tokens": 3},
+        {"prompt_tokens": -5, "completion_tokens": 3},
+        {"prompt_tokens": 10**30, "completion_tokens": 3},
+        {"prompt_tokens": 1.5, "completion_tokens": 3},
+        {"prompt_tokens": True, "completion_tokens": 3},
+        "lots",
+    ],
+)
+def test_usage_of_any_shape_is_estimated(server: FakeOpenAIServer, usage: object) -> None:
+    server.reply(("get_route", {"goal": "lab"}), usage=usage)
+    resp = llm_for(server).complete(START, TOOLS, LLMSettings())
+    assert resp.message.tool_calls[0].arguments == {"goal": "lab"}
+    assert 0 < resp.usage.prompt_tokens < 10**6 and resp.usage.completion_tokens > 0
+
+
+def test_whole_float_usage_counts(server: FakeOpenAIServer) -> None:
+    server.reply("hi", usage={"prompt_tokens": 120.0, "completion_tokens": 7})
+    resp = llm_for(server).complete(START, TOOLS, LLMSettings())
+    assert (resp.usage.prompt_tokens, resp.usage.completion_tokens) == (120, 7)
+
+
+@pytest.mark.parametrize(
+    "body, match",
+    [
+        ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+        ('{"choices": ' + "[" * 200 + "]" * 200 + "}", "nested more than 64 levels"),
+        ('{"usage": {"prompt_tokens": ' + "9" * 5000 + "}}", "malformed reply"),
+        (b"\xff\xfe\x00garbage", "not JSON"),
+        ('{"choices": [{"message": null}]}', "message is NoneType"),
+        ('{"choices": [{"message": {"tool_calls": {"a": 1}}}]}', "tool_calls is not a list"),
+        ('{"choices": [{"message": {"content": 5}}]}', "content is int"),
+        ('{"choices": [{"message": {"tool_calls": [{"function": {"name": 3}}]}}]}', "no function"),
+        ("[]", "expected a JSON object"),
+    ],
+)
+def test_hostile_bodies_are_llm_errors(server: FakeOpenAIServer, body: str, match: str) -> None:
+    server.garbage(body)
+    with pytest.raises(LLMError, match=match):
+        llm_for(server).complete(START, TOOLS, LLMSettings())
+
+
+def test_deeply_nested_error_body_is_an_llm_error(server: FakeOpenAIServer) -> None:
+    server.garbage('{"error": ' + "[" * 100_000 + "]" * 100_000 + "}", status=400)
+    with pytest.raises(LLMError, match="HTTP 400"):
+        llm_for(server).complete(START, TOOLS, LLMSettings())
+
+
+def test_odd_call_fields_become_parse_errors(server: FakeOpenAIServer) -> None:
+    calls = [
+        {"id": {"x": 1}, "type": "function", "function": {"name": "get_route", "arguments": [1]}},
+        {"id": 7, "type": "function", "function": {"name": "get_route", "arguments": 3.5}},
+    ]
+    body = {"choices": [{"message": {"role": "assistant", "tool_calls": calls}}], "model": 5}
+    server.garbage(json.dumps(body))
+    resp = llm_for(server).complete(START, TOOLS, LLMSettings())
+    first, second = resp.message.tool_calls
+    assert first.id == "call_1" and second.id == "call_2"  # ids that are no strings are replaced
+    assert first.parse_error == "arguments must be a JSON object, got list"
+    assert second.parse_error == "arguments must be a JSON object, got float"
+    assert resp.model == "" and resp.finish_reason == "stop"
+
+
+def test_reply_over_the_size_cap_is_refused(server: FakeOpenAIServer) -> None:
+    server.garbage('{"pad": "' + "x" * 5000 + '"}')
+    with pytest.raises(LLMError, match="larger than 1000 bytes"):
+        llm_for(server, max_reply_bytes=1000).complete(START, TOOLS, LLMSettings())
+
+
+def test_a_dripping_server_meets_the_whole_reply_deadline(server: FakeOpenAIServer) -> None:
+    # 400 bytes at one per 50 ms would take 20 s; each byte keeps the socket timeout alive.
+    server.garbage('{"pad": "' + "x" * 390 + '"}', drip_s=0.05)
+    with pytest.raises(LLMError, match="did not answer within 0.3 s"):
+        llm_for(server, timeout_s=0.3, retries=0).complete(START, TOOLS, LLMSettings())
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-5", "soon"])
+def test_bogus_retry_after_is_ignored(server: FakeOpenAIServer, value: str) -> None:
+    server.fail(429, "slow down", headers={"Retry-After": value}).reply("ok")
+    resp = llm_for(server, retries=1).complete(START, TOOLS, LLMSettings())
+    assert resp.message.content == "ok"
+
+
+def test_bad_base_url_is_a_user_error() -> None:
+    with pytest.raises(UserError, match="not an http"):
+        OpenAIChatLLM("m", base_url="127.0.0.1:8000/v1")
+    with pytest.raises(UserError, match="timeout_s must be a positive"):
+        OpenAIChatLLM("m", base_url="http://127.0.0.1:9/v1", timeout_s=float("nan"))
+
+
+# ---- a tool call the server could not parse (transformers serve: HTTP 400) -------------------
+
+
+def test_unparsable_call_400_is_a_malformed_call(server: FakeOpenAIServer) -> None:
+    server.garbage(json.dumps({"detail": UNPARSABLE}), status=400)
+    server.reply(("get_route", {"goal": "lab"}))
+    llm = llm_for(server)
+    first = llm.complete(START, TOOLS, LLMSettings())
+    (call,) = first.message.tool_calls
+    assert call.name == "get_route" and call.arguments is None and call.id == "call_1"
+    assert call.raw_arguments.startswith('{"goal": 1.0')
+    assert call.parse_error is not None
+    assert "could not parse region as JSON" in call.parse_error and "Extra data" in call.parse_error
+    assert "Content:" not in call.parse_error and first.usage.prompt_tokens > 0
+    history = [
+        *START,
+        first.message,
+        ToolResultMessage(tool_call_id="call_1", name="get_route", content="bad", is_error=True),
+    ]
+    llm.complete(history, TOOLS, LLMSettings())
+    sent = server.requests[1].body["messages"][2]["tool_calls"][0]["function"]["arguments"]
+    # Servers json.loads history arguments: what the model wrote goes back as a JSON string.
+    assert json.loads(sent) == call.raw_arguments
+
+
+def test_unparsable_call_names_the_only_offered_tool(server: FakeOpenAIServer) -> None:
+    detail = "json parser could not parse region as JSON.\nContent: 'goals_goals'\nError: x"
+    server.garbage(json.dumps({"detail": detail}), status=400)
+    resp = llm_for(server).complete(START, TOOLS[1:], LLMSettings())
+    (call,) = resp.message.tool_calls
+    assert (call.name, call.raw_arguments) == ("invalidate_passage", "goals_goals")
+
+
+def test_other_400s_stay_errors(server: FakeOpenAIServer) -> None:
+    pinned = "Server is pinned to /models/smol, but the request asked for gpt-4o-mini."
+    server.garbage(json.dumps({"detail": pinned}), status=400)
+    with pytest.raises(LLMError, match="HTTP 400: Server is pinned to /models/smol"):
+        llm_for(server).complete(START, TOOLS, LLMSettings())
+
+
+# ---- finish_reason "length" ------------------------------------------------------------------
+
+
+def test_cut_off_reply_is_asked_again_with_twice_the_tokens(server: FakeOpenAIServer) -> None:
+    server.reply("I will call get_route with the go", finish_reason="length")
+    server.reply(("get_route", {"goal": "lab"}))
+    resp = llm_for(server).complete(START, TOOLS, LLMSettings(max_tokens=40))
+    assert resp.message.tool_calls[0].arguments == {"goal": "lab"}
+    assert [r.body["max_tokens"] for r in server.requests] == [40, 80]
+
+
+def test_cut_off_call_arguments_count_as_cut_off(server: FakeOpenAIServer) -> None:
+    server.reply(("get_route", '{"goal": "la'), finish_reason="length")
+    server.reply(("get_route", '{"goal": "la'), finish_reason="length")
+    with pytest.raises(LLMError, match=r"cut off at max_tokens=80 .*--max-tokens"):
+        llm_for(server).complete(START, TOOLS, LLMSettings(max_tokens=40))
+    assert len(server.requests) == 2
+
+
+def test_complete_call_at_the_limit_is_kept(server: FakeOpenAIServer) -> None:
+    server.reply(("get_route", {"goal": "lab"}), finish_reason="length")
+    resp = llm_for(server).complete(START, TOOLS, LLMSettings(max_tokens=40))
+    assert resp.message.tool_calls[0].arguments == {"goal": "lab"} and len(server.requests) == 1
+
+
+def test_length_retry_can_be_turned_off(server: FakeOpenAIServer) -> None:
+    server.reply("cut", finish_reason="length")
+    with pytest.raises(LLMError, match="cut off at max_tokens=40"):
+        llm_for(server, length_retry=False).complete(START, TOOLS, LLMSettings(max_tokens=40))
+    server.reply("a whole answer", finish_reason="length")
+    plain = llm_for(server).complete(START, (), LLMSettings(max_tokens=40))  # no tools: text
+    assert plain.finish_reason == "length" and plain.message.content == "a whole answer"
+
+
+# ---- the model a server serves ---------------------------------------------------------------
+
+
+def test_no_model_takes_the_only_served_one() -> None:
+    with FakeOpenAIServer(models=("/srv/smollm2",)) as srv:
+        srv.reply("hi")
+        llm = OpenAIChatLLM(base_url=srv.base_url)
+        assert llm.list_models() == ("/srv/smollm2",)
+        llm.complete(START, (), LLMSettings())
+        assert srv.requests[-1].body["model"] == "/srv/smollm2" and llm.model == "/srv/smollm2"
+
+
+@pytest.mark.parametrize(
+    "models, match",
+    [
+        (("a", "b"), "serves 2: a, b; choose one"),
+        ((), "lists none"),
+        ('{"data": 5}', "no model list"),
+        ("<html>", "not JSON"),
+    ],
+)
+def test_no_model_and_no_single_served_one_is_clear(models: object, match: str) -> None:
+    with FakeOpenAIServer(models=models) as srv:  # type: ignore[arg-type]
+        with pytest.raises(LLMError, match=match):
+            OpenAIChatLLM(base_url=srv.base_url).complete(START, (), LLMSettings())
+        assert all(r.method == "GET" for r in srv.requests)
+
+
+# ---- whole episodes: whatever the server sends, Navigator.run ends with a status -------------
+
+
+@pytest.fixture(scope="module")
+def episode_server() -> Iterator[FakeOpenAIServer]:
+    with FakeOpenAIServer() as srv:
+        yield srv
+
+
+@pytest.fixture(scope="module")
+def loft(episode_server: FakeOpenAIServer) -> SimSession:
+    llm = OpenAIChatLLM("m", base_url=episode_server.base_url, retries=0, timeout_s=5.0)
+    return build_sim_session("home_studio_loft", llm=llm, monitor="none")
+
+
+def run_one(session: SimSession, server: FakeOpenAIServer) -> Episode:
+    ep = session.navigator.run("toilet", start="bathroom")
+    server.clear()  # entries an early end left unused must not leak into the next run
+    return ep
+
+
+@pytest.mark.parametrize(
+    "body, reason",
+    [
+        ("[" * 50_000 + "]" * 50_000, "nested too deeply"),
+        ('{"choices": "no"}', "no choices"),
+        ('{"usage": {"prompt_tokens": ' + "7" * 5000 + "}}", "malformed reply"),
+    ],
+)
+def test_hostile_reply_ends_the_episode_llm_error(
+    loft: SimSession, episode_server: FakeOpenAIServer, body: str, reason: str
+) -> None:
+    episode_server.garbage(body)
+    ep = run_one(loft, episode_server)
+    assert ep.status == "llm_error" and reason in ep.message
+
+
+def test_odd_usage_does_not_end_the_episode(
+    loft: SimSession, episode_server: FakeOpenAIServer
+) -> None:
+    episode_server.reply(("get_route", {"goal": "toilet"}), usage={"prompt_tokens": [3]})
+    episode_server.reply(("finish", {"success": False}), usage=float("nan"))
+    ep = run_one(loft, episode_server)
+    assert ep.status == "failed" and ep.llm_calls == 2 and ep.prompt_tokens > 0
+
+
+def test_unparsable_call_is_fed_back_and_the_episode_goes_on(
+    loft: SimSession, episode_server: FakeOpenAIServer
+) -> None:
+    episode_server.garbage(json.dumps({"detail": UNPARSABLE}), status=400)
+    episode_server.reply(("finish", {"success": False, "message": "giving up"}))
+    ep = run_one(loft, episode_server)
+    assert ep.status == "failed" and ep.llm_calls == 2, ep.message
+    (error,) = [m for m in ep.transcript if isinstance(m, ToolResultMessage) and m.is_error]
+    assert "arguments of get_route are not a JSON object" in error.content
+    assert "could not parse region as JSON" in error.content
+    feedback = episode_server.requests[-1].body["messages"]
+    assert feedback[-1]["role"] == "tool" and "could not parse" in feedback[-1]["content"]
+
+
+_leaf = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(min_value=-(10**20), max_value=10**20),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=12),
+    st.sampled_from(["get_route", "finish", "stop", "length", "tool_calls", "toilet", "{"]),
+)
+_json = st.recursive(
+    _leaf,
+    lambda inner: (
+        st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=8), inner, max_size=3)
+    ),
+    max_leaves=12,
+)
+
+
+def _maybe(value: st.SearchStrategy[object]) -> st.SearchStrategy[object]:
+    return st.one_of(value, _json)
+
+
+_function = st.fixed_dictionaries(
+    {"name": _maybe(st.sampled_from(["get_route", "finish", "replan", "nope"]))},
+    optional={
+        "arguments": _maybe(
+            st.sampled_from(['{"goal": "toilet"}', '{"success": false}', "{", "[]"])
+        )
+    },
+)
+_call = st.fixed_dictionaries(
+    {"function": _maybe(_function)}, optional={"id": _json, "type": _json}
+)
+_message = st.fixed_dictionaries(
+    {},
+    optional={"role": _json, "content": _json, "tool_calls": _maybe(st.lists(_call, max_size=2))},
+)
+_choice = st.fixed_dictionaries(
+    {"message": _maybe(_message)}, optional={"finish_reason": _json, "index": _json}
+)
+_completion = st.fixed_dictionaries(
+    {"choices": _maybe(st.lists(_choice, max_size=2))},
+    optional={"usage": _json, "model": _json, "id": _json},
+)
+_bodies = st.one_of(
+    _completion.map(json.dumps),
+    _json.map(json.dumps),
+    st.binary(max_size=40),
+    st.sampled_from(["[" * 3000 + "]" * 3000, '{"detail": "' + "x" * 50 + '"}']),
+)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(body=_bodies, status=st.sampled_from([200, 200, 200, 400, 404, 500]))
+def test_random_replies_never_escape_navigator_run(
+    loft: SimSession, episode_server: FakeOpenAIServer, body: str | bytes, status: int
+) -> None:
+    episode_server.garbage(body, status=status)
+    ep = run_one(loft, episode_server)
+    assert ep.status in EPISODE_STATUSES and ep.message

@@ -7,6 +7,8 @@ request.
 
 from __future__ import annotations
 
+import json
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -34,7 +36,11 @@ __all__ = [
     "tool_choice_to_openai",
     "tool_to_openai",
     "tools_to_openai",
+    "usage_from_openai",
 ]
+
+_MAX_TOKEN_COUNT = 10**9
+"""Token counts above this are not believed (no context window is that long)."""
 
 
 def tool_to_openai(spec: ToolSpec, *, strict: bool = False) -> dict[str, Any]:
@@ -87,9 +93,27 @@ def message_to_openai(message: Message) -> dict[str, Any]:
     return out
 
 
-def messages_to_openai(messages: Sequence[Message]) -> list[dict[str, Any]]:
-    """A whole transcript as Chat Completions messages."""
-    return [message_to_openai(m) for m in messages]
+def messages_to_openai(
+    messages: Sequence[Message], *, quote_unparsed: bool = False
+) -> list[dict[str, Any]]:
+    """A whole transcript as Chat Completions messages.
+
+    Args:
+        messages: The transcript.
+        quote_unparsed: Send arguments that did not parse as a JSON string literal (still what
+            the model wrote) instead of as written. Servers that render the history through a
+            chat template (vLLM, ``transformers serve``) ``json.loads`` every call's arguments
+            and answer HTTP 400 to one that is not JSON.
+    """
+    out = [message_to_openai(m) for m in messages]
+    if quote_unparsed:
+        for wire, m in zip(out, messages, strict=True):
+            if not isinstance(m, AssistantMessage):
+                continue
+            for c, call in zip(wire.get("tool_calls") or [], m.tool_calls, strict=True):
+                if call.arguments is None:
+                    c["function"]["arguments"] = json.dumps(call.raw_arguments)
+    return out
 
 
 def _call_to_openai(call: ToolCall) -> dict[str, Any]:
@@ -124,15 +148,20 @@ def assistant_from_openai(message: Mapping[str, Any], *, first_index: int = 1) -
         if not isinstance(function, Mapping) or not isinstance(function.get("name"), str):
             raise LLMError(f"malformed reply: tool_calls[{i}] has no function name")
         # Some local servers omit ids; answers must still be matched to calls.
-        call_id = raw.get("id") or f"call_{first_index + i}"
-        calls.append(parse_tool_call(str(call_id), function["name"], function.get("arguments")))
+        raw_id = raw.get("id")
+        call_id = raw_id if isinstance(raw_id, str) and raw_id else f"call_{first_index + i}"
+        arguments = function.get("arguments")
+        if not isinstance(arguments, str | Mapping | None):
+            # A number or a list is no arguments object; keep its JSON so the error can show it.
+            arguments = json.dumps(arguments)
+        calls.append(parse_tool_call(call_id, function["name"], arguments))
     return AssistantMessage(content=content or None, tool_calls=tuple(calls))
 
 
 def _flatten_content(content: Any) -> str:
     if isinstance(content, list):
-        parts = [p.get("text", "") for p in content if isinstance(p, Mapping)]
-        return "".join(str(p) for p in parts)
+        texts = (p.get("text") for p in content if isinstance(p, Mapping))
+        return "".join(t for t in texts if isinstance(t, str))
     raise LLMError(f"malformed reply: content is {type(content).__name__}")
 
 
@@ -151,19 +180,45 @@ def parse_chat_completion(body: Any, *, first_index: int = 1) -> LLMResponse:
     if "message" not in choice:
         raise LLMError(f"malformed reply: choices[0] has no message in {_preview(body)}")
     message = assistant_from_openai(choice["message"], first_index=first_index)
-    raw_usage = body.get("usage")
-    usage: Mapping[str, Any] = raw_usage if isinstance(raw_usage, Mapping) else {}
+    finish = choice.get("finish_reason")
+    model = body.get("model")
     return LLMResponse(
         message=message,
-        usage=Usage(
-            prompt_tokens=int(usage.get("prompt_tokens") or 0),
-            completion_tokens=int(usage.get("completion_tokens") or 0),
-        ),
-        finish_reason=str(choice.get("finish_reason") or "stop"),
-        model=str(body.get("model") or ""),
+        usage=usage_from_openai(body.get("usage")) or Usage(),
+        finish_reason=finish if isinstance(finish, str) and finish else "stop",
+        model=model if isinstance(model, str) else "",
     )
 
 
+def usage_from_openai(raw: Any) -> Usage | None:
+    """The ``usage`` object as token counts, or None when it is missing or not believable.
+
+    Counts must be whole, finite and between 0 and a billion; servers have sent lists, NaN and
+    strings here, and a budget computed from them would be meaningless.
+    """
+    if not isinstance(raw, Mapping):
+        return None
+    prompt = _token_count(raw.get("prompt_tokens", 0))
+    completion = _token_count(raw.get("completion_tokens", 0))
+    if prompt is None or completion is None:
+        return None
+    return Usage(prompt_tokens=prompt, completion_tokens=completion)
+
+
+def _token_count(value: Any) -> int | None:
+    if value is None:
+        return 0
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
+        return None
+    count = int(value)
+    return count if 0 <= count <= _MAX_TOKEN_COUNT else None
+
+
 def _preview(body: Any, limit: int = 200) -> str:
-    text = repr(body)
+    try:
+        text = repr(body)
+    except RecursionError:
+        return f"a {type(body).__name__} nested too deeply to show"
     return text if len(text) <= limit else text[:limit] + "..."

@@ -1,8 +1,9 @@
 """A loopback HTTP server that speaks OpenAI Chat Completions and replays scripted replies.
 
 It validates requests the way the real API does (auth, JSON body, tool declarations, every
-``tool_call_id`` answered) and can inject faults (status codes, delays, garbage bodies), so the
-real :class:`~haltnav_agent.agent.llm.openai_chat.OpenAIChatLLM` is tested over real sockets.
+``tool_call_id`` answered), lists its models at ``GET /v1/models``, and can inject faults (status
+codes, delays, garbage or byte-dripped bodies, odd ``usage`` and ``finish_reason`` values), so
+the real :class:`~haltnav_agent.agent.llm.openai_chat.OpenAIChatLLM` is tested over real sockets.
 Re-exported by :mod:`haltnav_agent.testing`.
 """
 
@@ -51,14 +52,20 @@ class RecordedRequest:
     body: Any
 
 
+_UNSET: Any = object()
+
+
 @dataclass(frozen=True)
 class _Entry:
     kind: str  # "reply", "error" or "raw"
     reply: Reply | None = None
     status: int = 200
-    body: str = ""
+    body: str | bytes = ""
     delay_s: float = 0.0
     headers: dict[str, str] = field(default_factory=dict)
+    drip_s: float = 0.0
+    usage: Any = _UNSET
+    finish_reason: Any = _UNSET
 
 
 def _error_body(message: str, kind: str = "invalid_request_error", code: str | None = None) -> str:
@@ -120,16 +127,25 @@ class FakeOpenAIServer:
     Args:
         api_key: If given, requests must carry ``Authorization: Bearer <api_key>`` (else 401).
         model: Model name reported when the request names none.
+        models: What ``GET /v1/models`` lists; default ``(model,)``. A string is sent as the
+            whole body instead (to test clients against broken model lists).
 
     Script it with :meth:`reply`, :meth:`fail` and :meth:`garbage`; entries are used in order,
-    one per request. A request arriving with an empty script gets HTTP 400 saying so.
+    one per chat request. A request arriving with an empty script gets HTTP 400 saying so.
     """
 
     __test__ = False
 
-    def __init__(self, *, api_key: str | None = None, model: str = "fake-model") -> None:
+    def __init__(
+        self,
+        *,
+        api_key: str | None = None,
+        model: str = "fake-model",
+        models: tuple[str, ...] | str | None = None,
+    ) -> None:
         self.api_key = api_key
         self.model = model
+        self.models: tuple[str, ...] | str = (model,) if models is None else models
         self._script: deque[_Entry] = deque()
         self._requests: list[RecordedRequest] = []
         self._lock = threading.Lock()
@@ -138,9 +154,27 @@ class FakeOpenAIServer:
 
     # ---- scripting ----
 
-    def reply(self, reply: Reply, *, delay_s: float = 0.0) -> FakeOpenAIServer:
-        """Queue an assistant reply (a message, text, a call or a list of calls)."""
-        return self._push(_Entry("reply", reply=reply, delay_s=delay_s))
+    def reply(
+        self,
+        reply: Reply,
+        *,
+        delay_s: float = 0.0,
+        usage: Any = _UNSET,
+        finish_reason: Any = _UNSET,
+    ) -> FakeOpenAIServer:
+        """Queue an assistant reply (a message, text, a call or a list of calls).
+
+        Args:
+            reply: What the assistant says.
+            delay_s: Wait this long before answering.
+            usage: Send this as ``usage`` instead of the counted tokens (any JSON value, or
+                None to leave the field out).
+            finish_reason: Send this as ``choices[0].finish_reason`` (any JSON value).
+        """
+        entry = _Entry(
+            "reply", reply=reply, delay_s=delay_s, usage=usage, finish_reason=finish_reason
+        )
+        return self._push(entry)
 
     def fail(
         self,
@@ -166,15 +200,33 @@ class FakeOpenAIServer:
         return self
 
     def garbage(
-        self, body: str = "<html>502 Bad Gateway</html>", *, status: int = 200
+        self,
+        body: str | bytes = "<html>502 Bad Gateway</html>",
+        *,
+        status: int = 200,
+        drip_s: float = 0.0,
     ) -> FakeOpenAIServer:
-        """Queue a reply whose body is not a chat completion."""
-        return self._push(_Entry("raw", status=status, body=body))
+        """Queue a reply with this exact body (not necessarily a chat completion).
+
+        Args:
+            body: The body, sent as is.
+            status: The HTTP status.
+            drip_s: Send the body one byte at a time, this many seconds apart (a server that
+                keeps every socket read alive but never finishes).
+        """
+        return self._push(_Entry("raw", status=status, body=body, drip_s=drip_s))
 
     def _push(self, entry: _Entry) -> FakeOpenAIServer:
         with self._lock:
             self._script.append(entry)
         return self
+
+    def clear(self) -> int:
+        """Drop the script entries not used yet (an episode that ended early left them)."""
+        with self._lock:
+            n = len(self._script)
+            self._script.clear()
+        return n
 
     @property
     def pending(self) -> int:
@@ -255,6 +307,11 @@ class FakeOpenAIServer:
                     code="invalid_api_key",
                 ),
             )
+        if method == "GET" and path.rstrip("/") == "/v1/models":
+            if isinstance(self.models, str):
+                return _Entry("raw", body=self.models)
+            data = [{"id": m, "object": "model", "owned_by": "fake"} for m in self.models]
+            return _Entry("raw", body=json.dumps({"object": "list", "data": data}))
         if method != "POST" or path.rstrip("/") != "/v1/chat/completions":
             return _Entry("raw", status=404, body=_error_body(f"Invalid URL ({method} {path})"))
         with self._lock:
@@ -291,7 +348,7 @@ class FakeOpenAIServer:
         if isinstance(got, LLMResponse):
             finish = got.finish_reason
             prompt, completion = got.usage.prompt_tokens, got.usage.completion_tokens
-        return {
+        out: dict[str, Any] = {
             "id": f"chatcmpl-fake-{n}",
             "object": "chat.completion",
             "created": int(time.time()),
@@ -303,6 +360,13 @@ class FakeOpenAIServer:
                 "total_tokens": prompt + completion,
             },
         }
+        if entry.finish_reason is not _UNSET:
+            out["choices"][0]["finish_reason"] = entry.finish_reason
+        if entry.usage is None:
+            del out["usage"]
+        elif entry.usage is not _UNSET:
+            out["usage"] = entry.usage
+        return out
 
 
 class _Handler(BaseHTTPRequestHandler):
@@ -314,7 +378,7 @@ class _Handler(BaseHTTPRequestHandler):
         entry = fake._handle(self.command, self.path, headers, raw)
         if entry.delay_s:
             time.sleep(entry.delay_s)
-        payload = entry.body.encode()
+        payload = entry.body.encode() if isinstance(entry.body, str) else entry.body
         try:
             self.send_response(entry.status)
             self.send_header("Content-Type", "application/json")
@@ -322,7 +386,15 @@ class _Handler(BaseHTTPRequestHandler):
             for k, v in entry.headers.items():
                 self.send_header(k, v)
             self.end_headers()
-            self.wfile.write(payload)
+            if not entry.drip_s:
+                self.wfile.write(payload)
+                return
+            for i in range(len(payload)):
+                self.wfile.write(payload[i : i + 1])
+                self.wfile.flush()
+                if fake._httpd is None:
+                    return  # stopped
+                time.sleep(entry.drip_s)
         except (BrokenPipeError, ConnectionResetError):
             pass  # the client gave up (a timeout test); nothing to answer
 
