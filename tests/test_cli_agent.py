@@ -109,3 +109,74 @@ def test_chat_over_stdin_script() -> None:
     assert "Arrived at kitchen" in out
     assert "I could not find that" in out
     assert out.rstrip().endswith("Bye.")
+
+
+# ---- --llm openai against a loopback server --------------------------------------------------
+
+OPENAI_RUN = [
+    "run",
+    "home_studio_loft",
+    "--goal",
+    "toilet",
+    "--from",
+    "bathroom",
+    "--llm",
+    "openai",
+]
+
+
+def test_run_openai_guided_with_the_served_model_and_limits(monkeypatch) -> None:
+    from haltnav_agent.testing import FakeOpenAIServer
+
+    monkeypatch.setenv("HALTNAV_LLM_MAX_TOKENS", "21")
+    with FakeOpenAIServer(models=("/srv/smol",)) as srv:
+        srv.reply(("get_route", {"goal": "toilet"}))
+        srv.reply(("dispatch_snippet", {"instruction": "Go to the toilet.", "goal": "goal"}))
+        srv.reply(("finish", {"success": True}))
+        out = CliRunner().invoke(cli, [*OPENAI_RUN, "--base-url", srv.base_url, "--json"])
+        assert out.exit_code == 0, out.output
+        assert json.loads(out.output)["status"] == "succeeded"
+        chats = [r.body for r in srv.requests if r.method == "POST"]
+    assert [r.method for r in srv.requests][0] == "GET"  # /v1/models: no --model given
+    first = chats[0]
+    assert first["model"] == "/srv/smol" and first["max_tokens"] == 21
+    # A loopback server is guided: one tool a turn, its id narrowed to the goal.
+    assert [t["function"]["name"] for t in first["tools"]] == ["get_route"]
+    assert first["tools"][0]["function"]["parameters"]["properties"]["goal"]["enum"] == ["toilet"]
+    assert first["tool_choice"] == "required"
+
+
+def test_run_openai_unguided_without_enums() -> None:
+    from haltnav_agent.testing import FakeOpenAIServer
+
+    with FakeOpenAIServer() as srv:
+        srv.reply(("finish", {"success": False}))
+        args = [*OPENAI_RUN, "--base-url", srv.base_url, "--model", "m", "--guided", "off",
+                "--max-tokens", "64", "--json"]  # fmt: skip
+        out = CliRunner().invoke(cli, args)
+        assert out.exit_code == 1 and json.loads(out.output)["status"] == "failed", out.output
+        (req,) = srv.requests
+    assert len(req.body["tools"]) == 8 and req.body["max_tokens"] == 64
+    assert req.body["tool_choice"] == "auto" and "enum" not in json.dumps(req.body["tools"])
+
+
+def test_run_openai_errors_are_clear() -> None:
+    from haltnav_agent.testing import FakeOpenAIServer
+
+    with FakeOpenAIServer(models=("a", "b")) as srv:
+        out = CliRunner().invoke(cli, [*OPENAI_RUN, "--base-url", srv.base_url])
+        assert out.exit_code == 2
+        assert "serves 2: a, b; choose one (haltnav: --model)" in out.output
+        srv.reply("late", delay_s=1.0)
+        args = [*OPENAI_RUN, "--base-url", srv.base_url, "--model", "a", "--timeout", "0.2",
+                "--json"]  # fmt: skip
+        out = CliRunner().invoke(cli, args)
+        assert out.exit_code == 1, out.output
+        summary = json.loads(out.output)
+        assert (
+            summary["status"] == "llm_error" and "did not answer within 0.2 s" in summary["message"]
+        )
+    out = CliRunner().invoke(cli, [*OPENAI_RUN, "--timeout", "0"])
+    assert out.exit_code == 2 and "--timeout" in out.output
+    out = CliRunner().invoke(cli, [*OPENAI_RUN, "--max-tokens", "0"])
+    assert out.exit_code == 2 and "--max-tokens" in out.output

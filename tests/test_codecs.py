@@ -322,6 +322,17 @@ def test_with_allowed_values_narrows_strings_only() -> None:
     assert common.with_allowed_values(TOOLS[2], {"success": ("x",)}) is TOOLS[2]
 
 
+def test_with_allowed_values_fixes_a_boolean_written_as_json_text() -> None:
+    fixed = common.with_allowed_values(TOOLS[2], {"success": ("true",)})
+    assert fixed.parameters["properties"]["success"] == {
+        **TOOLS[2].parameters["properties"]["success"],
+        "enum": [True],
+    }
+    jsonschema.validate({"success": True}, fixed.parameters)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({"success": False}, fixed.parameters)
+
+
 def test_top_level_combinators_never_reach_the_wire() -> None:
     one_of = {"oneOf": [{"required": ["target_passage"]}, {"required": ["goal"]}]}
     params = {**TOOLS[1].parameters, **one_of}

@@ -280,3 +280,12 @@ def test_vocab_index_masks_and_trie() -> None:
     with pytest.raises(ValueError, match="encodes to no tokens"):
         TokenTrie.build([("", [])])
     assert json.loads('"' + "x" + '"') == "x"
+
+
+def test_allowed_boolean_is_forced_as_a_boolean() -> None:
+    want = '<tool_call>\n{"name": "finish", "arguments": {"success": false}}\n</tool_call>'
+    call = SchemaDecoder(WantLM(want), VOCAB).tool_call(
+        PROMPT, TOOLS, tool_choice="finish", allowed_values={"success": ("true",)}
+    )
+    assert call.arguments["success"] is True
+    check_valid(call)

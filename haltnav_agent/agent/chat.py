@@ -9,11 +9,15 @@ from __future__ import annotations
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from haltnav_agent.agent.factory import SimSession
 from haltnav_agent.agent.goals import resolve_goal
 from haltnav_agent.agent.report import LiveReporter
 from haltnav_agent.osmag.text import area_kind
+
+if TYPE_CHECKING:
+    from haltnav_agent.agent.runner import Switch
 
 __all__ = ["ChatSession", "ChatTurn"]
 
@@ -166,14 +170,26 @@ def open_chat(
     obstacles: tuple[str, ...] = (),
     monitor: str = "full",
     echo: Callable[[str], None] = print,
+    guided: Switch = "auto",
+    enums: Switch = "auto",
+    timeout_s: float | None = None,
+    max_tokens: int | None = None,
 ) -> ChatSession:
-    """A chat over a simulator session, with the robot placed at ``start`` (or the first room)."""
-    from haltnav_agent.agent.factory import build_sim_session
-    from haltnav_agent.agent.runner import config_for, llm_options, resolve_start
+    """A chat over a simulator session, with the robot placed at ``start`` (or the first room).
 
+    ``guided``, ``enums``, ``timeout_s`` and ``max_tokens`` choose the dispatcher as in
+    :func:`~haltnav_agent.agent.runner.make_dispatcher`.
+    """
+    from haltnav_agent.agent.factory import build_sim_session
+    from haltnav_agent.agent.runner import make_dispatcher, resolve_start
+
+    d = make_dispatcher(
+        llm, model=model, base_url=base_url, guided=guided, enums=enums, timeout_s=timeout_s,
+        max_tokens=max_tokens,
+    )  # fmt: skip
     session = build_sim_session(
-        map_ref, llm=llm, llm_options=llm_options(llm, model, base_url), monitor=monitor,
-        obstacles=obstacles, config=config_for(llm),
+        map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
+        config=d.config,
     )  # fmt: skip
     m = session.map
     if start is None:

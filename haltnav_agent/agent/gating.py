@@ -70,13 +70,17 @@ def guide_turn(ctx: NavContext, transcript: Sequence[Message]) -> TurnGuide:
     closed = set(ctx.planner.belief.closed)
     open_doors = tuple(p.id for p in ctx.map.passages_of(area or "") if p.id not in closed)
     goal = (ctx.goal.query,) if ctx.goal else ()
+    if last is not None and last.is_error and name == "finish":
+        # A rejected finish changed nothing: offer it again, with the error to read, rather
+        # than a new route to the place the robot already is.
+        return TurnGuide(("finish",), {"success": ("true",) if ctx.at_goal() else ("false",)})
     if last is None or last.is_error and name not in ("dispatch_snippet",):
         return TurnGuide(("get_route",), {"goal": goal})
     if name in ("invalidate_passage", "block_passage_pair", "block_area"):
         return TurnGuide(("replan",))
     if name in ("get_route", "replan"):
         if data.get("status") != "ok":
-            return TurnGuide(("finish",))
+            return TurnGuide(("finish",), {"success": ("false",)})
         nxt = data.get("next_passage")
         if nxt:
             # The route's next door first: small models copy the first allowed value readily.
@@ -90,7 +94,7 @@ def guide_turn(ctx: NavContext, transcript: Sequence[Message]) -> TurnGuide:
     if name == "dispatch_snippet":
         status = data.get("status")
         if ctx.at_goal() and status == "arrived" and data.get("passage") is None:
-            return TurnGuide(("finish",))
+            return TurnGuide(("finish",), {"success": ("true",)})
         if status == "halted" and data.get("passage"):
             p = str(data["passage"])
             return TurnGuide(

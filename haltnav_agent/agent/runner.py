@@ -2,35 +2,173 @@
 
 from __future__ import annotations
 
+import os
+import re
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from haltnav_agent.agent.episode import Episode
 from haltnav_agent.agent.factory import build_sim_session, default_start
 from haltnav_agent.agent.loop import LoopConfig
+from haltnav_agent.agent.messages import LLMSettings
 from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.agent.report import LiveReporter
 from haltnav_agent.executor.types import Pose
 from haltnav_agent.planning.place import parse_place
+from haltnav_agent.protocols import LLMBackend
 
-__all__ = ["config_for", "llm_options", "resolve_start", "run_episode"]
+__all__ = [
+    "Dispatcher",
+    "Switch",
+    "config_for",
+    "guided_by_default",
+    "llm_options",
+    "make_dispatcher",
+    "resolve_start",
+    "run_episode",
+]
+
+Switch = Literal["auto", "on", "off"]
+
+_SMALL_B = 8.0
+"""Models of up to this many billion parameters count as small (guided by default)."""
+_SIZE_TAG = re.compile(r"(?<![\d.])(\d+(?:\.\d+)?)\s*([mb])(?![a-z])", re.IGNORECASE)
 
 
-def config_for(llm: str) -> NavigatorConfig | None:
-    """Episode settings for a backend: small local models get guided turns."""
+def guided_by_default(llm: str, model: str | None = None, base_url: str | None = None) -> bool:
+    """The ``--guided auto`` rule: guide small or local models, not large hosted ones.
+
+    On for ``transformers`` (local models, SmolLM2 by default). For ``openai``: on when the
+    server runs on this machine (``localhost``, ``127.x``, ``::1``), or when the model name says
+    it has at most 8B parameters (``135M``, ``0.5b``, ``qwen2.5:7b``; the largest size tag in
+    the name counts). Off for everything else (``route`` has its own logic).
+    """
     if llm == "transformers":
-        return NavigatorConfig(loop=LoopConfig(guided=True))
-    return None
+        return True
+    if llm != "openai":
+        return False
+    from haltnav_agent.agent.llm.openai_chat import DEFAULT_BASE_URL, is_local_url
+
+    if is_local_url(base_url or os.environ.get("OPENAI_BASE_URL") or DEFAULT_BASE_URL):
+        return True
+    sizes = [
+        float(n) / (1000.0 if unit.lower() == "m" else 1.0)
+        for n, unit in _SIZE_TAG.findall(model or "")
+    ]
+    return bool(sizes) and max(sizes) <= _SMALL_B
 
 
-def llm_options(llm: str, model: str | None, base_url: str | None) -> dict[str, Any]:
-    """Keyword arguments for a named LLM backend from CLI-style options."""
+def _on(switch: Switch, auto: bool) -> bool:
+    return switch == "on" or (switch == "auto" and auto)
+
+
+def config_for(
+    llm: str,
+    *,
+    guided: Switch = "auto",
+    model: str | None = None,
+    base_url: str | None = None,
+    max_tokens: int | None = None,
+) -> NavigatorConfig | None:
+    """Episode settings for a backend: guided turns per ``guided``, and the reply token cap."""
+    on = _on(guided, guided_by_default(llm, model, base_url))
+    if not on and max_tokens is None:
+        return None
+    settings = LLMSettings() if max_tokens is None else LLMSettings(max_tokens=max_tokens)
+    return NavigatorConfig(loop=LoopConfig(guided=on, settings=settings))
+
+
+def llm_options(
+    llm: str,
+    model: str | None,
+    base_url: str | None,
+    *,
+    timeout_s: float | None = None,
+    narrow_schemas: bool | None = None,
+) -> dict[str, Any]:
+    """Keyword arguments for a named LLM backend from CLI-style options.
+
+    Without a model, ``openai`` asks the server which one it serves.
+    """
     if llm == "openai":
-        return {"model": model or "gpt-4o-mini", **({"base_url": base_url} if base_url else {})}
+        opts: dict[str, Any] = {"model": model}
+        if base_url:
+            opts["base_url"] = base_url
+        if timeout_s is not None:
+            opts["timeout_s"] = timeout_s
+        if narrow_schemas is not None:
+            opts["narrow_schemas"] = narrow_schemas
+        return opts
     if llm == "transformers" and model:
         return {"model_path_or_id": model}
     return {}
+
+
+@dataclass(frozen=True)
+class Dispatcher:
+    """The dispatcher model of an episode, as chosen by name and CLI-style options.
+
+    Attributes:
+        llm: A backend name for :func:`build_sim_session`, or a backend already built (an
+            ``openai`` one, whose model was resolved from the server).
+        options: Keyword arguments for a named backend.
+        config: Episode settings (guided turns, reply token cap), or None for the defaults.
+        guided: Whether turns are guided.
+        model: The model name, when known.
+    """
+
+    llm: str | LLMBackend
+    options: dict[str, Any] = field(default_factory=dict)
+    config: NavigatorConfig | None = None
+    guided: bool = False
+    model: str | None = None
+
+
+def make_dispatcher(
+    llm: str = "route",
+    *,
+    model: str | None = None,
+    base_url: str | None = None,
+    guided: Switch = "auto",
+    enums: Switch = "auto",
+    timeout_s: float | None = None,
+    max_tokens: int | None = None,
+) -> Dispatcher:
+    """Choose the dispatcher: backend, guided turns, id enums, timeout and token cap.
+
+    Args:
+        llm: ``route``, ``openai``, ``transformers`` or a ``module:attr`` entry point.
+        model: Model name (openai; default: the only one the server serves) or path
+            (transformers).
+        base_url: Server URL for ``openai``.
+        guided: Guided turns; ``auto`` is :func:`guided_by_default`.
+        enums: Id enums in the tool schemas (``openai``); ``auto`` is on when guided, where
+            they list the few ids valid now, and off otherwise, where they list every id of
+            the map and cost thousands of prompt tokens on servers without constrained
+            decoding.
+        timeout_s: Seconds per reply (``openai``).
+        max_tokens: Completion token cap of each turn.
+
+    Raises:
+        LLMError: ``openai`` without a model, and the server does not serve exactly one (the
+            message lists them).
+    """
+    if llm != "openai":
+        config = config_for(llm, guided=guided, model=model, max_tokens=max_tokens)
+        on = bool(config and config.loop.guided)
+        return Dispatcher(llm, llm_options(llm, model, base_url), config, on, model)
+    from haltnav_agent.agent.llm.openai_chat import OpenAIChatLLM
+
+    backend = OpenAIChatLLM(**llm_options(llm, model, base_url, timeout_s=timeout_s))
+    resolved = backend.resolve_model()
+    config = config_for(
+        llm, guided=guided, model=resolved, base_url=backend.base_url, max_tokens=max_tokens
+    )
+    on = bool(config and config.loop.guided)
+    backend.narrow_schemas = _on(enums, on)
+    return Dispatcher(backend, {}, config, on, resolved)
 
 
 def resolve_start(session_map: Any, start: str) -> Pose | str:
@@ -56,6 +194,10 @@ def run_episode(
     seed: int = 0,
     echo: Callable[[str], None] | None = None,
     write_map: str | Path | None = None,
+    guided: Switch = "auto",
+    enums: Switch = "auto",
+    timeout_s: float | None = None,
+    max_tokens: int | None = None,
 ) -> Episode:
     """Build a simulator session and run one episode to ``goal``.
 
@@ -72,11 +214,18 @@ def run_episode(
         seed: Seed of the built-in policy's noise.
         echo: Receives the live account, line by line.
         write_map: Write the map with the episode's belief (closed passages and why) here.
+        guided: Guided turns (see :func:`make_dispatcher`).
+        enums: Id enums in tool schemas (see :func:`make_dispatcher`).
+        timeout_s: Seconds per model reply (``openai``).
+        max_tokens: Completion token cap per turn.
     """
-    options = llm_options(llm, model, base_url)
+    d = make_dispatcher(
+        llm, model=model, base_url=base_url, guided=guided, enums=enums, timeout_s=timeout_s,
+        max_tokens=max_tokens,
+    )  # fmt: skip
     session = build_sim_session(
-        map_ref, llm=llm, llm_options=options, monitor=monitor, obstacles=obstacles,
-        policy=policy, seed=seed, config=config_for(llm),
+        map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
+        policy=policy, seed=seed, config=d.config,
     )  # fmt: skip
     if echo is not None:
         session.navigator.subscribe(LiveReporter(session.map, echo))

@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
 from haltnav_agent.errors import HaltnavError
 
+if TYPE_CHECKING:
+    from haltnav_agent.agent.runner import Switch
+
 LLMS = ("route", "openai", "transformers")
+SWITCH = ("auto", "on", "off")
 F = TypeVar("F", bound=Callable[..., Any])
 
 
@@ -18,7 +22,10 @@ def _episode_options(fn: F) -> F:
     """The options ``run`` and ``chat`` share: dispatcher, world and monitor."""
     options = [
         click.option("--llm", type=click.Choice(LLMS), default="route", show_default=True),
-        click.option("--model", default=None, help="Model name (openai) or path (transformers)."),
+        click.option(
+            "--model", default=None,
+            help="Model name (openai; default: the one the server serves) or path (transformers).",
+        ),
         click.option("--base-url", default=None, help="OpenAI-compatible server URL (openai)."),
         click.option(
             "--obstacle", multiple=True, help="Close the door at this passage id (repeatable)."
@@ -26,6 +33,25 @@ def _episode_options(fn: F) -> F:
         click.option(
             "--monitor", type=click.Choice(("full", "collision", "none")), default="full",
             show_default=True,
+        ),
+        click.option(
+            "--guided", type=click.Choice(SWITCH), default="auto", show_default=True,
+            help="Offer each turn only the tools and ids that fit the state. auto: on for "
+            "transformers, and for openai on a local server or a model of up to 8B.",
+        ),
+        click.option(
+            "--enums", type=click.Choice(SWITCH), default="auto", show_default=True,
+            help="Put the valid ids into the tool schemas as enums (openai). auto: on when "
+            "guided (a few ids), off otherwise (every id of the map).",
+        ),
+        click.option(
+            "--timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True),
+            envvar="HALTNAV_LLM_TIMEOUT", default=None, show_envvar=True,
+            help="Seconds to wait for one model reply (openai; default 60).",
+        ),
+        click.option(
+            "--max-tokens", type=click.IntRange(min=1), envvar="HALTNAV_LLM_MAX_TOKENS",
+            default=None, show_envvar=True, help="Completion token cap per turn (default 512).",
         ),
     ]  # fmt: skip
     for opt in reversed(options):
@@ -56,6 +82,10 @@ def run_cmd(
     base_url: str | None,
     obstacle: tuple[str, ...],
     monitor: str,
+    guided: Switch,
+    enums: Switch,
+    timeout_s: float | None,
+    max_tokens: int | None,
     policy: str,
     seed: int,
     write_map: str | None,
@@ -68,7 +98,8 @@ def run_cmd(
         ep = run_episode(
             map_ref, goal, start=start, llm=llm, model=model, base_url=base_url,
             obstacles=obstacle, monitor=monitor, policy=policy, seed=seed,
-            echo=None if as_json else click.echo, write_map=write_map,
+            echo=None if as_json else click.echo, write_map=write_map, guided=guided,
+            enums=enums, timeout_s=timeout_s, max_tokens=max_tokens,
         )  # fmt: skip
     except HaltnavError as exc:
         _fail(exc)
@@ -118,6 +149,10 @@ def chat_cmd(
     base_url: str | None,
     obstacle: tuple[str, ...],
     monitor: str,
+    guided: Switch,
+    enums: Switch,
+    timeout_s: float | None,
+    max_tokens: int | None,
 ) -> None:
     """Chat with the robot: type goals in plain words, follow-ups, or 'quit'."""
     from haltnav_agent.agent.chat import open_chat
@@ -125,7 +160,8 @@ def chat_cmd(
     try:
         chat = open_chat(
             map_ref, start=start, llm=llm, model=model, base_url=base_url,
-            obstacles=obstacle, monitor=monitor, echo=click.echo,
+            obstacles=obstacle, monitor=monitor, echo=click.echo, guided=guided, enums=enums,
+            timeout_s=timeout_s, max_tokens=max_tokens,
         )  # fmt: skip
     except HaltnavError as exc:
         _fail(exc)

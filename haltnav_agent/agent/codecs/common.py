@@ -128,7 +128,9 @@ def wire_parameters(schema: Mapping[str, Any]) -> dict[str, Any]:
 def with_allowed_values(spec: ToolSpec, allowed: Mapping[str, Sequence[str]]) -> ToolSpec:
     """The spec with an ``enum`` on every string property named in ``allowed``.
 
-    Servers with guided decoding enforce the enum; others at least show it to the model.
+    A boolean property gets one too when its allowed values are JSON text (``"true"``,
+    ``"false"``). Servers with guided decoding enforce the enum; others at least show it to the
+    model.
     """
     if not allowed:
         return spec
@@ -150,6 +152,9 @@ def _narrow(schema: Any, allowed: Mapping[str, Sequence[str]], defs: Mapping[str
             prop["type"] = "string"
             prop["enum"] = list(allowed[key])
             changed = True
+        elif key in allowed and prop.get("type") == "boolean" and _booleans(allowed[key]):
+            prop["enum"] = [v == "true" for v in allowed[key]]
+            changed = True
         else:
             changed = _narrow(prop, allowed, defs) or changed
     for name in ("$defs", "items"):
@@ -159,6 +164,11 @@ def _narrow(schema: Any, allowed: Mapping[str, Sequence[str]], defs: Mapping[str
             for s in targets:
                 changed = _narrow(s, allowed, defs) or changed
     return changed
+
+
+def _booleans(values: Sequence[str]) -> bool:
+    """Allowed values of a boolean argument, written as JSON text (``"true"``, ``"false"``)."""
+    return bool(values) and all(v in ("true", "false") for v in values)
 
 
 def _is_string_schema(prop: Mapping[str, Any]) -> bool:

@@ -267,6 +267,8 @@ class SchemaDecoder:
             raise LLMError(f"constrained decoding: no allowed values for argument {key!r}")
         if kind in ("integer", "number") and all(_is_number(v) for v in values):
             return self._enum([json.loads(v) for v in values])
+        if kind == "boolean" and all(v in ("true", "false") for v in values):
+            return self._enum([v == "true" for v in values])
         return self._enum(values)
 
     def _enum(self, values: Sequence[Any]) -> Any:

@@ -1,0 +1,100 @@
+"""Choosing the dispatcher from CLI-style options: guided turns, enums, model, limits."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+
+from haltnav_agent.agent.chat import open_chat
+from haltnav_agent.agent.llm.openai_chat import OpenAIChatLLM
+from haltnav_agent.agent.runner import guided_by_default, make_dispatcher
+from haltnav_agent.errors import LLMError
+from haltnav_agent.testing import FakeOpenAIServer
+
+REMOTE = "https://llm.example.com/v1"
+
+
+@pytest.mark.parametrize(
+    "model, guided",
+    [
+        ("SmolLM2-135M-Instruct", True),
+        ("qwen2.5:0.5b", True),
+        ("llama3.1:8b", True),
+        ("Llama-3.3-70B-Instruct", False),
+        ("Qwen3-30B-A3B", False),  # the largest size in the name counts
+        ("gpt-4o-mini", False),
+        ("claude-sonnet", False),
+        (None, False),
+    ],
+)
+def test_auto_guides_small_models_on_remote_servers(model: str | None, guided: bool) -> None:
+    assert guided_by_default("openai", model, REMOTE) is guided
+
+
+@pytest.mark.parametrize(
+    "url", ["http://127.0.0.1:8000/v1", "http://localhost:8000/v1", "http://[::1]:8000/v1"]
+)
+def test_auto_guides_any_model_on_this_machine(url: str) -> None:
+    assert guided_by_default("openai", "Llama-3.3-70B-Instruct", url)
+
+
+def test_auto_per_backend(monkeypatch: pytest.MonkeyPatch) -> None:
+    assert guided_by_default("transformers") and not guided_by_default("route")
+    assert not guided_by_default("mypkg.llms:MyLLM")
+    monkeypatch.setenv("OPENAI_BASE_URL", "http://127.0.0.1:9/v1")
+    assert guided_by_default("openai", "gpt-4o")  # the base URL from the environment counts
+
+
+def test_route_and_transformers_dispatchers() -> None:
+    route = make_dispatcher("route")
+    assert (route.llm, route.config, route.guided) == ("route", None, False)
+    forced = make_dispatcher("route", guided="on", max_tokens=99)
+    assert forced.guided and forced.config is not None
+    assert forced.config.loop.guided and forced.config.loop.settings.max_tokens == 99
+    local = make_dispatcher("transformers", model="/models/x")
+    assert local.guided and local.options == {"model_path_or_id": "/models/x"}
+    off = make_dispatcher("transformers", guided="off")
+    assert not off.guided and off.config is None
+
+
+@pytest.fixture
+def server() -> Iterator[FakeOpenAIServer]:
+    with FakeOpenAIServer(models=("/srv/smol",)) as srv:
+        yield srv
+
+
+def test_openai_dispatcher_resolves_the_model_and_sets_limits(server: FakeOpenAIServer) -> None:
+    d = make_dispatcher("openai", base_url=server.base_url, timeout_s=7.5, max_tokens=33)
+    assert isinstance(d.llm, OpenAIChatLLM) and d.model == "/srv/smol" and d.llm.model == d.model
+    assert d.llm.timeout_s == 7.5 and d.guided and d.llm.narrow_schemas
+    assert d.config is not None and d.config.loop.settings.max_tokens == 33
+
+
+@pytest.mark.parametrize(
+    "guided, enums, narrow",
+    [("auto", "auto", True), ("off", "auto", False), ("off", "on", True), ("on", "off", False)],
+)
+def test_enums_follow_guidance_unless_set(
+    server: FakeOpenAIServer, guided: str, enums: str, narrow: bool
+) -> None:
+    d = make_dispatcher("openai", base_url=server.base_url, guided=guided, enums=enums)  # type: ignore[arg-type]
+    assert isinstance(d.llm, OpenAIChatLLM) and d.llm.narrow_schemas is narrow
+
+
+def test_openai_without_a_single_model_fails_before_the_episode() -> None:
+    with FakeOpenAIServer(models=("a", "b")) as srv:
+        with pytest.raises(LLMError, match="serves 2: a, b; choose one"):
+            make_dispatcher("openai", base_url=srv.base_url)
+        asked = len(srv.requests)
+        given = make_dispatcher("openai", model="b", base_url=srv.base_url)
+        assert given.model == "b" and len(srv.requests) == asked  # a given model needs no lookup
+
+
+def test_chat_takes_the_same_options(server: FakeOpenAIServer) -> None:
+    chat = open_chat(
+        "home_studio_loft", llm="openai", base_url=server.base_url, max_tokens=5, guided="off"
+    )
+    nav = chat.session.navigator
+    assert isinstance(nav.llm, OpenAIChatLLM) and nav.llm.model == "/srv/smol"
+    assert not nav.config.loop.guided and nav.config.loop.settings.max_tokens == 5
