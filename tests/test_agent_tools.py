@@ -9,7 +9,7 @@ from haltnav_agent.agent.events import SnippetDispatched
 from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.runner import resolve_start
-from haltnav_agent.agent.toolkit import IdOf
+from haltnav_agent.agent.toolkit import IdOf, ToolError
 from haltnav_agent.agent.tools import (
     HALT_RULE,
     NAV_TOOLS,
@@ -100,7 +100,10 @@ def test_results_keep_their_type_and_serialise_only_as_data(session) -> None:
     # A transcript rebuilt from JSON still reads as typed results.
     assert BOX.output_of(again) == res.output
     err = call(ctx, "get_route", goal="the swimming pool")
-    assert err.is_error and err.output is None and BOX.output_of(err) is None
+    assert err.is_error and isinstance(err.output, ToolError) and err.output.tool == "get_route"
+    assert err.data == {"status": "error", "error": err.output.error}
+    rebuilt = message_adapter.validate_python(message_adapter.dump_python([err], mode="json"))[0]
+    assert BOX.output_of(rebuilt) == err.output
 
 
 def test_id_arguments_are_declared_by_type() -> None:

@@ -31,6 +31,7 @@ __all__ = [
     "Tool",
     "ToolArgs",
     "ToolBox",
+    "ToolError",
     "ToolOutput",
     "drop_arguments",
     "id_arguments",
@@ -47,6 +48,20 @@ class ToolOutput(BaseModel):
     def to_text(self) -> str:
         """Compact text for the model; subclasses override it."""
         return json.dumps(self.model_dump(mode="json"), separators=(",", ":"))
+
+
+class ToolError(ToolOutput):
+    """The typed result of a call that failed, was rejected or was never run.
+
+    Attributes:
+        status: ``error``, or ``not_executed`` for a call after the episode ended.
+        tool: The tool the call named.
+        error: What went wrong, as the model reads it.
+    """
+
+    status: str = "error"
+    tool: str = ""
+    error: str = ""
 
 
 class ToolArgs(BaseModel):
@@ -87,8 +102,9 @@ class Offer:
 
 
 Prepare = Callable[[Ctx, ToolOutput | None], Offer | None]
-"""``prepare(ctx, last)``: the offer for a guided turn after the typed result ``last`` (``None``
-at the start and after an error), or ``None`` to leave the tool out of that turn."""
+"""``prepare(ctx, last)``: the offer for a guided turn after the typed result ``last`` of the
+last call (a :class:`ToolError` when it failed, ``None`` at the start), or ``None`` to leave the
+tool out of that turn."""
 
 
 def _id_of(annotation: Any) -> IdOf | None:
@@ -235,15 +251,20 @@ class ToolBox(Generic[Ctx]):
         return self._tools.get(name)
 
     def output_of(self, message: ToolResultMessage) -> ToolOutput | None:
-        """The typed result of a tool's answer; ``None`` for an error or another box's tool.
+        """The typed result of an answer (a :class:`ToolError` for a failed call).
 
         A message rebuilt from JSON (a cassette) has lost its typed result; it is validated
-        again from ``data`` with the named tool's result model.
+        again from ``data`` with the named tool's result model. ``None`` for another box's tool.
         """
-        if message.is_error:
-            return None
         if isinstance(message.output, ToolOutput):
             return message.output
+        data = message.data or {}
+        if message.is_error:
+            return ToolError(
+                status=str(data.get("status", "error")),
+                tool=message.name,
+                error=str(data.get("error", message.content)),
+            )
         tool = self._tools.get(message.name)
         if tool is None or message.data is None:
             return None
@@ -297,6 +318,7 @@ class ToolBox(Generic[Ctx]):
             content=f"ERROR: {message}",
             is_error=True,
             data={"status": "error", "error": message},
+            output=ToolError(tool=call.name, error=message),
         )
 
     @staticmethod
@@ -309,6 +331,7 @@ class ToolBox(Generic[Ctx]):
                 content=f"not executed: {why}",
                 is_error=True,
                 data={"status": "not_executed", "error": why},
+                output=ToolError(status="not_executed", tool=c.name, error=why),
             )
             for c in calls
         ]

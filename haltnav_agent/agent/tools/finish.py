@@ -5,11 +5,11 @@ from __future__ import annotations
 from pydantic import Field
 
 from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
+from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolError, ToolOutput
 from haltnav_agent.agent.tools.results import DispatchOutput, FinishOutput, RouteOutput
 from haltnav_agent.errors import ToolRetry
 
-__all__ = ["TOOL", "FinishArgs", "finish", "reached_goal"]
+__all__ = ["TOOL", "FinishArgs", "finish", "reached_goal", "refused"]
 
 
 class FinishArgs(ToolArgs):
@@ -36,12 +36,23 @@ def reached_goal(ctx: NavContext, last: DispatchOutput) -> bool:
     return ctx.at_goal() and last.status == "arrived" and last.passage is None
 
 
+def refused(last: ToolOutput | None) -> bool:
+    """Whether the last call was a finish that failed (it changed nothing)."""
+    return isinstance(last, ToolError) and last.tool == finish.__name__
+
+
 def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
-    """Once the last leg arrived at the goal, or when the planner finds no route."""
+    """Offered when the last leg arrived, when no route is left, and after a refused finish.
+
+    After a refused finish it comes again, with the error to read, rather than a new route to
+    where the robot already is. ``success`` is narrowed to what the state says.
+    """
+    if refused(last):
+        return Offer({"success": ("true",) if ctx.at_goal() else ("false",)})
     if isinstance(last, RouteOutput) and last.status != "ok":
-        return Offer()
+        return Offer({"success": ("false",)})
     if isinstance(last, DispatchOutput) and reached_goal(ctx, last):
-        return Offer()
+        return Offer({"success": ("true",)})
     return None
 
 

@@ -6,7 +6,7 @@ from pydantic import Field
 
 from haltnav_agent.agent.context import EpisodeGoal, NavContext
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
-from haltnav_agent.agent.tools.finish import reached_goal
+from haltnav_agent.agent.tools.finish import reached_goal, refused
 from haltnav_agent.agent.tools.goal import tool_goal
 from haltnav_agent.agent.tools.ids import GoalRef
 from haltnav_agent.agent.tools.results import BeliefOutput, DispatchOutput, RouteOutput
@@ -57,10 +57,10 @@ def get_route(ctx: NavContext, args: RouteArgs) -> RouteOutput:
 def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
     """The guided default: a route to the episode goal.
 
-    Offered at the start, after an error and after a snippet that neither reached the goal nor
-    halted.
+    Offered at the start, after an error (but a refused finish) and after a snippet that neither
+    reached the goal nor halted.
     """
-    if isinstance(last, BeliefOutput | RouteOutput):
+    if isinstance(last, BeliefOutput | RouteOutput) or refused(last):
         return None
     if isinstance(last, DispatchOutput) and (reached_goal(ctx, last) or last.halted_at):
         return None  # finish, or the halt rule's answers
