@@ -8,6 +8,7 @@ words. Accept an intended change with:
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -100,6 +101,53 @@ def test_one_changed_word_fails_the_cassette_with_a_diff_naming_it(tmp_path: Pat
     assert "'short' -> 'brief'" in text
 
 
+_DECIMAL = re.compile(r"(?<![\w.])-?[0-9]+\.([0-9]+)")
+
+
+def _moved_one_percent(cassette: Any) -> Any:
+    """The cassette with every decimal number in every recorded message moved up by 1 %."""
+    from haltnav_agent.promptkit import Cassette, Interaction
+
+    def move(text: str | None) -> str | None:
+        if text is None:
+            return None
+        return _DECIMAL.sub(lambda m: f"{float(m.group()) * 1.01:.{len(m.group(1))}f}", text)
+
+    def edit(msg: Any) -> Any:
+        return msg.model_copy(update={"content": move(msg.content)}) if msg.content else msg
+
+    items = [
+        Interaction(tuple(edit(m) for m in i.messages), i.tools, i.response)
+        for i in cassette.interactions
+    ]
+    return Cassette(items, cassette.meta)
+
+
+def test_the_cassette_replays_with_every_recorded_number_moved_by_one_percent() -> None:
+    from haltnav_agent.promptkit import Cassette
+
+    full = Cassette.load(SNAPSHOTS / "cassettes" / f"{CASSETTE}.json")
+    moved = _moved_one_percent(full)
+    assert moved.interactions[2].messages != full.interactions[2].messages  # 10.9 m -> 11.0 m
+    llm = CassetteLLM(moved)
+    ep = _episode(llm)
+    assert ep.success and "-200014" in ep.invalidated
+    llm.assert_complete()
+
+
+def test_a_changed_word_still_fails_the_moved_cassette_naming_only_the_word(
+    tmp_path: Path,
+) -> None:
+    from haltnav_agent.promptkit import Cassette
+
+    edited = _edited_prompts(tmp_path, "task.md", "Choose the next", "Pick the next")
+    moved = _moved_one_percent(Cassette.load(SNAPSHOTS / "cassettes" / f"{CASSETTE}.json"))
+    with pytest.raises(CassetteMismatch) as info:
+        _episode(CassetteLLM(moved), prompts=edited)
+    text = str(info.value)
+    assert "model call 1 of" in text and "changed words: 'Choose' -> 'Pick'\n" in text
+
+
 def test_a_shorter_episode_fails_the_cassette(tmp_path: Path) -> None:
     from haltnav_agent.promptkit import Cassette
 
@@ -126,6 +174,38 @@ def test_pinned(prompt_snapshot):
     folder = Path(os.environ["HALTNAV_TEST_PROMPTS"])
     prompt_snapshot.assert_match("home_apartment", render_map_prompts(m, prompts_dir=folder))
 """
+
+
+MATCHER_TEST = """
+import os
+
+
+def test_pinned(prompt_snapshot):
+    cost = os.environ["HALTNAV_TEST_COST"]
+    prompt_snapshot.assert_match("g", {"route.txt": f"route to the kitchen: {cost} m\\n"})
+"""
+
+
+def test_the_prompt_matcher_fixture_configures_the_comparison(
+    pytester: pytest.Pytester, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pytester.makeconftest('pytest_plugins = ["haltnav_agent.pytest_plugin"]')
+    pytester.makepyfile(test_pinned=MATCHER_TEST)
+    monkeypatch.setenv("HALTNAV_TEST_COST", "10.9")
+    pytester.runpytest("--update-prompts").assert_outcomes(passed=1)
+    monkeypatch.setenv("HALTNAV_TEST_COST", "10.8")  # another install: one rounding flipped
+    pytester.runpytest().assert_outcomes(passed=1)  # the default matcher: numbers as numbers
+    pytester.makeconftest(
+        'pytest_plugins = ["haltnav_agent.pytest_plugin"]\n'
+        "import pytest\n"
+        "from haltnav_agent.promptkit import Matcher\n"
+        "@pytest.fixture\n"
+        "def prompt_matcher():\n"
+        "    return Matcher.exact()\n"
+    )
+    exact = pytester.runpytest()
+    exact.assert_outcomes(failed=1)
+    assert "'10.9' -> '10.8'" in exact.stdout.str()
 
 
 def test_update_option_accepts_a_changed_word(

@@ -20,6 +20,7 @@ from haltnav_agent.promptkit import (
     Cassette,
     CassetteLLM,
     CassetteMismatch,
+    Matcher,
     RecordingLLM,
     compare_snapshots,
     word_changes,
@@ -41,13 +42,13 @@ def _turn2(first: AssistantMessage, text: str = "route to kitchen") -> list:  # 
     return [SYSTEM, TASK, first, result]
 
 
-def _record(tmp_path: Path) -> Path:
+def _record(tmp_path: Path, result: str = "route to kitchen") -> Path:
     rec = RecordingLLM(
         ScriptedLLM([("get_route", {"goal": "kitchen"}), ("finish", {"success": True})]),
         meta={"goal": "kitchen"},
     )
     first = rec.complete([SYSTEM, TASK], TOOLS, SETTINGS).message
-    rec.complete(_turn2(first), TOOLS, SETTINGS)
+    rec.complete(_turn2(first, result), TOOLS, SETTINGS)
     return rec.save(tmp_path / "c.json")
 
 
@@ -98,6 +99,97 @@ def test_structured_data_is_compared_only_when_asked(tmp_path: Path) -> None:
                 replay.complete(msgs, TOOLS, SETTINGS)
         else:
             replay.complete(msgs, TOOLS, SETTINGS)
+
+
+def test_a_number_moved_by_one_percent_still_replays(tmp_path: Path) -> None:
+    path = _record(tmp_path, "route to kitchen: 10.9 m, 3 hops")
+    for moved in ("10.8", "11.0", "10.79", "11.009"):  # rounding flipped, or within 2 %
+        replay = CassetteLLM(path)
+        first = replay.complete([SYSTEM, TASK], TOOLS, SETTINGS).message
+        replay.complete(_turn2(first, f"route to kitchen: {moved} m, 3 hops"), TOOLS, SETTINGS)
+        replay.assert_complete()
+    for far, words in (("11.5 m, 3", "'10.9' -> '11.5'"), ("10.9 m, 4", "'3' -> '4'")):
+        replay = CassetteLLM(path)
+        first = replay.complete([SYSTEM, TASK], TOOLS, SETTINGS).message
+        with pytest.raises(CassetteMismatch, match=words):  # 5.5 % off; integers exactly
+            replay.complete(_turn2(first, f"route to kitchen: {far} hops"), TOOLS, SETTINGS)
+    exact = CassetteLLM(path, matcher=Matcher.exact())
+    first = exact.complete([SYSTEM, TASK], TOOLS, SETTINGS).message
+    with pytest.raises(CassetteMismatch, match="'10.9' -> '10.8'"):
+        exact.complete(_turn2(first, "route to kitchen: 10.8 m, 3 hops"), TOOLS, SETTINGS)
+
+
+def test_a_changed_word_fails_beside_moved_numbers_with_only_the_word_in_the_diff(
+    tmp_path: Path,
+) -> None:
+    path = _record(tmp_path, "route to kitchen: 10.9 m via (2.5, 7.9)")
+    replay = CassetteLLM(path)
+    first = replay.complete([SYSTEM, TASK], TOOLS, SETTINGS).message
+    with pytest.raises(CassetteMismatch) as info:
+        replay.complete(_turn2(first, "route to pantry: 10.8 m via (2.6, 7.9)"), TOOLS, SETTINGS)
+    text = str(info.value)
+    assert "changed words: 'kitchen:' -> 'pantry:'\n" in text
+    assert "+route to pantry: 10.9 m via (2.5, 7.9)" in text  # matched numbers shown as recorded
+
+
+def test_matcher_numbers() -> None:
+    m = Matcher()
+    assert m.numbers_match("10.9", "10.8") and m.numbers_match("-0.0", "0.0")
+    assert m.numbers_match("1.50e3", "1.52e3") and m.numbers_match("100.00", "101.9")
+    assert not m.numbers_match("0.5", "0.7") and not m.numbers_match("10.9", "10.6")
+    assert not m.numbers_match("-200014", "-200015")  # ids and counts: exactly
+    assert not m.numbers_match("11", "10.9") and not m.numbers_match("1e999999999", "2e999999999")
+    assert not Matcher(rel_tol=0.0, last_digit=0).numbers_match("10.9", "10.8")
+    assert Matcher(last_digit=3).numbers_match("0.5", "0.7")
+    # Words with digits are words; only ASCII digits make numbers.
+    assert m.align("L1 call_3 v1.2.3", "L2 call_4 v1.2.4") == "L2 call_4 v1.2.4"
+    assert m.align("x² 1.0", "x³ 1.01") == "x³ 1.0"
+    assert m.align("cost 10.9 m.", "cost 10.8 m.") == "cost 10.9 m."
+    huge = "9" * 5000
+    assert m.align(f"{huge}.5 x", f"{huge}.4 x") == f"{huge}.5 x"  # no int() digit limit
+
+
+def test_ignored_paths_and_replaced_text(tmp_path: Path) -> None:
+    path = _record(tmp_path)
+    m = Matcher(ignore=("data.cost_m", "get_route.arguments.goal"))
+    replay = CassetteLLM(path, compare_data=True, matcher=m)
+    first = replay.complete([SYSTEM, TASK], TOOLS, SETTINGS).message
+    moved = AssistantMessage(
+        tool_calls=(ToolCall(id="c", name="get_route", arguments={"goal": "pantry"}),)
+    )
+    msgs = _turn2(moved)
+    msgs[-1] = msgs[-1].model_copy(update={"data": {"cost_m": 40.0}})
+    replay.complete(msgs, TOOLS, SETTINGS)
+    assert first.tool_calls[0].arguments == {"goal": "kitchen"}
+    # A path for another tool leaves get_route's arguments compared.
+    other = CassetteLLM(path, matcher=Matcher(ignore=("finish.arguments.goal",)))
+    other.complete([SYSTEM, TASK], TOOLS, SETTINGS)
+    with pytest.raises(CassetteMismatch, match='"kitchen"}\' -> \'"pantry"}'):
+        other.complete(_turn2(moved), TOOLS, SETTINGS)
+    stamped = RecordingLLM(ScriptedLLM([("finish", {"success": True})]))
+    stamped.complete([SYSTEM, UserMessage(content="at 2026-01-02T03:04:05 go")], TOOLS, SETTINGS)
+    stamp = Matcher(replace=((r"\d{4}-\d\d-\d\dT[\d:]+", "<time>"),))
+    later = UserMessage(content="at 2027-11-12T13:14:15 go")
+    CassetteLLM(stamped.save(tmp_path / "s.json"), matcher=stamp).complete(
+        [SYSTEM, later], TOOLS, SETTINGS
+    )
+    with pytest.raises(CassetteMismatch):
+        CassetteLLM(tmp_path / "s.json").complete([SYSTEM, later], TOOLS, SETTINGS)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "words"),
+    [
+        ({"ignore": ("pose",)}, "must start with one of arguments, data, parameters"),
+        ({"ignore": ("data..x",)}, "empty segment"),
+        ({"replace": (("(", "x"),)}, "does not compile"),
+        ({"rel_tol": float("nan")}, "rel_tol"),
+        ({"last_digit": -1}, "last_digit"),
+    ],
+)
+def test_bad_matcher_settings_are_user_errors(kwargs: dict, words: str) -> None:  # type: ignore[type-arg]
+    with pytest.raises(UserError, match=words):
+        Matcher(**kwargs)
 
 
 def test_too_many_or_too_few_calls_fail(tmp_path: Path) -> None:

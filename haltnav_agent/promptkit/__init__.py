@@ -2,7 +2,9 @@
 
 ``render_prompts`` snapshots what the dispatcher sees for a fixed map and state; ``RecordingLLM``
 and ``CassetteLLM`` record an episode and replay it, failing with a diff where the prompts or the
-tool calls diverge. The pytest fixtures live in :mod:`haltnav_agent.pytest_plugin`.
+tool calls diverge. Both compare through a ``Matcher`` (numbers as numbers within a tolerance,
+ignored JSON paths, regex replacements; see :mod:`haltnav_agent.promptkit.matching`). The pytest
+fixtures live in :mod:`haltnav_agent.pytest_plugin`.
 """
 
 from haltnav_agent.promptkit.cassette import (
@@ -13,6 +15,7 @@ from haltnav_agent.promptkit.cassette import (
     RecordingLLM,
     render_request,
 )
+from haltnav_agent.promptkit.matching import Matcher
 from haltnav_agent.promptkit.render import (
     PROMPT_FILES,
     PromptState,
@@ -34,6 +37,7 @@ __all__ = [
     "CassetteLLM",
     "CassetteMismatch",
     "Interaction",
+    "Matcher",
     "PromptState",
     "RecordingLLM",
     "SnapshotReport",

@@ -6,6 +6,12 @@ unified diff as soon as a request differs from the recording: a changed prompt t
 schema, tool result or loop. Given ``live=`` a real backend, it sends the requests to that model
 instead and fails when the tool calls it produces differ from the recorded ones (a changed model).
 
+Requests are compared as rendered text (:func:`render_request`) through a
+:class:`~haltnav_agent.promptkit.matching.Matcher`: by default decimal numbers match within 2 % or
+one unit of their last digit, so a cassette survives a dependency's rounding while a changed word
+still fails. Pass ``matcher=Matcher(ignore=..., replace=...)`` to leave volatile fields out, or
+``Matcher.exact()`` to compare characters. Call ids are never compared.
+
 A cassette is a JSON file; messages use :data:`~haltnav_agent.agent.messages.message_adapter`.
 """
 
@@ -24,10 +30,12 @@ from haltnav_agent.agent.messages import (
     LLMResponse,
     LLMSettings,
     Message,
+    ToolCall,
     ToolSpec,
     message_adapter,
 )
 from haltnav_agent.errors import UserError
+from haltnav_agent.promptkit.matching import Matcher
 from haltnav_agent.promptkit.snapshots import describe_diff
 from haltnav_agent.protocols import LLMBackend
 
@@ -155,40 +163,51 @@ def _json(value: Any) -> str:
     return json.dumps(value, sort_keys=True, ensure_ascii=False)
 
 
+def _call_line(call: ToolCall, matcher: Matcher | None) -> str:
+    if call.arguments is None:
+        return f"call {call.name} {call.raw_arguments}"
+    args = matcher.structured("arguments", call.name, call.arguments) if matcher else call.arguments
+    return f"call {call.name} {_json(args)}"
+
+
 def render_request(
-    messages: Sequence[Message], tools: Sequence[ToolSpec], *, data: bool = False
+    messages: Sequence[Message],
+    tools: Sequence[ToolSpec],
+    *,
+    data: bool = False,
+    matcher: Matcher | None = None,
 ) -> str:
     """A request as reviewable text: one block per message, then the tools.
 
     Call ids are left out: they are plumbing, and a live model numbers its calls its own way.
     A tool result's structured ``data`` is left out unless ``data`` is set: wire backends send
-    only its text, so the text is what a model is prompted with.
+    only its text, so the text is what a model is prompted with. ``matcher``'s ``ignore`` paths
+    blank fields of the call arguments, the data and the tool parameters.
     """
     out: list[str] = []
-    for i, m in enumerate(messages, 1):
-        if isinstance(m, AssistantMessage):
+    for i, msg in enumerate(messages, 1):
+        if isinstance(msg, AssistantMessage):
             out.append(f"=== {i} assistant")
-            if m.content:
-                out.append(m.content)
-            out += [
-                f"call {c.name} {c.raw_arguments if c.arguments is None else _json(c.arguments)}"
-                for c in m.tool_calls
-            ]
-        elif m.kind == "tool_result":
-            flag = " (error)" if m.is_error else ""
-            out += [f"=== {i} tool result {m.name}{flag}", m.content]
-            if data and m.data is not None:
-                out.append(f"data: {_json(m.data)}")
+            if msg.content:
+                out.append(msg.content)
+            out += [_call_line(c, matcher) for c in msg.tool_calls]
+        elif msg.kind == "tool_result":
+            flag = " (error)" if msg.is_error else ""
+            out += [f"=== {i} tool result {msg.name}{flag}", msg.content]
+            if data and msg.data is not None:
+                shown = matcher.structured("data", msg.name, msg.data) if matcher else msg.data
+                out.append(f"data: {_json(shown)}")
         else:
-            out += [f"=== {i} {m.kind}", m.content]
+            out += [f"=== {i} {msg.kind}", msg.content]
     out.append("=== tools")
     for t in tools:
-        out += [f"{t.name}: {t.description}", f"  parameters: {_json(t.parameters)}"]
+        params = matcher.structured("parameters", t.name, t.parameters) if matcher else t.parameters
+        out += [f"{t.name}: {t.description}", f"  parameters: {_json(params)}"]
     return "\n".join(out) + "\n"
 
 
-def _calls_text(message: AssistantMessage) -> str:
-    lines = [f"call {c.name} {_json(c.arguments)}" for c in message.tool_calls]
+def _calls_text(message: AssistantMessage, matcher: Matcher) -> str:
+    lines = [_call_line(c, matcher) for c in message.tool_calls]
     return "\n".join([*lines, *([f"text {message.content}"] if message.content else [])]) + "\n"
 
 
@@ -229,6 +248,8 @@ class CassetteLLM:
         update_hint: The command that re-records the cassette, shown in failures.
         compare_data: Also compare the tool results' structured data (poses, evidence), which
             in-process backends can read but wire backends never send.
+        matcher: The normalisers requests are compared through (default: decimal numbers
+            within tolerance, see :class:`~haltnav_agent.promptkit.matching.Matcher`).
     """
 
     __test__ = False
@@ -240,12 +261,14 @@ class CassetteLLM:
         live: LLMBackend | None = None,
         update_hint: str = "pytest --update-prompts",
         compare_data: bool = False,
+        matcher: Matcher | None = None,
     ) -> None:
         self.path = None if isinstance(source, Cassette) else Path(source)
         self.cassette = source if isinstance(source, Cassette) else Cassette.load(source)
         self.live = live
         self.update_hint = update_hint
         self.compare_data = compare_data
+        self.matcher = matcher if matcher is not None else Matcher()
         self.calls = 0
 
     @property
@@ -270,15 +293,15 @@ class CassetteLLM:
                 or the episode asks for more calls than were recorded.
         """
         n, total = self.calls + 1, len(self.cassette.interactions)
-        now = render_request(messages, tools, data=self.compare_data)
+        now = render_request(messages, tools, data=self.compare_data, matcher=self.matcher)
         if n > total:
             raise self._fail(
                 f"model call {n}: the cassette has only {total} calls, the episode went on",
                 describe_diff("", now, "(not recorded)", f"call {n} (now)"),
             )
         rec = self.cassette.interactions[n - 1]
-        diff = describe_diff(
-            render_request(rec.messages, rec.tools, data=self.compare_data),
+        diff = self.matcher.diff(
+            render_request(rec.messages, rec.tools, data=self.compare_data, matcher=self.matcher),
             now,
             f"call {n} (recorded)",
             f"call {n} (now)",
@@ -289,9 +312,9 @@ class CassetteLLM:
         if self.live is None:
             return rec.response
         response = self.live.complete(messages, tools, settings)
-        diff = describe_diff(
-            _calls_text(rec.response.message),
-            _calls_text(response.message),
+        diff = self.matcher.diff(
+            _calls_text(rec.response.message, self.matcher),
+            _calls_text(response.message, self.matcher),
             f"call {n} tool calls (recorded)",
             f"call {n} tool calls (model)",
         )

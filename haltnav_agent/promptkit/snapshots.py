@@ -2,7 +2,8 @@
 
 A snapshot folder holds one text file per rendered prompt (``<state>/<file>``). Comparing gives a
 typed report whose text is a unified diff per changed file plus the words that changed, so a
-one-word template edit reads as ``'Leave' -> 'Exit'``.
+one-word template edit reads as ``'Leave' -> 'Exit'``. Texts are compared through a
+:class:`~haltnav_agent.promptkit.matching.Matcher` (decimal numbers within tolerance by default).
 """
 
 from __future__ import annotations
@@ -12,7 +13,10 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
+
+if TYPE_CHECKING:
+    from haltnav_agent.promptkit.matching import Matcher
 
 __all__ = [
     "SnapshotReport",
@@ -114,8 +118,16 @@ def _existing(directory: Path) -> dict[str, Path]:
     }
 
 
-def compare_snapshots(rendered: Mapping[str, str], directory: str | Path) -> SnapshotReport:
-    """Compare rendered prompts (``relative path -> text``) with a snapshot folder."""
+def compare_snapshots(
+    rendered: Mapping[str, str], directory: str | Path, *, matcher: Matcher | None = None
+) -> SnapshotReport:
+    """Compare rendered prompts (``relative path -> text``) with a snapshot folder.
+
+    ``matcher`` gives the normalisers (default ``Matcher()``: decimal numbers within tolerance).
+    """
+    from haltnav_agent.promptkit.matching import Matcher
+
+    match = matcher if matcher is not None else Matcher()
     root = Path(directory)
     have = _existing(root)
     changed, missing, diffs = [], [], []
@@ -125,10 +137,12 @@ def compare_snapshots(rendered: Mapping[str, str], directory: str | Path) -> Sna
             missing.append(name)
             diffs.append(describe_diff("", text, f"{name} (no snapshot)", f"{name} (rendered)"))
             continue
-        old = path.read_text(encoding="utf-8")
-        if old != text:
+        diff = match.diff(
+            path.read_text(encoding="utf-8"), text, f"{name} (snapshot)", f"{name} (rendered)"
+        )
+        if diff:
             changed.append(name)
-            diffs.append(describe_diff(old, text, f"{name} (snapshot)", f"{name} (rendered)"))
+            diffs.append(diff)
     stale = [n for n in have if n not in rendered]
     status: Literal["match", "changed"] = "changed" if changed or missing or stale else "match"
     return SnapshotReport(
@@ -138,7 +152,9 @@ def compare_snapshots(rendered: Mapping[str, str], directory: str | Path) -> Sna
 
 def write_snapshots(rendered: Mapping[str, str], directory: str | Path) -> SnapshotReport:
     """Rewrite the snapshot folder to the rendered prompts (stale files are removed)."""
-    before = compare_snapshots(rendered, directory)
+    from haltnav_agent.promptkit.matching import Matcher
+
+    before = compare_snapshots(rendered, directory, matcher=Matcher.exact())
     root = Path(directory)
     for name, text in rendered.items():
         path = root / name
