@@ -138,3 +138,42 @@ def test_out_of_range_hops_is_an_error_result(hops: int) -> None:
     ep = session(llm).navigator.run("kitchen", start="study")
     res = next(m for m in ep.transcript if isinstance(m, ToolResultMessage))
     assert res.is_error == (hops > 4)
+
+
+def _call_ids(transcript) -> list[str]:
+    return [c.id for m in transcript if isinstance(m, AssistantMessage) for c in m.tool_calls]
+
+
+def test_call_ids_stay_unique_once_the_window_fills() -> None:
+    # 20 lookups and a finish: the 16-message window drops the first calls after a few turns.
+    look = ("query_osmag_subgraph", {"center": "robot", "hops": 1})
+    llm = ScriptedLLM([look] * 20 + [("finish", {"success": False, "message": "done looking"})])
+    ep = session(llm, window_messages=16).navigator.run("kitchen", start="study")
+    ids = _call_ids(ep.transcript)
+    assert ep.llm_calls == 21 and len(ids) == 21
+    assert ids == [f"call_{i}" for i in range(1, 22)]  # the scripted model mints them unique
+    assert answered_every_call(ep.transcript)
+    # What the model was shown never pairs a result with another turn's call.
+    assert all(answered_every_call(r.messages[2:]) for r in llm.requests[1:])
+
+
+def test_a_backend_that_repeats_ids_gets_them_replaced() -> None:
+    from haltnav_agent.agent.messages import ToolCall
+    from haltnav_agent.testing import FunctionLLM
+
+    turns: list[int] = []
+
+    def same_id(messages, tools, settings):  # a server that numbers each reply from 0
+        turns.append(1)
+        if len(turns) > 4:
+            return ToolCall(id="call_0", name="finish", arguments={"success": False})
+        return [
+            ToolCall(id="call_0", name="query_osmag_subgraph", arguments={"hops": 1}),
+            ToolCall(id="", name="query_osmag_subgraph", arguments={"hops": 2}),
+        ]
+
+    ep = session(FunctionLLM(same_id), window_messages=4).navigator.run("kitchen", start="study")
+    ids = _call_ids(ep.transcript)
+    assert ep.status == "failed" and len(ids) == 9
+    assert len(set(ids)) == len(ids) and ids[0] == "call_0"
+    assert answered_every_call(ep.transcript)

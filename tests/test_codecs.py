@@ -335,3 +335,16 @@ def test_top_level_combinators_never_reach_the_wire() -> None:
         assert "oneOf" not in wire and wire["properties"] == TOOLS[1].parameters["properties"]
     assert exclusive.parameters["oneOf"] == one_of["oneOf"]  # kept for the decoder
     assert "oneOf" not in hermes.tools_block([exclusive])
+
+
+def test_next_call_index_continues_past_a_window() -> None:
+    from haltnav_agent.agent.codecs.common import next_call_index
+    from haltnav_agent.agent.messages import AssistantMessage, ToolCall
+
+    def turn(*ids: str) -> AssistantMessage:
+        return AssistantMessage(tool_calls=tuple(ToolCall(id=i, name="x", arguments={}) for i in ids))
+
+    assert next_call_index([]) == 1
+    assert next_call_index([turn("call_1", "call_2")]) == 3
+    assert next_call_index([turn("call_17"), turn("call_18")]) == 19  # the window's last calls
+    assert next_call_index([turn("abc"), turn("call_x"), turn("call_" + "9" * 5000)]) == 4

@@ -1,8 +1,10 @@
 """The GGTD loop: the model calls tools, one turn at a time, until the episode ends.
 
 Tool calls run sequentially in the order the model emitted them, and every call gets exactly one
-result (calls after an ending one are answered "not executed"). Budgets end the loop with a
-distinct status: iterations (I_max), tokens, malformed calls, idle turns.
+result (calls after an ending one are answered "not executed"). Call ids are unique in an episode:
+a backend sees only a window of the transcript and may repeat an earlier id, which the loop then
+replaces. Budgets end the loop with a distinct status: iterations (I_max), tokens, malformed
+calls, idle turns.
 """
 
 from __future__ import annotations
@@ -27,7 +29,14 @@ from haltnav_agent.errors import HaltnavError
 from haltnav_agent.osmag.text import render_subgraph
 from haltnav_agent.protocols import LLMBackend
 
-__all__ = ["LoopConfig", "LoopResult", "allowed_values", "run_loop", "task_message"]
+__all__ = [
+    "LoopConfig",
+    "LoopResult",
+    "allowed_values",
+    "run_loop",
+    "task_message",
+    "unique_call_ids",
+]
 
 
 @dataclass(frozen=True)
@@ -96,6 +105,26 @@ def _window(transcript: Sequence[Message], n: int) -> list[Message]:
     return tail
 
 
+def unique_call_ids(message: AssistantMessage, used: set[str]) -> AssistantMessage:
+    """``message`` with every call id that is empty or already in ``used`` replaced.
+
+    New ids are ``call_<n>`` with the lowest free ``n`` above ``len(used)``; ``used`` gains every
+    id of the returned message.
+    """
+    calls, changed = [], False
+    for call in message.tool_calls:
+        cid = call.id
+        if not cid or cid in used:
+            n = len(used) + 1
+            while f"call_{n}" in used:
+                n += 1
+            cid, changed = f"call_{n}", True
+            call = call.model_copy(update={"id": cid})
+        used.add(cid)
+        calls.append(call)
+    return message.model_copy(update={"tool_calls": tuple(calls)}) if changed else message
+
+
 def task_message(ctx: NavContext, prompts: PromptSet, goal: str, hops: int) -> UserMessage:
     """The user turn of one iteration: goal, robot, neighbourhood and history H_i."""
     area = ctx.robot_area()
@@ -137,6 +166,7 @@ def run_loop(
     transcript: list[Message] = []
     system = SystemMessage(content=prompts.system)
     calls = prompt_tokens = completion_tokens = errors = idle = 0
+    used_ids: set[str] = set()
     settings = config.settings.model_copy(update={"allowed_values": allowed_values(ctx)})
 
     def result(status: str, message: str) -> LoopResult:
@@ -169,7 +199,7 @@ def run_loop(
         calls += 1
         prompt_tokens += response.usage.prompt_tokens
         completion_tokens += response.usage.completion_tokens
-        msg = response.message
+        msg = unique_call_ids(response.message, used_ids)
         transcript.append(msg)
         ctx.events.emit(
             LLMCalled(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -27,6 +28,8 @@ __all__ = [
 ]
 
 _COMBINATORS = ("oneOf", "anyOf", "allOf")
+# Bounded: a foreign id of thousands of digits must not reach int()'s digit limit.
+_MINTED_ID = re.compile(r"call_([0-9]{1,9})")
 
 
 def parse_tool_call(call_id: str, name: str, raw: str | Mapping[str, Any] | None) -> ToolCall:
@@ -90,8 +93,20 @@ def result_text(result: ToolResultMessage) -> str:
 
 
 def next_call_index(messages: Sequence[Message]) -> int:
-    """One more than the tool calls so far, so generated ids stay unique in a transcript."""
-    return 1 + sum(len(m.tool_calls) for m in messages if isinstance(m, AssistantMessage))
+    """The number of the next generated id (``call_<n>``), unique in the transcript.
+
+    One more than the calls in ``messages`` or than the highest ``call_<n>`` among them: the
+    loop sends only a window of recent messages, where counting alone would repeat an earlier
+    id, while ids minted here grow, so the newest ones are in the window.
+    """
+    count = highest = 0
+    for m in messages:
+        if isinstance(m, AssistantMessage):
+            for c in m.tool_calls:
+                count += 1
+                if match := _MINTED_ID.fullmatch(c.id):
+                    highest = max(highest, int(match.group(1)))
+    return 1 + max(count, highest)
 
 
 def unanswered_tool_calls(messages: Sequence[Message]) -> list[str]:
