@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -108,4 +109,20 @@ def test_chat_over_stdin_script() -> None:
     assert "Arrived at master_bedroom" in out
     assert "Arrived at kitchen" in out
     assert "I could not find that" in out
+    assert out.rstrip().endswith("Bye.")
+
+
+def test_chat_answers_any_line_from_real_stdin() -> None:
+    # A superscript two (a digit to str.isdigit(), not to int()), a number past int()'s 4300
+    # digits and bytes that are not UTF-8, under a strict stdin decoder.
+    lines = [b"take me to the desk", "\u00b2".encode(), b"9" * 5000, b"\xff\xfe", b"where am i"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "haltnav_agent", "chat", "office_floor"],
+        input=b"\n".join([*lines, b"quit"]) + b"\n", capture_output=True, timeout=300,
+        env={**os.environ, "PYTHONIOENCODING": "utf-8"},
+    )  # fmt: skip
+    out, err = proc.stdout.decode(), proc.stderr.decode()
+    assert proc.returncode == 0 and "Traceback" not in err, err
+    assert "Which one do you mean?" in out and "Pick a number from 1 to" in out
+    assert out.count("you> robot> ") == len(lines) + 1  # every line answered, then Bye.
     assert out.rstrip().endswith("Bye.")

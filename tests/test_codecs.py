@@ -342,7 +342,9 @@ def test_next_call_index_continues_past_a_window() -> None:
     from haltnav_agent.agent.messages import AssistantMessage, ToolCall
 
     def turn(*ids: str) -> AssistantMessage:
-        return AssistantMessage(tool_calls=tuple(ToolCall(id=i, name="x", arguments={}) for i in ids))
+        return AssistantMessage(
+            tool_calls=tuple(ToolCall(id=i, name="x", arguments={}) for i in ids)
+        )
 
     assert next_call_index([]) == 1
     assert next_call_index([turn("call_1", "call_2")]) == 3

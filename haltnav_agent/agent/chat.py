@@ -1,27 +1,38 @@
 """``haltnav chat``: a person types goals in plain words; the robot asks back or goes there.
 
 The session keeps one robot and one map belief across turns, so a door found closed on one trip
-is avoided on the next. Each turn returns the lines to show; the CLI only reads and prints.
+is avoided on the next. Each turn returns the lines to show; the CLI only reads and prints. Any
+line gets an answer: a choice is read as ASCII digits only (``²`` is not a choice, and a number
+of thousands of digits is out of range, not an ``int()`` error), and a failure of the map, the
+planner or the robot is told to the person instead of ending the chat.
 """
 
 from __future__ import annotations
 
+import io
 import re
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TextIO
 
 from haltnav_agent.agent.factory import SimSession
 from haltnav_agent.agent.goals import resolve_goal
 from haltnav_agent.agent.report import LiveReporter
+from haltnav_agent.errors import HaltnavError
 from haltnav_agent.osmag.text import area_kind
 
-__all__ = ["ChatSession", "ChatTurn"]
+__all__ = ["ChatSession", "ChatTurn", "open_chat", "tolerant_input"]
 
 _QUIT = {"quit", "exit", "bye", "q", ":q"}
 _WHERE = re.compile(r"\b(where am i|where are (you|we)|current (room|location|position))\b")
 _LIST = re.compile(r"\b(which|what|list)\b.*\b(rooms|areas|places)\b|^(rooms|areas|map)$")
 _WHATS = re.compile(r"\bwhat('s| is) in (the )?(?P<area>.+?)\??$")
 _BACK = re.compile(r"^(go )?back\b|\bwhere (i|we) came from\b")
+# ASCII digits: str.isdigit() also accepts '²' and other digits int() refuses.
+_CHOICE = re.compile(r"[0-9]+")
+# No list of choices is this long; longer digit strings are out of range without int().
+_CHOICE_DIGITS = 6
 
 
 @dataclass(frozen=True)
@@ -69,7 +80,14 @@ class ChatSession:
         return a.label if a else f"({p.x:.1f}, {p.y:.1f})"
 
     def handle(self, line: str) -> ChatTurn:
-        """Answer one line typed by the person."""
+        """Answer one line typed by the person; every line gets an answer."""
+        try:
+            return self._answer(line)
+        except HaltnavError as exc:
+            self._pending, self._pending_object = (), None
+            return ChatTurn((f"Sorry, that did not work: {exc.message}",))
+
+    def _answer(self, line: str) -> ChatTurn:
         text = line.strip()
         low = text.casefold()
         if not text:
@@ -77,6 +95,8 @@ class ChatSession:
         if low in _QUIT:
             return ChatTurn(("Bye.",), done=True)
         if self._pending:
+            if _CHOICE.fullmatch(text):
+                return self._choose(text)
             picked = self._pick(text)
             if picked is not None:
                 return self._go(picked, self._pending_object)
@@ -106,10 +126,15 @@ class ChatSession:
             return ChatTurn((f"Which one do you mean? {res.message}", *opts))
         return ChatTurn((f"I could not find that: {res.message}.",))
 
+    def _choose(self, digits: str) -> ChatTurn:
+        n = len(self._pending)
+        number = digits.lstrip("0")
+        if len(number) <= _CHOICE_DIGITS and 1 <= int(number or "0") <= n:
+            return self._go(self._pending[int(number) - 1], self._pending_object)
+        return ChatTurn((f"Pick a number from 1 to {n}, or name the place.",))
+
     def _pick(self, text: str) -> str | None:
         m = self.session.map
-        if text.isdigit() and 1 <= int(text) <= len(self._pending):
-            return self._pending[int(text) - 1]
         low = text.casefold()
         hits = [
             c for c in self._pending if (m.areas[c].name or "").casefold().replace("_", " ")
@@ -181,3 +206,14 @@ def open_chat(
         start = rooms[0].id if rooms else m.leaf_ids[0]
     session.navigator.start_at(resolve_start(m, start))
     return ChatSession(session, echo)
+
+
+def tolerant_input(stream: TextIO | None = None) -> None:
+    """Make a text input stream (default ``sys.stdin``) replace bytes it cannot decode.
+
+    Under a strict decoder (``PYTHONIOENCODING=utf-8``, most non-C locales) one bad byte typed
+    or piped in would raise ``UnicodeDecodeError`` out of the read instead of getting an answer.
+    """
+    target = sys.stdin if stream is None else stream
+    if isinstance(target, io.TextIOWrapper):
+        target.reconfigure(errors="replace")

@@ -120,7 +120,7 @@ def chat_cmd(
     monitor: str,
 ) -> None:
     """Chat with the robot: type goals in plain words, follow-ups, or 'quit'."""
-    from haltnav_agent.agent.chat import open_chat
+    from haltnav_agent.agent.chat import open_chat, tolerant_input
 
     try:
         chat = open_chat(
@@ -132,6 +132,7 @@ def chat_cmd(
         return
     for line in chat.greeting().lines:
         click.echo(line)
+    tolerant_input()
     while True:
         try:
             text = click.prompt("you", prompt_suffix="> ", default="", show_default=False)

@@ -107,13 +107,9 @@ def _blank(value: Any, keys: Sequence[str]) -> Any:
         return IGNORED
     head, rest = keys[0], keys[1:]
     if isinstance(value, Mapping):
-        return {
-            k: _blank(v, rest) if head in ("*", str(k)) else v for k, v in value.items()
-        }
+        return {k: _blank(v, rest) if head in ("*", str(k)) else v for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [
-            _blank(v, rest) if head in ("*", str(i)) else v for i, v in enumerate(value)
-        ]
+        return [_blank(v, rest) if head in ("*", str(i)) else v for i, v in enumerate(value)]
     return value
 
 
@@ -167,7 +163,7 @@ class Matcher:
         return cls(rel_tol=0.0, last_digit=0)
 
     def structured(self, part: str, tool: str, value: Any) -> Any:
-        """``value`` (a tool's ``part``: arguments, data or parameters) with ignored paths blanked."""
+        """A tool's ``part`` (arguments, data or parameters) with the ignored paths blanked."""
         for p in self._paths:
             if p.part == part and p.tool in (None, tool):
                 value = _blank(value, p.keys)
