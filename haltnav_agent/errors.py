@@ -13,6 +13,7 @@ from typing import Any
 __all__ = [
     "AmbiguousArea",
     "BackendError",
+    "BeliefFileError",
     "BudgetExceeded",
     "DependencyMissing",
     "ExecutorError",
@@ -39,6 +40,22 @@ class HaltnavError(Exception):
 
 class UserError(HaltnavError):
     """A usage mistake: a bad argument, option or file given by the caller."""
+
+
+class BeliefFileError(UserError):
+    """A saved belief file cannot be read, is not a belief for this map, or cannot be written.
+
+    Raised by ``NavSession.load_belief`` for every bad file (unreadable, not UTF-8, not strict
+    JSON, nested too deep, a NaN or infinite time, from another map, naming an unknown passage)
+    and by ``save_belief``; the session's belief is unchanged either way.
+
+    Attributes:
+        path: The belief file.
+    """
+
+    def __init__(self, message: str, *, path: str) -> None:
+        super().__init__(message)
+        self.path = path
 
 
 class DependencyMissing(HaltnavError):

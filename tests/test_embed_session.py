@@ -20,7 +20,7 @@ from haltnav_agent.agent.events import (
 )
 from haltnav_agent.agent.messages import ToolCall
 from haltnav_agent.embed import NavSession
-from haltnav_agent.errors import MapError, UserError
+from haltnav_agent.errors import BeliefFileError, UserError
 from haltnav_agent.osmag.parse import load_map
 
 BEDROOM_DOOR = "-200014"  # hallway <-> master_bedroom; the detour goes through the bathroom
@@ -193,9 +193,137 @@ def test_load_belief_rejects_bad_files(tmp_path: Path) -> None:
     doc["map_hash"] = s.map.content_hash
     doc["belief"]["closed"] = {"-999": {"reason": "x", "at": 0.0, "source": "belief"}}
     saved.write_text(json.dumps(doc))
-    with pytest.raises(MapError, match="-999"):
+    with pytest.raises(BeliefFileError, match="-999"):
         s.load_belief(saved)
     assert s.belief == before
+
+
+def _saved(tmp_path: Path) -> tuple[NavSession, dict[str, Any]]:
+    """A session whose belief has a closed door, and its saved document."""
+    s = _session()
+    s.navigator.planner.invalidate_passage(BEDROOM_DOOR, "a person in the doorway", at=100.0)
+    return s, json.loads(s.save_belief(tmp_path / "good.json").read_text())
+
+
+def _with_time(doc: dict[str, Any], at: str) -> bytes:
+    """``doc`` as JSON with its first update time written as the raw token ``at``."""
+    text = json.dumps(doc)
+    assert text.count("100.0") == 2  # the closed door and its history event
+    return text.replace("100.0", at, 1).encode()
+
+
+HOSTILE: dict[str, Any] = {
+    "not UTF-8": lambda doc: b"\xff\xfe" + json.dumps(doc).encode(),
+    "nested past the parser": lambda doc: b"[" * 200_000 + b"]" * 200_000,
+    "an integer past the float range": lambda doc: _with_time(doc, "1" + "0" * 400),
+    "an integer past int()'s digits": lambda doc: _with_time(doc, "1" * 5000),
+    "NaN": lambda doc: _with_time(doc, "NaN"),
+    "Infinity": lambda doc: _with_time(doc, "Infinity"),
+    "-Infinity": lambda doc: _with_time(doc, "-Infinity"),
+    "1e999": lambda doc: _with_time(doc, "1e999"),
+    "a string time": lambda doc: _with_time(doc, '"nan"'),
+    "a boolean time": lambda doc: _with_time(doc, "true"),
+    "a nested reason": lambda doc: (
+        json.dumps(doc).replace('"a person in the doorway"', "[" * 900 + "]" * 900, 1).encode()
+    ),
+    "a list for a mapping": lambda doc: json.dumps(
+        {**doc, "belief": {**doc["belief"], "closed": [1, 2]}}
+    ).encode(),
+    "a UTF-8 BOM": lambda doc: b"\xef\xbb\xbf" + json.dumps(doc).encode(),
+}
+
+
+@pytest.mark.parametrize("case", list(HOSTILE))
+def test_a_hostile_belief_file_is_one_error_and_keeps_the_belief(tmp_path: Path, case: str) -> None:
+    s, doc = _saved(tmp_path)
+    other = _session()
+    other.navigator.planner.invalidate_passage("-200016", "kept", at=5.0)
+    before = other.belief
+    path = tmp_path / "hostile.json"
+    path.write_bytes(HOSTILE[case](doc))
+    with pytest.raises(BeliefFileError) as info:
+        other.load_belief(path)
+    assert info.value.path == str(path) and str(path) in info.value.message
+    assert isinstance(info.value, UserError)
+    assert other.belief == before
+    other.load_belief(tmp_path / "good.json")  # the untouched file still loads
+    assert other.belief == s.belief
+
+
+def test_belief_paths_that_are_not_files(tmp_path: Path) -> None:
+    import os
+    import threading
+
+    from haltnav_agent.embed.session import MAX_BELIEF_BYTES
+
+    s = _session()
+    before = s.belief
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    huge = tmp_path / "huge.json"
+    with huge.open("wb") as fh:
+        fh.truncate(MAX_BELIEF_BYTES + 1)
+    cases = {
+        tmp_path: "not a regular file",
+        fifo: "not a regular file",  # opening it would wait for a writer forever
+        tmp_path / "missing.json": "No such file",
+        huge: "larger than 16 MiB",
+    }
+    for path, words in cases.items():
+        box: dict[str, BaseException] = {}
+
+        def load(p: Path = path) -> None:
+            try:
+                s.load_belief(p)
+            except BaseException as exc:  # noqa: BLE001 - carried to the test thread
+                box["error"] = exc
+
+        worker = threading.Thread(target=load, daemon=True)
+        worker.start()
+        worker.join(60)
+        assert not worker.is_alive(), f"load_belief({path}) hangs"
+        assert isinstance(box.get("error"), BeliefFileError), box
+        assert words in str(box["error"])
+    assert s.belief == before
+
+
+def test_saved_belief_is_strict_json_and_a_failed_save_keeps_the_old_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import math
+    import os
+
+    from haltnav_agent.planning.belief import BeliefState, Blocked
+
+    s, _ = _saved(tmp_path)
+    path = tmp_path / "good.json"
+
+    def strict(name: str) -> None:
+        raise AssertionError(f"bare {name} in a saved belief")
+
+    json.loads(path.read_text(), parse_constant=strict)
+    with pytest.raises(UserError, match="finite"):
+        s.navigator.planner.invalidate_passage("-200016", "when?", at=math.nan)
+    assert "-200016" not in s.belief["closed"]
+    # A NaN that got into a state some other way is refused on save, and nothing is written.
+    s.navigator.planner.set_belief(BeliefState(closed={"-200016": Blocked("x", math.inf)}))
+    with pytest.raises(BeliefFileError, match="cannot save"):
+        s.save_belief(tmp_path / "nan.json")
+    assert not (tmp_path / "nan.json").exists()
+    s.navigator.planner.set_belief(BeliefState())
+    old = path.read_bytes()
+
+    def full_disk(src: object, dst: object) -> None:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", full_disk)
+    with pytest.raises(BeliefFileError, match="No space left on device"):
+        s.save_belief(path)
+    assert path.read_bytes() == old
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["good.json"]
+    monkeypatch.undo()
+    with pytest.raises(BeliefFileError, match="cannot save"):
+        s.save_belief(path / "inside-a-file.json")
 
 
 def test_write_map_marks_believed_closed_passages(tmp_path: Path) -> None:

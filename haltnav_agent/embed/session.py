@@ -10,8 +10,12 @@ and the LangChain tools all execute their calls here).
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import logging
+import math
+import os
+import stat
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -38,7 +42,7 @@ from haltnav_agent.embed.driven import (
     error_result,
     session_toolbox,
 )
-from haltnav_agent.errors import HaltnavError, UserError
+from haltnav_agent.errors import BeliefFileError, HaltnavError, MapError, UserError
 from haltnav_agent.executor.types import Pose
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
@@ -47,12 +51,15 @@ if TYPE_CHECKING:
     from haltnav_agent.agent.factory import SimSession
     from haltnav_agent.executor.sim.simulator import Simulator
 
-__all__ = ["BELIEF_FORMAT", "PROGRESS_EVENTS", "NavSession"]
+__all__ = ["BELIEF_FORMAT", "MAX_BELIEF_BYTES", "PROGRESS_EVENTS", "NavSession"]
 
 _log = logging.getLogger(__name__)
 
 BELIEF_FORMAT = "haltnav-belief"
 """The ``format`` field of a saved belief file."""
+
+MAX_BELIEF_BYTES = 16 * 2**20
+"""The largest belief file :meth:`NavSession.load_belief` reads (about 150 000 updates)."""
 
 PROGRESS_EVENTS = (SnippetDispatched, SnippetEnded, Replanned, MapUpdated, EpisodeFinished)
 """The events ``on_progress`` callbacks receive (halts go to ``on_halt``, steps to neither)."""
@@ -233,41 +240,74 @@ class NavSession:
         return self.navigator.planner.belief.to_dict()
 
     def save_belief(self, path: str | Path) -> Path:
-        """Write the belief to a JSON file (with the map's content hash); returns the path."""
+        """Write the belief to a JSON file (with the map's content hash); returns the path.
+
+        The file is strict JSON (no ``NaN``) and replaced whole: a failed write leaves the
+        previous file as it was.
+
+        Raises:
+            BeliefFileError: The file cannot be written.
+        """
+        out = Path(path)
         doc = {
             "format": BELIEF_FORMAT,
             "map_hash": self.map.content_hash,
             "map_source": self.map.source,
             "belief": self.belief,
         }
-        out = Path(path)
-        out.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+        try:
+            text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"
+        except ValueError as exc:
+            raise BeliefFileError(
+                f"cannot save the belief to {out}: {exc}", path=str(out)
+            ) from None
+        tmp = out.with_name(f".{out.name}.{os.getpid()}-{threading.get_ident()}.tmp")
+        try:
+            tmp.write_text(text, encoding="utf-8")
+            os.replace(tmp, out)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                tmp.unlink(missing_ok=True)
+            raise BeliefFileError(
+                f"cannot save the belief to {out}: {exc.strerror or exc}; choose a writable file",
+                path=str(out),
+            ) from None
         return out
 
     def load_belief(self, path: str | Path, *, check_map: bool = True) -> None:
         """Replace the belief with one saved by :meth:`save_belief`.
 
+        Every bad file raises the same error and leaves the session's belief as it was: one that
+        cannot be read, is not a regular file, is over :data:`MAX_BELIEF_BYTES`, is not UTF-8 or
+        not strict JSON (``NaN``, ``Infinity``, nesting past the parser's depth), is not a belief,
+        has an update time that is not a finite number, or names a passage or area this map lacks.
+
         Raises:
-            UserError: The file is not a saved belief, or was saved on another map
-                (``check_map=False`` skips that check; unknown ids still fail).
-            MapError: The belief names a passage or area this map does not have.
+            BeliefFileError: The file cannot be loaded; the message says why. It was saved on
+                another map unless ``check_map=False`` (unknown ids still fail).
         """
         from haltnav_agent.planning.belief import BeliefState
 
         src = Path(path)
-        try:
-            doc = json.loads(src.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise UserError(f"cannot read belief file {src}: {exc}") from None
+        doc = _read_json(src)
         if not isinstance(doc, dict) or doc.get("format") != BELIEF_FORMAT:
-            raise UserError(f"{src} is not a haltnav belief file (format {BELIEF_FORMAT!r})")
-        if check_map and doc.get("map_hash") != self.map.content_hash:
-            raise UserError(
-                f"{src} was saved on another map ({doc.get('map_source')}); "
-                "pass check_map=False to load it anyway"
+            raise BeliefFileError(
+                f"{src} is not a haltnav belief file (format {BELIEF_FORMAT!r})", path=str(src)
             )
-        state = BeliefState.from_dict(doc.get("belief"))
-        self.navigator.planner.set_belief(state)
+        if check_map and doc.get("map_hash") != self.map.content_hash:
+            source = doc.get("map_source")
+            where = f" ({source[:200]})" if isinstance(source, str) else ""
+            raise BeliefFileError(
+                f"{src} was saved on another map{where}; pass check_map=False to load it anyway",
+                path=str(src),
+            )
+        try:
+            state = BeliefState.from_dict(doc.get("belief"))
+            self.navigator.planner.set_belief(state)
+        except (UserError, MapError) as exc:
+            raise BeliefFileError(
+                f"cannot load belief file {src}: {exc.message}", path=str(src)
+            ) from None
 
     def write_map(self, path: str | Path) -> Path:
         """Write the map as osmAG XML with the believed-closed passages marked closed."""
@@ -389,3 +429,42 @@ class NavSession:
         episode = driven.close(self.navigator, status, message)
         self.last_episode = episode
         return episode
+
+
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):  # 1e999 parses as inf
+        raise ValueError(f"{text[:40]} is out of the float range")
+    return value
+
+
+def _read_json(src: Path) -> Any:
+    """A belief file's JSON: a bounded regular file, strict UTF-8, strict JSON."""
+
+    def bad(why: str) -> BeliefFileError:
+        return BeliefFileError(f"cannot read belief file {src}: {why}", path=str(src))
+
+    try:
+        # Checked before opening: opening a FIFO for reading waits for a writer.
+        if not stat.S_ISREG(src.stat().st_mode):
+            raise bad("not a regular file")
+        with src.open("rb") as fh:
+            raw = fh.read(MAX_BELIEF_BYTES + 1)
+    except OSError as exc:
+        raise bad(exc.strerror or str(exc)) from None
+    if len(raw) > MAX_BELIEF_BYTES:
+        raise bad(f"larger than {MAX_BELIEF_BYTES // 2**20} MiB")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise bad(f"not UTF-8 text (byte {exc.start})") from None
+    try:
+        return json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
+    except RecursionError:
+        raise bad("JSON nested too deeply") from None
+    except ValueError as exc:  # also an integer past int()'s digit limit
+        raise bad(str(exc)[:300]) from None

@@ -7,6 +7,7 @@ so a run can be replayed or explained, and the whole state round-trips through a
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -97,6 +98,9 @@ class BeliefState:
 
     def _log(self, kind: EventKind, target: str, reason: str, at: float | None) -> float:
         ts = time.time() if at is None else at
+        if isinstance(ts, bool) or not isinstance(ts, int | float) or not math.isfinite(ts):
+            # A NaN here would be saved as bare NaN, which strict JSON readers refuse.
+            raise UserError(f"belief update time must be a finite number, not {ts!r}")
         self.history.append(BeliefEvent(kind, target, reason, ts))
         return ts
 
@@ -173,7 +177,7 @@ class BeliefState:
                 src = d.get("source", "belief")
                 if src not in ("belief", "map"):
                     raise ValueError(f"bad source {src!r}")
-                return Blocked(str(d.get("reason", "")), float(d["at"]), src)
+                return Blocked(_text(d.get("reason", "")), _time(d["at"]), src)
 
             for e in data.get("history", []):
                 if e.get("kind") not in _EVENT_KINDS:
@@ -186,9 +190,32 @@ class BeliefState:
                 },
                 blocked_areas={str(k): blk(v) for k, v in data.get("blocked_areas", {}).items()},
                 history=[
-                    BeliefEvent(e["kind"], str(e["target"]), str(e["reason"]), float(e["at"]))
+                    BeliefEvent(e["kind"], _text(e["target"]), _text(e["reason"]), _time(e["at"]))
                     for e in data.get("history", [])
                 ],
             )
-        except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        except (
+            ValueError,
+            KeyError,
+            TypeError,
+            AttributeError,
+            OverflowError,
+            RecursionError,
+        ) as exc:
             raise UserError(f"not a saved belief state: {exc}") from None
+
+
+def _text(value: Any) -> str:
+    if not isinstance(value, str):
+        raise ValueError(f"expected a string, got {type(value).__name__}")
+    return value
+
+
+def _time(value: Any) -> float:
+    """A saved update time: a finite number (JSON has no NaN, and 1e999 parses as inf)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"update time {value!r:.40} is not a number")
+    at = float(value)  # OverflowError for an integer past the float range
+    if not math.isfinite(at):
+        raise ValueError(f"update time {value!r:.40} is not finite")
+    return at
