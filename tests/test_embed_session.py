@@ -272,11 +272,11 @@ def test_belief_paths_that_are_not_files(tmp_path: Path) -> None:
     for path, words in cases.items():
         box: dict[str, BaseException] = {}
 
-        def load(p: Path = path) -> None:
+        def load(p: Path = path, out: dict[str, BaseException] = box) -> None:
             try:
                 s.load_belief(p)
             except BaseException as exc:  # noqa: BLE001 - carried to the test thread
-                box["error"] = exc
+                out["error"] = exc
 
         worker = threading.Thread(target=load, daemon=True)
         worker.start()
