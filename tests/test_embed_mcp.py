@@ -168,6 +168,105 @@ async def test_cancelling_a_call_stops_the_robot() -> None:
     assert len(steps) < 40
 
 
+class _Gate:
+    """Holds the robot at its first step until released, and records each call's cancel event."""
+
+    def __init__(self, session: NavSession) -> None:
+        import threading
+
+        self.moving = threading.Event()
+        self.release = threading.Event()
+        self.events: dict[str, Any] = {}
+        self._execute = session.execute
+        session.execute = self.execute  # type: ignore[method-assign]
+        session.subscribe(self.on_event)
+
+    def on_event(self, ev: object) -> None:
+        from haltnav_agent.agent.events import StepTaken
+
+        if isinstance(ev, StepTaken) and not self.moving.is_set():
+            self.moving.set()
+            assert self.release.wait(60), "the test never released the robot"
+
+    def execute(self, call: Any, **kw: Any) -> Any:
+        self.events[call.name] = kw.get("cancel")
+        return self._execute(call, **kw)
+
+    async def until(self, done: Any) -> None:
+        import anyio
+
+        with anyio.fail_after(60):
+            while not done():
+                await anyio.sleep(0.01)
+
+
+@pytest.mark.anyio
+async def test_cancelling_another_clients_queued_call_leaves_a_navigation_running() -> None:
+    import anyio
+
+    session = _session()
+    gate = _Gate(session)
+    server = build_mcp_server(session)
+    out: dict[str, Any] = {}
+    async with Client(server) as a, Client(server) as b, anyio.create_task_group() as tg:
+
+        async def navigate() -> None:
+            out["navigate"] = await a.call_tool("navigate", {"goal": "study"})
+
+        async def route() -> None:
+            with anyio.CancelScope() as scope:
+                out["route_scope"] = scope
+                await b.call_tool("get_route", {"goal": "kitchen"})  # queued behind navigate
+
+        tg.start_soon(navigate)
+        await gate.until(gate.moving.is_set)
+        tg.start_soon(route)
+        await gate.until(lambda: "get_route" in gate.events)
+        out["route_scope"].cancel()
+        await gate.until(lambda: gate.events["get_route"].is_set())
+        assert session.running  # the navigation was still under way when B gave up
+        gate.release.set()
+    result = out["navigate"]
+    assert not result.is_error, result.content
+    assert (result.structured_content or {})["status"] == "succeeded"
+    assert not gate.events["navigate"].is_set()
+    assert not session.episode_open  # the cancelled get_route never ran
+
+
+@pytest.mark.anyio
+async def test_cancelling_a_navigate_stops_it_and_nothing_else() -> None:
+    import anyio
+
+    session = _session()
+    gate = _Gate(session)
+    server = build_mcp_server(session)
+    out: dict[str, Any] = {}
+    async with Client(server) as a, Client(server) as b, anyio.create_task_group() as tg:
+
+        async def navigate() -> None:
+            with anyio.CancelScope() as scope:
+                out["navigate_scope"] = scope
+                await a.call_tool("navigate", {"goal": "master_bedroom"})
+
+        async def route() -> None:
+            out["route"] = await b.call_tool("get_route", {"goal": "kitchen"})
+
+        tg.start_soon(navigate)
+        await gate.until(gate.moving.is_set)
+        tg.start_soon(route)
+        await gate.until(lambda: "get_route" in gate.events)
+        out["navigate_scope"].cancel()
+        await gate.until(lambda: gate.events["navigate"].is_set())
+        gate.release.set()
+    ep = session.last_episode
+    assert ep is not None and ep.goal == "master_bedroom"
+    assert ep.status == "cancelled" and ep.steps < 5  # stopped at the step it was cancelled in
+    route = out["route"]  # B's call, queued behind the cancelled navigate, ran normally
+    assert not route.is_error, route.content
+    assert (route.structured_content or {})["status"] == "ok"
+    assert not gate.events["get_route"].is_set()
+
+
 @pytest.mark.anyio
 async def test_the_local_policy_can_come_from_an_http_policy_server() -> None:
     # What `haltnav mcp MAP --backend URL` builds: the simulator as robot, the policy remote.

@@ -87,6 +87,30 @@ def test_cancel_from_another_thread_mid_snippet() -> None:
     assert ep.steps < 40  # stopped within a few steps of the request, not at the goal
 
 
+def test_each_run_and_call_has_its_own_cancel_event() -> None:
+    s = _session()
+    done = threading.Event()
+    done.set()
+    call = ToolCall(id="c1", name="get_route", arguments={"goal": "kitchen"})
+    skipped = s.execute(call, cancel=done)  # cancelled while it waited: it does nothing
+    assert skipped.is_error and (skipped.data or {})["status"] == "cancelled"
+    assert not s.episode_open and s.last_episode is None
+    mine = threading.Event()
+    steps: list[int] = []
+
+    def on_event(ev: Event) -> None:
+        if isinstance(ev, StepTaken):
+            steps.append(ev.step)
+            if len(steps) == 5:
+                done.set()  # someone else's event: no effect
+                mine.set()
+
+    s.subscribe(on_event)
+    ep = s.go("master_bedroom", cancel=mine)
+    assert ep.status == "cancelled" and ep.steps < 10
+    assert s.go("master_bedroom").success  # the next run has a fresh event
+
+
 def test_event_callbacks_fire_and_a_broken_one_is_harmless() -> None:
     s = _session(obstacles=(BEDROOM_DOOR,))
     progress: list[str] = []

@@ -102,6 +102,14 @@ class Navigator:
         """Ask the running episode to stop (cooperatively, at the next step)."""
         self.cancel_event.set()
 
+    def watch_cancel(self, ctx: NavContext, cancel: threading.Event) -> None:
+        """Make ``cancel`` the event that stops ``ctx``'s episode from now on.
+
+        A host serving several requests gives each its own event (``run(cancel=...)`` does so
+        for a whole episode), so cancelling one request stops only the work done for it.
+        """
+        self.cancel_event = ctx.cancel = self.executor.cancel = cancel
+
     def start_at(self, start: Pose | str) -> Observation:
         """Reset the backend at a pose, or at a free point of an area given by name or id."""
         if isinstance(start, str):
@@ -120,6 +128,7 @@ class Navigator:
         *,
         start: Pose | str | None = None,
         on_event: Callable[[Event], None] | None = None,
+        cancel: threading.Event | None = None,
     ) -> Episode:
         """Navigate to ``goal`` (an area, an object or ``x,y[,level]``) and return the episode.
 
@@ -127,11 +136,12 @@ class Navigator:
             goal: The goal in words the map knows.
             start: Where to start; by default the robot stays where the last run left it.
             on_event: Receives this episode's events as they happen.
+            cancel: Set it to stop this episode (default: a fresh event :meth:`cancel` sets).
 
         Raises:
             ExecutorError: No start was given and the robot has never been placed.
         """
-        ctx = self.open_context(start=start, on_event=on_event)
+        ctx = self.open_context(start=start, on_event=on_event, cancel=cancel)
         start_pose_ = ctx.pose
         try:
             set_goal(ctx, goal)
@@ -149,11 +159,13 @@ class Navigator:
         *,
         start: Pose | str | None = None,
         on_event: Callable[[Event], None] | None = None,
+        cancel: threading.Event | None = None,
     ) -> NavContext:
         """A fresh episode context at the robot's pose, its event stream wired to subscribers.
 
         ``run`` uses it; apps whose own model drives the tools (MCP, OpenAI tool calls) use it
-        too and then end the episode with :meth:`close_context`.
+        too and then end the episode with :meth:`close_context`. ``cancel`` stops the episode
+        when set; by default it gets a fresh event, which :meth:`cancel` sets.
 
         Raises:
             ExecutorError: No start was given and the robot has never been placed.
@@ -162,7 +174,10 @@ class Navigator:
             self.start_at(start)
         if self.observation is None:
             raise ExecutorError("the robot has no pose yet: pass start= (a Pose or an area name)")
-        self.cancel_event.clear()
+        # A fresh event per episode: a cancel meant for an earlier one cannot stop this one.
+        self.cancel_event = self.executor.cancel = (
+            cancel if cancel is not None else threading.Event()
+        )
         bus = EventBus(keep_steps=self.config.keep_step_events)
         for fn in (*self._subscribers, *((on_event,) if on_event else ())):
             bus.subscribe(fn)

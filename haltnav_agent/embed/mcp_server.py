@@ -4,7 +4,9 @@ Each tool is registered from the ToolBox (name, description, argument and result
 published ``inputSchema`` is exactly the tool's spec and ``outputSchema`` its result model. A call
 returns the compact text as content plus the structured result; a bad call or a tool failure is
 an ``is_error`` result the client's model can read and correct. Every call runs through
-:meth:`NavSession.execute`, one at a time.
+:meth:`NavSession.execute`, one at a time, with its own cancel event: a cancelled request that
+is still queued never runs, a cancelled ``navigate`` ends ``cancelled``, a cancelled snippet stops
+the robot, and no other client's request is touched.
 
 Needs the ``mcp`` extra: ``pip install 'haltnav-agent[mcp]'``.
 """
@@ -15,6 +17,7 @@ import functools
 import inspect
 import itertools
 import json
+import threading
 from typing import TYPE_CHECKING, Annotated, Any
 
 from haltnav_agent.agent.messages import ToolCall, ToolResultMessage
@@ -84,14 +87,15 @@ def _mcp_tool(session: NavSession, tool: Tool[Any], ids: itertools.count[int]) -
             arguments=arguments,
             raw_arguments=json.dumps(arguments, default=str),
         )
+        cancel = threading.Event()  # this request's only: cancelling it stops nothing else
         try:
             # A snippet blocks for many steps: run it in a worker thread, and on cancellation
             # stop the robot (cooperatively) instead of waiting for the snippet to end.
             answer = await anyio.to_thread.run_sync(
-                functools.partial(session.execute, call), abandon_on_cancel=True
+                functools.partial(session.execute, call, cancel=cancel), abandon_on_cancel=True
             )
         except anyio.get_cancelled_exc_class():
-            session.cancel()
+            cancel.set()
             raise
         return _to_call_result(answer)
 

@@ -5,6 +5,9 @@ needs: sync and async runs with cancellation from the host, event callbacks for 
 halts, the belief saved to and restored from JSON, the map written with its closed passages, and
 episodes driven by the app's own model through tool calls (the MCP server, the OpenAI dispatcher
 and the LangChain tools all execute their calls here).
+
+Cancellation is per request: each run and each tool call has its own cancel event, so cancelling
+one (a client's queued ``get_route``) never stops another (another client's ``navigate``).
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import math
 import os
 import stat
 import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -84,6 +87,13 @@ class NavSession:
         # Re-entrant: the navigate tool runs a whole episode from inside execute().
         self._busy = threading.RLock()
         self._running = False
+        # The cancel event of the work running now (None when idle); cancel() sets it.
+        self._state = threading.Lock()
+        self._active: threading.Event | None = None
+        # The event of the tool call being executed, for the navigate session tool.
+        self._call_cancel: threading.Event | None = None
+        # A tool-driven episode whose call was cancelled: the next call ends it "cancelled".
+        self._driven_cancelled = False
         self._driven: DrivenEpisode | None = None
         self._session_tools = session_toolbox()
         navigator.subscribe(self._fan_out)
@@ -188,8 +198,19 @@ class NavSession:
 
         return resolve_start(self.map, start)
 
-    def go(self, goal: str, *, start: Pose | str | None = None) -> Episode:
+    def go(
+        self,
+        goal: str,
+        *,
+        start: Pose | str | None = None,
+        cancel: threading.Event | None = None,
+    ) -> Episode:
         """Navigate to ``goal`` with the session's dispatcher model; blocks until it ends.
+
+        Args:
+            goal: The goal in words the map knows.
+            start: Where to place the robot first; by default it stays where it is.
+            cancel: Set it (from any thread) to stop this episode; :meth:`cancel` works too.
 
         Raises:
             UserError: Another episode is running or a tool-driven episode is open.
@@ -202,30 +223,49 @@ class NavSession:
                 raise UserError(
                     "a tool-driven episode is open; finish it (or start_episode anew) first"
                 )
-            return self._run(goal, start)
+            return self._run(goal, start, cancel)
         finally:
             self._busy.release()
 
     async def ago(self, goal: str, *, start: Pose | str | None = None) -> Episode:
         """``go`` in a worker thread; cancelling the awaiting task stops the robot.
 
-        On cancellation the navigator's cancel event is set, the episode ends ``cancelled``
-        (kept in :attr:`last_episode`) and the cancellation propagates to the caller.
+        On cancellation this run's cancel event is set, the episode ends ``cancelled`` (kept in
+        :attr:`last_episode`) and the cancellation propagates to the caller.
         """
-        work = asyncio.ensure_future(asyncio.to_thread(self.go, goal, start=start))
+        cancel = threading.Event()
+        work = asyncio.ensure_future(asyncio.to_thread(self.go, goal, start=start, cancel=cancel))
         try:
             return await asyncio.shield(work)
         except asyncio.CancelledError:
-            # Keep asking until the worker ends: a run that was just starting clears the event
-            # once. Waiting keeps the session consistent before the caller goes on.
-            while not work.done():
-                self.cancel()
-                await asyncio.wait({work}, timeout=0.05)
+            # The event is this run's own and never cleared, so setting it once is enough even
+            # before the run starts; waiting keeps the session consistent for the caller.
+            cancel.set()
+            await asyncio.wait({work})
             raise
 
     def cancel(self) -> None:
-        """Ask the running episode to stop (cooperatively, within one executor step)."""
-        self.navigator.cancel()
+        """Stop what the session is running now, cooperatively within one executor step.
+
+        That is the episode of ``go``/``ago``/``navigate`` or the tool call in progress; an open
+        tool-driven episode is ended ``cancelled`` at its next call. To stop one request among
+        several, give it its own event instead (``go(cancel=...)``, ``execute(cancel=...)``).
+        """
+        with self._state:
+            if self._active is not None:
+                self._active.set()
+            if self._driven is not None:
+                self._driven_cancelled = True
+
+    @contextlib.contextmanager
+    def _working(self, cancel: threading.Event) -> Iterator[None]:
+        with self._state:
+            previous, self._active = self._active, cancel
+        try:
+            yield
+        finally:
+            with self._state:
+                self._active = previous
 
     @property
     def running(self) -> bool:
@@ -362,11 +402,14 @@ class NavSession:
         )
 
     def navigate(self, goal: str, start: str | None = None) -> NavigateOutput:
-        """Run a whole episode with the session's own dispatcher (the ``navigate`` tool)."""
+        """Run a whole episode with the session's own dispatcher (the ``navigate`` tool).
+
+        Called through :meth:`execute`, the episode stops when that call's cancel event is set.
+        """
         with self._busy:
             if self._driven is not None:
                 self._close_driven("cancelled", "superseded by navigate")
-            ep = self._run(goal, start)
+            ep = self._run(goal, start, self._call_cancel)
         return NavigateOutput(
             status=ep.status,
             success=ep.success,
@@ -375,40 +418,65 @@ class NavSession:
             summary=ep.summary(),
         )
 
-    def _run(self, goal: str, start: Pose | str | None) -> Episode:
+    def _run(self, goal: str, start: Pose | str | None, cancel: threading.Event | None) -> Episode:
         where = self._start(start) if start is not None else None
+        event = cancel if cancel is not None else threading.Event()
         self._running = True
         try:
-            episode = self.navigator.run(goal, start=where)
+            with self._working(event):
+                episode = self.navigator.run(goal, start=where, cancel=event)
         finally:
             self._running = False
         self.last_episode = episode
         return episode
 
-    def execute(self, call: ToolCall) -> ToolResultMessage:
+    def execute(
+        self, call: ToolCall, *, cancel: threading.Event | None = None
+    ) -> ToolResultMessage:
         """Answer one tool call from a remote model; never raises for a bad call.
 
         Session tools (``start_episode``, ``navigate``) run on the session; navigation tools run
         in the open tool-driven episode, which is opened at the robot's pose if none is (so
         ``get_route`` alone sets the goal). ``finish`` closes the episode into
         :attr:`last_episode`. Calls run one at a time, in arrival order.
+
+        Args:
+            call: The tool call.
+            cancel: This call's own cancel event. Set before the call runs, the call does
+                nothing; set while ``navigate`` runs, that episode ends ``cancelled``; set while a
+                snippet runs, the robot stops and the tool-driven episode ends ``cancelled`` at the
+                next call. Other calls and episodes are not affected.
         """
+        event = cancel if cancel is not None else threading.Event()
         with self._busy:
-            if self._session_tools.get(call.name) is not None:
-                return self._session_tools.execute(self, call)
-            if self._driven is not None and self.navigator.cancel_event.is_set():
-                self._close_driven("cancelled", "cancelled by the host application")
-                return error_result(call, "the episode was cancelled; start a new one", "cancelled")
-            if self._driven is None:
-                try:
-                    self._open_driven(None)
-                except HaltnavError as exc:
-                    return error_result(call, f"{exc.message}; call start_episode with a start")
-            assert self._driven is not None
-            answer = self._driven.execute(self.navigator.toolbox, call)
-            if self._driven.finished:
-                self._close_driven()
-            return answer
+            if event.is_set():  # cancelled while it waited for an earlier call
+                return error_result(call, "the call was cancelled before it ran", "cancelled")
+            outer, self._call_cancel = self._call_cancel, event
+            try:
+                with self._working(event):
+                    return self._execute(call, event)
+            finally:
+                self._call_cancel = outer
+
+    def _execute(self, call: ToolCall, cancel: threading.Event) -> ToolResultMessage:
+        if self._session_tools.get(call.name) is not None:
+            return self._session_tools.execute(self, call)
+        if self._driven is not None and self._driven_cancelled:
+            self._close_driven("cancelled", "cancelled by the host application")
+            return error_result(call, "the episode was cancelled; start a new one", "cancelled")
+        if self._driven is None:
+            try:
+                self._open_driven(None)
+            except HaltnavError as exc:
+                return error_result(call, f"{exc.message}; call start_episode with a start")
+        assert self._driven is not None
+        self.navigator.watch_cancel(self._driven.ctx, cancel)
+        answer = self._driven.execute(self.navigator.toolbox, call)
+        if self._driven.finished:
+            self._close_driven()
+        elif cancel.is_set():
+            self._driven_cancelled = True
+        return answer
 
     def end_episode(self, status: str = "cancelled", message: str = "") -> Episode | None:
         """Close the open tool-driven episode (if any) with ``status``; returns it."""
@@ -421,11 +489,13 @@ class NavSession:
         where = self._start(start) if start is not None else None
         ctx = self.navigator.open_context(start=where)
         self._driven = DrivenEpisode(ctx=ctx, start=ctx.pose)
+        self._driven_cancelled = False
         return self._driven
 
     def _close_driven(self, status: str | None = None, message: str = "") -> Episode:
         assert self._driven is not None
         driven, self._driven = self._driven, None
+        self._driven_cancelled = False
         episode = driven.close(self.navigator, status, message)
         self.last_episode = episode
         return episode
