@@ -145,6 +145,7 @@ def test_matcher_numbers() -> None:
     assert m.align("L1 call_3 v1.2.3", "L2 call_4 v1.2.4") == "L2 call_4 v1.2.4"
     assert m.align("x² 1.0", "x³ 1.01") == "x³ 1.0"
     assert m.align("cost 10.9 m.", "cost 10.8 m.") == "cost 10.9 m."
+    assert m.align("a \x00# 1.0\n", "a 2 1.01\n") == "a 2 1.0\n"  # text that looks like the mask
     huge = "9" * 5000
     assert m.align(f"{huge}.5 x", f"{huge}.4 x") == f"{huge}.5 x"  # no int() digit limit
 

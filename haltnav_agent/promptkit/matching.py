@@ -25,9 +25,10 @@ what really differs. ``Matcher.exact()`` compares characters.
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from decimal import Decimal, InvalidOperation
 from typing import Any
@@ -50,28 +51,15 @@ _SPACE = re.compile(r"(\s+)")
 _MASK = "\x00#"
 
 
-@dataclass(frozen=True)
-class _Token:
-    text: str
-    number: bool
-
-    @property
-    def key(self) -> str:
-        return _MASK if self.number else self.text
-
-
-def _tokens(text: str) -> list[_Token]:
-    out: list[_Token] = []
-
-    def words(gap: str) -> None:
-        out.extend(_Token(w, False) for w in _SPACE.split(gap) if w)
-
+def _tokens(text: str) -> list[tuple[str, bool]]:
+    """Words, spaces and numbers of ``text`` as ``(text, is_number)``, in order."""
+    out: list[tuple[str, bool]] = []
     pos = 0
     for m in _NUMBER.finditer(text):
-        words(text[pos : m.start()])
-        out.append(_Token(m.group(), True))
+        out.extend((w, False) for w in _SPACE.split(text[pos : m.start()]) if w)
+        out.append((m.group(), True))
         pos = m.end()
-    words(text[pos:])
+    out.extend((w, False) for w in _SPACE.split(text[pos:]) if w)
     return out
 
 
@@ -196,28 +184,47 @@ class Matcher:
     def align(self, recorded: str, now: str) -> str:
         """``now`` with every number that matches its recorded counterpart written as recorded.
 
-        Both texts go through :meth:`normalise` first. Numbers are paired where the text around
-        them lines up, so a changed word elsewhere still lets the numbers match.
+        Both texts go through :meth:`normalise` first. Lines are paired where their words line
+        up (numbers masked), then numbers within a pair of lines, so a changed word elsewhere
+        still lets the numbers match.
         """
-        rec, cur = _tokens(self.normalise(recorded)), _tokens(self.normalise(now))
-        out = [t.text for t in cur]
-        if [t.key for t in rec] == [t.key for t in cur]:
-            pairs: Iterable[tuple[int, int]] = zip(range(len(rec)), range(len(cur)), strict=True)
-        else:
-            import difflib
+        rec = self.normalise(recorded).splitlines(keepends=True)
+        cur = self.normalise(now).splitlines(keepends=True)
+        out = list(cur)
+        rec_keys = [_NUMBER.sub(_MASK, line) for line in rec]
+        cur_keys = [_NUMBER.sub(_MASK, line) for line in cur]
+        lines = difflib.SequenceMatcher(None, rec_keys, cur_keys, autojunk=False)
+        for op, i1, i2, j1, j2 in lines.get_opcodes():
+            if op not in ("equal", "replace"):
+                continue
+            for i, j in zip(range(i1, i2), range(j1, j2), strict=False):
+                if rec[i] != cur[j]:
+                    out[j] = self._align_line(rec[i], cur[j], rec_keys[i] == cur_keys[j])
+        return "".join(out)
 
-            matcher = difflib.SequenceMatcher(
-                None, [t.key for t in rec], [t.key for t in cur], autojunk=False
-            )
-            pairs = (
-                (i1 + k, j1 + k)
-                for op, i1, i2, j1, _ in matcher.get_opcodes()
-                if op == "equal"
-                for k in range(i2 - i1)
-            )
-        for i, j in pairs:
-            if rec[i].number and self.numbers_match(rec[i].text, cur[j].text):
-                out[j] = rec[i].text
+    def _align_line(self, rec: str, cur: str, same_words: bool) -> str:
+        if same_words:
+            numbers = _NUMBER.findall(rec)
+            if len(numbers) == len(_NUMBER.findall(cur)):  # unless the text holds the mask
+                it = iter(numbers)
+
+                def pick(m: re.Match[str]) -> str:
+                    was = next(it)
+                    return was if self.numbers_match(was, m.group()) else m.group()
+
+                return _NUMBER.sub(pick, cur)
+        a, b = _tokens(rec), _tokens(cur)
+        out = [text for text, _ in b]
+        key_a = [_MASK if number else text for text, number in a]
+        key_b = [_MASK if number else text for text, number in b]
+        words = difflib.SequenceMatcher(None, key_a, key_b, autojunk=False)
+        for op, i1, i2, j1, _ in words.get_opcodes():
+            if op != "equal":
+                continue
+            for k in range(i2 - i1):
+                (was, number), now = a[i1 + k], b[j1 + k][0]
+                if number and self.numbers_match(was, now):
+                    out[j1 + k] = was
         return "".join(out)
 
     def diff(self, recorded: str, now: str, recorded_name: str, now_name: str) -> str:
