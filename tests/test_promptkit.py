@@ -186,6 +186,10 @@ def test_ignored_paths_and_replaced_text(tmp_path: Path) -> None:
         ({"replace": (("(", "x"),)}, "does not compile"),
         ({"rel_tol": float("nan")}, "rel_tol"),
         ({"last_digit": -1}, "last_digit"),
+        ({"last_digit": 0.5}, "last_digit"),
+        ({"rel_tol": "2%"}, "rel_tol"),
+        ({"ignore": "data.pose"}, "not one string"),
+        ({"replace": (("x", 1),)}, "pairs"),
     ],
 )
 def test_bad_matcher_settings_are_user_errors(kwargs: dict, words: str) -> None:  # type: ignore[type-arg]

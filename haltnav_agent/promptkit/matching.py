@@ -127,17 +127,26 @@ class Matcher:
     )
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.rel_tol) and self.rel_tol >= 0):
-            raise UserError(f"rel_tol must be a finite number >= 0, not {self.rel_tol!r}")
-        if isinstance(self.last_digit, bool) or self.last_digit < 0:
+        tol = self.rel_tol
+        if isinstance(tol, bool) or not isinstance(tol, int | float) or not 0 <= tol < math.inf:
+            raise UserError(f"rel_tol must be a finite number >= 0, not {tol!r}")
+        if not isinstance(self.last_digit, int) or isinstance(self.last_digit, bool):
             raise UserError(f"last_digit must be an integer >= 0, not {self.last_digit!r}")
-        ignore, replace = tuple(self.ignore), tuple(tuple(r) for r in self.replace)
+        if self.last_digit < 0:
+            raise UserError(f"last_digit must be an integer >= 0, not {self.last_digit!r}")
+        for name in ("ignore", "replace"):
+            if isinstance(getattr(self, name), str):
+                raise UserError(f"{name} takes a tuple of entries, not one string")
+        ignore = tuple(self.ignore)
+        replace = tuple(tuple(r) if isinstance(r, list | tuple) else (r,) for r in self.replace)
         object.__setattr__(self, "ignore", ignore)
         object.__setattr__(self, "replace", replace)
+        if not all(isinstance(p, str) for p in ignore):
+            raise UserError(f"ignore paths are strings such as 'data.pose', not {ignore!r}")
         object.__setattr__(self, "_paths", tuple(_parse_path(p) for p in ignore))
         patterns = []
         for item in replace:
-            if len(item) != 2:
+            if len(item) != 2 or not all(isinstance(x, str) for x in item):
                 raise UserError(f"replace entries are (regex, replacement) pairs, not {item!r}")
             try:
                 patterns.append((re.compile(item[0]), item[1]))
