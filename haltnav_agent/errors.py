@@ -8,6 +8,7 @@ constructors have no side effects. Two classes are signals rather than failures:
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 __all__ = [
@@ -21,6 +22,7 @@ __all__ = [
     "LLMError",
     "MapError",
     "NoRoute",
+    "OutputError",
     "PlanningError",
     "ToolRetry",
     "UnknownArea",
@@ -129,6 +131,24 @@ class NoRoute(PlanningError):
         self.goal = goal
         self.blocked = blocked
         self.reachable_areas = reachable_areas
+
+
+class OutputError(HaltnavError):
+    """A result could not be written (a file, a folder, a full disk).
+
+    Attributes:
+        path: The file or folder that could not be written.
+        reason: Why, in the operating system's words where it gave any.
+        errno: The OS error number, if the OS reported one.
+    """
+
+    def __init__(
+        self, path: str | Path, reason: str, *, errno: int | None = None, hint: str = ""
+    ) -> None:
+        super().__init__(f"cannot write {path}: {reason}" + (f"; {hint}" if hint else ""))
+        self.path = str(path)
+        self.reason = reason
+        self.errno = errno
 
 
 class BackendError(HaltnavError):

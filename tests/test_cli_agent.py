@@ -46,7 +46,7 @@ def test_run_with_obstacle_detours_and_monitor_off_does_not(tmp_path) -> None:
     door = choose_blocked_door(m, pl, m.find_area("office_302").id, m.find_area("kitchenette").id)
     args = ["run", "office_floor", "--goal", "coffee machine", "--from", "office_302",
             "--obstacle", door, "--json"]  # fmt: skip
-    out_map = tmp_path / "belief.osm"
+    out_map = tmp_path / "not" / "yet" / "belief.osm"  # missing folders are made
     full = json.loads(CliRunner().invoke(cli, [*args, "--write-map", str(out_map)]).output)
     assert full["success"] and door in full["invalidated"] and full["halts"] >= 1
     written = load_map(out_map)
@@ -55,6 +55,32 @@ def test_run_with_obstacle_detours_and_monitor_off_does_not(tmp_path) -> None:
     none = CliRunner().invoke(cli, [*args, "--monitor", "none"])
     data = json.loads(none.output)
     assert data["halts"] == 0 and not data["invalidated"]
+
+
+def _unwritable(kind: str, tmp_path: Path) -> tuple[Path, str]:
+    """A path that cannot be written, and the reason the error must give."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    if kind == "under_a_file":
+        return blocker / "belief.osm", f"{blocker} is a file, not a folder"
+    if kind == "a_folder":
+        return tmp_path, "it is a folder"
+    if not Path("/dev/full").exists():
+        pytest.skip("needs /dev/full")
+    link = tmp_path / "full.osm"
+    link.symlink_to("/dev/full")  # a disk that is always full
+    return link, "No space left on device"
+
+
+@pytest.mark.parametrize("kind", ["under_a_file", "a_folder", "full_disk"])
+def test_run_prints_the_summary_then_the_write_error(kind: str, tmp_path) -> None:
+    target, reason = _unwritable(kind, tmp_path)
+    args = ["run", "home_apartment", "--goal", "fridge", "--from", "study", "--json"]
+    out = CliRunner().invoke(cli, [*args, "--write-map", str(target)])
+    assert out.exit_code == 4, out.output
+    assert out.exception is None or isinstance(out.exception, SystemExit)
+    assert json.loads(out.stdout)["status"] == "succeeded"
+    assert f"error: cannot write {target}: {reason}" in out.stderr
 
 
 def test_run_bad_input_names_it() -> None:
@@ -82,6 +108,15 @@ def test_demo_writes_picture_and_belief(tmp_path) -> None:
     assert (
         "osmAG:passage_status' v='closed'" in belief or 'osmAG:passage_status" v="closed"' in belief
     )
+
+
+def test_demo_into_an_unwritable_folder_reports_after_the_episode(tmp_path) -> None:
+    target, reason = _unwritable("under_a_file", tmp_path)
+    out = CliRunner().invoke(cli, ["demo", "--out", str(target)])
+    assert out.exit_code == 4, out.output
+    assert "SUCCESS" in out.stdout and "wrote" not in out.stdout
+    for name in ("demo.png", "belief.osm"):
+        assert f"error: cannot write {target / name}: {reason}" in out.stderr
 
 
 def test_chat_over_stdin_script() -> None:

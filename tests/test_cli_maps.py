@@ -123,3 +123,15 @@ def test_validate_and_render_bundled_map_by_name(runner: CliRunner, tmp_path: Pa
     out = tmp_path / "b.png"
     assert runner.invoke(cli, ["render", names[0], "-o", str(out)]).exit_code == 0
     assert cv2.imread(str(out)) is not None
+
+
+def test_render_to_a_path_that_cannot_be_written_exits_4(runner: CliRunner, tmp_path: Path) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    target = blocker / "map.png"
+    res = runner.invoke(cli, ["render", "office_floor", "-o", str(target)])
+    assert res.exit_code == 4, res.output
+    assert f"error: cannot write {target}: {blocker} is a file, not a folder" in res.output
+    made = tmp_path / "new" / "map.png"
+    assert runner.invoke(cli, ["render", "office_floor", "-o", str(made)]).exit_code == 0
+    assert cv2.imread(str(made)) is not None

@@ -110,3 +110,18 @@ def test_parse_pose_and_group_is_shared() -> None:
         parse_pose("1,2,inf")
     assert "render" in sim_group.commands
     assert cli.commands["sim"] is sim_group
+
+
+def test_render_to_a_full_disk_exits_4_naming_the_file(runner: CliRunner, tmp_path: Path) -> None:
+    if not Path("/dev/full").exists():
+        pytest.skip("needs /dev/full")
+    depth = tmp_path / "depth.png"
+    depth.symlink_to("/dev/full")
+    rgb = tmp_path / "new" / "v.png"  # a missing folder is made
+    res = runner.invoke(
+        cli,
+        ["sim", "render", "office_floor", "--pose", "1,7,0", "-o", str(rgb), "--depth", str(depth)],
+    )
+    assert res.exit_code == 4, res.output
+    assert f"error: cannot write {depth}: No space left on device" in res.output
+    assert cv2.imread(str(rgb)) is not None and depth.is_symlink()

@@ -39,6 +39,22 @@ def test_physics_writes_a_dataset(physics_ds: Path) -> None:
     assert again.exit_code != 0 and "already holds a dataset" in again.output
 
 
+def test_an_out_that_cannot_be_written_exits_4_before_the_work(
+    physics_ds: Path, tmp_path: Path
+) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    runs = {
+        blocker / "ds": ["synth", "physics", "--map", "home_apartment", "--frames", "5"],
+        blocker / "head.safetensors": ["train", "head", "--data", str(physics_ds)],
+    }
+    for target, args in runs.items():
+        res = CliRunner().invoke(cli, [*args, "--out", str(target)])
+        assert res.exit_code == 4, res.output
+        assert f"cannot write {target}" in res.stderr and f"{blocker} is a file" in res.stderr
+        assert "trained" not in res.output and "frames" not in res.stdout
+
+
 def test_head_train_and_eval(physics_ds: Path, tmp_path: Path) -> None:
     weights = tmp_path / "head.safetensors"
     res = CliRunner().invoke(

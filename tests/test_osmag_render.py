@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from haltnav_agent.errors import UnknownArea, UnknownPassage, UserError
+from haltnav_agent.errors import OutputError, UnknownArea, UnknownPassage, UserError
 from haltnav_agent.osmag import OsmAGMap, load_map, parse_osm, render_map
 from haltnav_agent.osmag.projection import LocalProjection
 from haltnav_agent.osmag.render import render_image
@@ -144,8 +144,12 @@ def test_bad_arguments(small: OsmAGMap, tmp_path: Path) -> None:
         render_image(small, level="9")
     with pytest.raises(UserError, match="px"):
         render_image(small, scale_px_per_m=5000)
-    with pytest.raises(UserError, match="cannot write"):
-        render_map(small, tmp_path / "no" / "such" / "dir.png")
+    with pytest.raises(UserError, match="suffix"):
+        render_map(small, tmp_path / "picture.nope")
+    assert render_map(small, tmp_path / "made" / "for" / "it.png").is_file()  # folders made
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(OutputError, match="a_file is a file, not a folder"):
+        render_map(small, tmp_path / "a_file" / "x.png")
 
 
 @pytest.mark.parametrize(

@@ -16,6 +16,7 @@ from haltnav_agent.agent.report import LiveReporter
 from haltnav_agent.errors import NoRoute, UserError
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
+from haltnav_agent.outputs import WriteOutcome, write_each
 from haltnav_agent.resources import bundled_map
 
 __all__ = ["DemoResult", "choose_blocked_door", "run_demo"]
@@ -27,7 +28,11 @@ DEMO_GOAL = "take me to the coffee machine"
 
 @dataclass(frozen=True)
 class DemoResult:
-    """What the demo did and where its picture is."""
+    """What the demo did and where its picture is.
+
+    ``picture`` and ``belief_file`` are where those files go; ``output`` says whether they
+    were written, and why not.
+    """
 
     episode: Episode
     map_name: str
@@ -37,6 +42,7 @@ class DemoResult:
     planned_areas: tuple[str, ...]
     picture: Path
     belief_file: Path
+    output: WriteOutcome = WriteOutcome("none")
 
 
 def choose_blocked_door(m: OsmAGMap, planner: object, start: str, goal_area: str) -> str:
@@ -68,7 +74,10 @@ def run_demo(
     goal: str = DEMO_GOAL,
     echo: Callable[[str], None] = print,
 ) -> DemoResult:
-    """Run the demo episode, print a live account through ``echo``, and write the picture."""
+    """Run the demo episode, print a live account through ``echo``, and write the picture.
+
+    ``out_dir`` is made if missing; files that cannot be written are in the result's ``output``.
+    """
     from haltnav_agent.agent.goals import resolve_goal
     from haltnav_agent.osmag.render import render_map
     from haltnav_agent.osmag.write import write_osm
@@ -96,22 +105,31 @@ def run_demo(
     session.navigator.subscribe(LiveReporter(m, echo, progress_every=40))
     ep = session.navigator.run(goal, start=start_id)
 
-    out_dir.mkdir(parents=True, exist_ok=True)
     picture = out_dir / "demo.png"
-    driven = [(p.x, p.y, p.level) for p in ep.trajectory]
-    render_map(
-        m,
-        picture,
-        level=m.areas[start_id].level,
-        route_polyline=list(planned.polyline),
-        blocked_passages=sorted(session.planner.belief.closed),
-        driven_path=driven,
-        title=f"HaltNav demo: {goal} ({ep.status}, {len(ep.invalidated)} door invalidated)",
-    )
     belief_file = out_dir / "belief.osm"
-    write_osm(m, belief_file, closed_passages=session.planner.belief.closed)
-    echo(f"wrote {picture} (planned route, blocked door, path driven)")
-    echo(f"wrote {belief_file} (the map with the door marked osmAG:passage_status=closed)")
+    driven = [(p.x, p.y, p.level) for p in ep.trajectory]
+    closed = sorted(session.planner.belief.closed)
+    title = f"HaltNav demo: {goal} ({ep.status}, {len(ep.invalidated)} door invalidated)"
+
+    def draw(path: Path) -> None:
+        render_map(
+            m, path, level=m.areas[start_id].level, route_polyline=list(planned.polyline),
+            blocked_passages=closed, driven_path=driven, title=title,
+        )  # fmt: skip
+
+    # The episode is over: a file that cannot be written is reported, never the episode lost.
+    output = write_each(
+        [
+            (picture, draw),
+            (belief_file, lambda p: write_osm(m, p, closed_passages=session.planner.belief.closed)),
+        ]
+    )
+    notes = {
+        picture: "(planned route, blocked door, path driven)",
+        belief_file: "(the map with the door marked osmAG:passage_status=closed)",
+    }
+    for path in output.written:
+        echo(f"wrote {path} {notes[path]}")
     return DemoResult(
-        ep, map_name, start_id, goal, blocked, tuple(planned.areas), picture, belief_file
+        ep, map_name, start_id, goal, blocked, tuple(planned.areas), picture, belief_file, output
     )

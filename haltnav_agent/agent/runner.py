@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -12,9 +13,23 @@ from haltnav_agent.agent.loop import LoopConfig
 from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.agent.report import LiveReporter
 from haltnav_agent.executor.types import Pose
+from haltnav_agent.outputs import WriteOutcome, write_each
 from haltnav_agent.planning.place import parse_place
 
-__all__ = ["config_for", "llm_options", "resolve_start", "run_episode"]
+__all__ = ["EpisodeRun", "config_for", "llm_options", "resolve_start", "run_episode"]
+
+
+@dataclass(frozen=True)
+class EpisodeRun:
+    """An episode and what became of the files it was asked to write.
+
+    Attributes:
+        episode: The episode (its own ``status`` says how it ended).
+        output: The map file (``write_map``): ``none`` when not asked, else written or why not.
+    """
+
+    episode: Episode
+    output: WriteOutcome = WriteOutcome("none")
 
 
 def config_for(llm: str) -> NavigatorConfig | None:
@@ -56,7 +71,7 @@ def run_episode(
     seed: int = 0,
     echo: Callable[[str], None] | None = None,
     write_map: str | Path | None = None,
-) -> Episode:
+) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
 
     Args:
@@ -71,7 +86,8 @@ def run_episode(
         policy: ``builtin`` or a policy server URL.
         seed: Seed of the built-in policy's noise.
         echo: Receives the live account, line by line.
-        write_map: Write the map with the episode's belief (closed passages and why) here.
+        write_map: Write the map with the episode's belief (closed passages and why) here,
+            after the episode; a failed write is reported in the result, the episode is kept.
     """
     options = llm_options(llm, model, base_url)
     session = build_sim_session(
@@ -86,9 +102,12 @@ def run_episode(
         else default_start(session.map, session.planner, goal)
     )
     episode = session.navigator.run(goal, start=where)
-    if write_map is not None:
-        from haltnav_agent.osmag.write import write_osm
+    if write_map is None:
+        return EpisodeRun(episode)
+    from haltnav_agent.osmag.write import write_osm
 
-        closed = {pid: b.reason for pid, b in session.planner.belief.closed.items()}
-        write_osm(session.map, Path(write_map), closed_passages=closed)
-    return episode
+    closed = {pid: b.reason for pid, b in session.planner.belief.closed.items()}
+    output = write_each(
+        [(Path(write_map), lambda p: write_osm(session.map, p, closed_passages=closed))]
+    )
+    return EpisodeRun(episode, output)

@@ -8,6 +8,7 @@ are in percent, SPL in [0, 1], NE in metres (ne_delta = NE_O - NE_B).
 from __future__ import annotations
 
 import csv
+import io
 import json
 import math
 from collections import defaultdict
@@ -19,7 +20,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-__all__ = ["CSV_COLUMNS", "ReportFiles", "summarise", "write_report"]
+from haltnav_agent.outputs import ensure_dir, write_image, write_text
+
+__all__ = ["CSV_COLUMNS", "ReportFiles", "report_markdown", "summarise", "write_report"]
 
 CSV_COLUMNS = (
     "method", "level", "episodes", "sr_B", "sr_O", "sr_drop", "spl_B", "spl_O", "spl_drop",
@@ -153,8 +156,7 @@ def _bar_plot(rows: list[dict[str, Any]], path: Path) -> Path:
                         cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 0), 1)  # fmt: skip
     cv2.putText(img, "SR (%) by level: B (blue) vs O (red)", (pad, 30),
                 cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)  # fmt: skip
-    cv2.imwrite(str(path), img)
-    return path
+    return write_image(path, img)
 
 
 def _trajectory_plots(records: list[dict[str, Any]], out: Path, n: int) -> list[Path]:
@@ -192,6 +194,12 @@ def _trajectory_plots(records: list[dict[str, Any]], out: Path, n: int) -> list[
     return paths
 
 
+def report_markdown(records: Sequence[dict[str, Any]], meta: dict[str, Any] | None = None) -> str:
+    """The Markdown report of ``records`` (what ``report.md`` holds)."""
+    recs = list(records)
+    return _markdown(summarise(recs), recs, meta or {})
+
+
 def write_report(
     records: Sequence[dict[str, Any]],
     out_dir: str | Path,
@@ -199,23 +207,22 @@ def write_report(
     meta: dict[str, Any] | None = None,
     trajectory_plots: int = 4,
 ) -> ReportFiles:
-    """Write ``report.md``, ``report.csv``, ``episodes.json`` and the plots into ``out_dir``."""
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    """Write ``report.md``, ``report.csv``, ``episodes.json`` and the plots into ``out_dir``.
+
+    Raises:
+        OutputError: A file cannot be written (``out_dir`` is made if missing).
+    """
+    out = ensure_dir(out_dir)
     recs = list(records)
     rows = summarise(recs)
-    md = out / "report.md"
-    md.write_text(_markdown(rows, recs, meta or {}), encoding="utf-8")
-    cp = out / "report.csv"
-    with cp.open("w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=list(CSV_COLUMNS))
-        w.writeheader()
-        for r in rows:
-            w.writerow(
-                {c: (round(r[c], 4) if isinstance(r[c], float) else r[c]) for c in CSV_COLUMNS}
-            )
-    ej = out / "episodes.json"
-    ej.write_text(json.dumps(recs, indent=1), encoding="utf-8")
+    md = write_text(out / "report.md", _markdown(rows, recs, meta or {}))
+    table = io.StringIO(newline="")
+    w = csv.DictWriter(table, fieldnames=list(CSV_COLUMNS))
+    w.writeheader()
+    for r in rows:
+        w.writerow({c: (round(r[c], 4) if isinstance(r[c], float) else r[c]) for c in CSV_COLUMNS})
+    cp = write_text(out / "report.csv", table.getvalue())
+    ej = write_text(out / "episodes.json", json.dumps(recs, indent=1))
     plots = [_bar_plot(rows, out / "sr_by_level.png")]
     plots += _trajectory_plots(recs, out, trajectory_plots)
     return ReportFiles(md, cp, ej, tuple(plots))

@@ -15,6 +15,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, ValidationError
 
 from haltnav_agent.errors import UserError
+from haltnav_agent.outputs import write_text
 
 __all__ = [
     "LEVELS",
@@ -132,12 +133,13 @@ def load_tasks(path: str | Path) -> list[BenchTask]:
 
 
 def save_tasks(tasks: Iterable[BenchTask], path: str | Path) -> Path:
-    """Write tasks as JSON Lines (one compact object per line)."""
+    """Write tasks as JSON Lines (one compact object per line); missing folders are made.
+
+    Raises:
+        OutputError: The file cannot be written (a file that was there is kept).
+    """
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    with p.open("w", encoding="utf-8") as f:
-        for t in tasks:
-            f.write(t.model_dump_json() + "\n")
+    write_text(p, "".join(t.model_dump_json() + "\n" for t in tasks))
     return p
 
 

@@ -8,6 +8,7 @@ from typing import Any, TypeVar
 
 import click
 
+from haltnav_agent.commands.common import exit_after_writes, fail
 from haltnav_agent.errors import HaltnavError
 
 LLMS = ("route", "openai", "transformers")
@@ -33,11 +34,6 @@ def _episode_options(fn: F) -> F:
     return fn
 
 
-def _fail(exc: HaltnavError) -> None:
-    click.echo(f"error: {exc.message}", err=True)
-    raise SystemExit(2)
-
-
 @click.command("run")
 @click.argument("map_ref", metavar="MAP")
 @click.option("--goal", required=True, help="An area, an object or x,y[,level].")
@@ -45,7 +41,10 @@ def _fail(exc: HaltnavError) -> None:
 @_episode_options
 @click.option("--policy", default="builtin", show_default=True, help="builtin or an http:// URL.")
 @click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--write-map", default=None, help="Write the map with the belief to this .osm file.")
+@click.option(
+    "--write-map", default=None,
+    help="Write the map with the belief to this .osm file (after the episode; exit 4 if it fails).",
+)  # fmt: skip
 @click.option("--json", "as_json", is_flag=True, help="Print the episode summary as JSON.")
 def run_cmd(
     map_ref: str,
@@ -65,17 +64,16 @@ def run_cmd(
     from haltnav_agent.agent.runner import run_episode
 
     try:
-        ep = run_episode(
+        run = run_episode(
             map_ref, goal, start=start, llm=llm, model=model, base_url=base_url,
             obstacles=obstacle, monitor=monitor, policy=policy, seed=seed,
             echo=None if as_json else click.echo, write_map=write_map,
         )  # fmt: skip
     except HaltnavError as exc:
-        _fail(exc)
-        return
+        fail(exc)
     if as_json:
-        click.echo(json.dumps(ep.summary(), indent=2))
-    raise SystemExit(0 if ep.success else 1)
+        click.echo(json.dumps(run.episode.summary(), indent=2))
+    exit_after_writes(run.output, 0 if run.episode.success else 1)
 
 
 @click.command("tools")
@@ -91,7 +89,10 @@ def tools_cmd(fmt: str) -> None:
 
 
 @click.command("demo")
-@click.option("--out", "out_dir", default="haltnav-demo", show_default=True, help="Output folder.")
+@click.option(
+    "--out", "out_dir", default="haltnav-demo", show_default=True,
+    help="Output folder (made if missing).",
+)  # fmt: skip
 def demo_cmd(out_dir: str) -> None:
     """Run the embedded demo: a closed door on the way, a halt, a detour, a picture."""
     from pathlib import Path
@@ -101,9 +102,8 @@ def demo_cmd(out_dir: str) -> None:
     try:
         result = run_demo(Path(out_dir), echo=click.echo)
     except HaltnavError as exc:
-        _fail(exc)
-        return
-    raise SystemExit(0 if result.episode.success else 1)
+        fail(exc)
+    exit_after_writes(result.output, 0 if result.episode.success else 1)
 
 
 @click.command("chat")
@@ -128,8 +128,7 @@ def chat_cmd(
             obstacles=obstacle, monitor=monitor, echo=click.echo,
         )  # fmt: skip
     except HaltnavError as exc:
-        _fail(exc)
-        return
+        fail(exc)
     for line in chat.greeting().lines:
         click.echo(line)
     while True:

@@ -18,17 +18,13 @@ from pathlib import Path
 
 import click
 
+from haltnav_agent.commands.common import fail
 from haltnav_agent.errors import HaltnavError
 
 PINNED_MAPS = ("home_apartment", "office_floor")
 """The maps whose prompts the regression tests pin."""
 
 DEFAULT_SNAPSHOTS = Path("tests") / "prompt_snapshots"
-
-
-def _fail(exc: HaltnavError) -> None:
-    click.echo(f"error: {exc.message}", err=True)
-    raise SystemExit(2)
 
 
 @click.command("mcp")
@@ -73,7 +69,7 @@ def mcp_cmd(
         session.place(start)
         serve_stdio(session)
     except HaltnavError as exc:
-        _fail(exc)
+        fail(exc)
 
 
 @click.group("prompts")
@@ -121,7 +117,7 @@ def render_cmd(maps: tuple[str, ...], prompts_dir: str | None, out_dir: str | No
                 click.echo(f"===== {stem}/{name}")
                 click.echo(text, nl=False)
     except HaltnavError as exc:
-        _fail(exc)
+        fail(exc)
 
 
 @prompts_group.command("diff")
@@ -142,8 +138,7 @@ def diff_cmd(maps: tuple[str, ...], prompts_dir: str | None, against: str) -> No
     try:
         rendered = _render(maps, prompts_dir)
     except HaltnavError as exc:
-        _fail(exc)
-        return
+        fail(exc)
     differ = False
     for stem, files in rendered.items():
         report = compare_snapshots(files, root / stem)

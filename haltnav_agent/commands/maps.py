@@ -8,7 +8,8 @@ from pathlib import Path
 
 import click
 
-from haltnav_agent.errors import HaltnavError, UserError
+from haltnav_agent.commands.common import fail
+from haltnav_agent.errors import HaltnavError, OutputError, UserError
 
 
 def _map_path(ref: str) -> Path | None:
@@ -95,6 +96,8 @@ def render(
             title=title,
             scale_px_per_m=scale,
         )
+    except OutputError as exc:
+        fail(exc)
     except HaltnavError as exc:
         raise click.ClickException(exc.message) from None
     levels = sorted({str(p[2]) for p in polyline or [] if p[2] is not None})

@@ -6,25 +6,17 @@ Exit status: 0 a route was found, 2 bad usage (unknown map, place, passage or ar
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import click
 
+from haltnav_agent.commands.common import EXIT_NO_ROUTE, fail
 from haltnav_agent.errors import HaltnavError, NoRoute
-
-EXIT_NO_ROUTE = 3
-EXIT_USAGE = 2
 
 
 def register(cli: click.Group) -> None:
     """Add this module's commands to the haltnav group."""
     cli.add_command(plan)
-
-
-def _fail(message: str, code: int) -> None:
-    click.echo(f"Error: {message}", err=True)
-    sys.exit(code)
 
 
 @click.command()
@@ -97,11 +89,9 @@ def plan(
             planner.block_area(aid, "blocked on the command line")
         route = planner.route(start, goal)
     except NoRoute as exc:
-        _fail(exc.message, EXIT_NO_ROUTE)
-        return
+        fail(exc, EXIT_NO_ROUTE)
     except HaltnavError as exc:
-        _fail(exc.message, EXIT_USAGE)
-        return
+        fail(exc)
     if as_json:
         click.echo(json.dumps(route.to_json(), ensure_ascii=False))
         return

@@ -9,7 +9,8 @@ import math
 
 import click
 
-from haltnav_agent.errors import HaltnavError, UserError
+from haltnav_agent.commands.common import fail
+from haltnav_agent.errors import HaltnavError, OutputError, UserError
 
 __all__ = ["parse_pose", "register", "sim_group"]
 
@@ -113,6 +114,8 @@ def render_cmd(
                 written.append(write_png(depth_out, depth_colour(frame.depth, max_depth)))
             if depth_mm_out:
                 written.append(write_png(depth_mm_out, depth_mm16(frame.depth)))
+    except OutputError as exc:
+        fail(exc)
     except HaltnavError as exc:
         raise click.ClickException(exc.message) from None
     valid = frame.depth[frame.depth > 0]

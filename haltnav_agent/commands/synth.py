@@ -14,6 +14,7 @@ from typing import Any
 
 import click
 
+from haltnav_agent.commands.common import fail
 from haltnav_agent.errors import HaltnavError
 
 # Inpainting backends by name, as "module:attr" (imported only when chosen).
@@ -27,10 +28,6 @@ def register(cli: click.Group) -> None:
     """Add the ``synth`` and ``train`` groups to the haltnav group."""
     cli.add_command(synth)
     cli.add_command(train)
-
-
-def _fail(exc: HaltnavError) -> None:
-    raise click.ClickException(exc.message) from None
 
 
 def _bar(total: int, label: str) -> Any:
@@ -83,8 +80,7 @@ def physics_cmd(
         with _bar(frames, "frames") as bar:
             run = build_physics_dataset(refs, out, cfg, overwrite=overwrite, on_frame=_updater(bar))
     except HaltnavError as exc:
-        _fail(exc)
-        return
+        fail(exc)
     ds = run.dataset
     click.echo(
         f"{run.status}: {ds.total} frames ({run.physics.labels.get('halt', 0)} halt) from "
@@ -155,8 +151,7 @@ def perturb_cmd(
                 on_image=_updater(bar),
             )
     except HaltnavError as exc:
-        _fail(exc)
-        return
+        fail(exc)
     click.echo(
         f"{run.status}: {run.edited} edits of {len(images)} image(s) ({run.unchanged} placed "
         f"nothing), {run.dataset.total} frames in {run.seconds:.1f} s -> {run.dataset.root}"
@@ -204,8 +199,7 @@ def lora_cmd(
                 on_step=lambda s, _l: bar.update(1),
             )
     except HaltnavError as exc:
-        _fail(exc)
-        return
+        fail(exc)
     click.echo(
         f"{res.status}: {res.steps} steps, answer NLL {res.losses[0]:.3f} -> {res.losses[-1]:.3f}, "
         f"{res.trainable_params} LoRA parameters, {res.seconds:.1f} s -> {res.adapter_dir}"
@@ -239,8 +233,7 @@ def head_cmd(data: str, out: str, epochs: int, batch_size: int, lr: float, seed:
                 on_epoch=lambda e, _s: bar.update(1),
             )
     except HaltnavError as exc:
-        _fail(exc)
-        return
+        fail(exc)
     best = res.history[res.best_epoch - 1]
     val = ""
     if "val_precision" in best:
@@ -283,8 +276,7 @@ def eval_head_cmd(
                 on_frame=_updater(bar),
             )
     except HaltnavError as exc:
-        _fail(exc)
-        return
+        fail(exc)
     if as_json:
         rows = [
             {
@@ -321,6 +313,5 @@ def tiny_vlm_cmd(out: str, seed: int) -> None:
     try:
         path = build_tiny_vlm(Path(out), seed=seed)
     except HaltnavError as exc:
-        _fail(exc)
-        return
+        fail(exc)
     click.echo(f"tiny VLM (random weights, for smoke runs) -> {path}")

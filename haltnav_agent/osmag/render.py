@@ -18,6 +18,7 @@ import numpy as np
 from haltnav_agent.errors import UserError
 from haltnav_agent.osmag.classify import is_corridor
 from haltnav_agent.osmag.model import Area, OsmAGMap, Passage
+from haltnav_agent.outputs import write_image
 
 __all__ = ["PathPoint", "pick_level", "render_image", "render_map"]
 
@@ -376,7 +377,7 @@ def render_map(
 
     Args:
         osm_map: The map.
-        path: Output file; its folder must exist.
+        path: Output file; missing folders are made.
         level: The level to draw; default: the route's start level, else the lowest level.
         route_polyline: ``(x, y[, level])`` points of a planned route; start/goal markers go on
             its ends unless ``start``/``goal`` are given.
@@ -392,7 +393,8 @@ def render_map(
     Raises:
         UnknownPassage: A blocked passage id is not in the map.
         UnknownArea: A blocked area id is not in the map.
-        UserError: Bad level, a too-large image, or the file cannot be written.
+        UserError: Bad level, a too-large image, or no image format for the suffix.
+        OutputError: The file cannot be written.
     """
     img = render_image(
         osm_map,
@@ -408,11 +410,5 @@ def render_map(
         labels=labels,
     )
     out = Path(path)
-    ok = False
-    try:
-        ok = bool(cv2.imwrite(str(out), img))
-    except cv2.error as exc:
-        raise UserError(f"cannot write image {out}: {exc}") from None
-    if not ok:
-        raise UserError(f"cannot write image {out} (does the folder exist? is the suffix .png?)")
+    write_image(out, img)
     return out

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import io
 import math
-import os
-import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import IO
@@ -22,6 +20,7 @@ from haltnav_agent.osmag.classify import AREA_TYPE_KEYS
 from haltnav_agent.osmag.model import Area, Node, OsmAGMap, Passage
 from haltnav_agent.osmag.passages import CLOSED_VALUES, STATUS_KEY
 from haltnav_agent.osmag.projection import LocalProjection
+from haltnav_agent.outputs import write_bytes
 
 __all__ = ["CLOSED_REASON_KEY", "to_xml_bytes", "write_osm"]
 
@@ -185,22 +184,15 @@ def write_osm(
 ) -> None:
     """Write ``osm_map`` as osmAG XML to a path (atomically) or an open file.
 
-    See :func:`to_xml_bytes` for the arguments.
+    See :func:`to_xml_bytes` for the arguments; a path is written as
+    :func:`haltnav_agent.outputs.write_bytes` writes (missing folders are made).
+
+    Raises:
+        OutputError: The path cannot be written (the file that was there is kept).
     """
     data = to_xml_bytes(osm_map, closed_passages=closed_passages, extra_tags=extra_tags)
     if isinstance(path_or_file, str | Path):
-        target = Path(path_or_file)
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent or ".")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-            umask = os.umask(0)
-            os.umask(umask)
-            os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_bytes(path_or_file, data)
         return
     if isinstance(path_or_file, io.TextIOBase):
         path_or_file.write(data.decode("utf-8"))

@@ -38,6 +38,7 @@ from types import TracebackType
 from typing import Any, Literal
 
 from haltnav_agent.errors import UserError
+from haltnav_agent.outputs import ensure_dir, output_errors, write_text
 from haltnav_agent.synth.card import render_card
 from haltnav_agent.synth.imageio import write_depth_png, write_rgb
 from haltnav_agent.synth.types import ANSWERS, LabelledFrame, PlanContext
@@ -213,7 +214,7 @@ class DatasetWriter:
         self.fractions = fractions
         self.seed = seed
         self.notes = dict(notes or {})
-        (self.root / "images").mkdir(parents=True, exist_ok=True)
+        ensure_dir(self.root / "images")
         self._rows: list[dict[str, Any]] = []
         self._ids: set[str] = set()
 
@@ -263,13 +264,14 @@ class DatasetWriter:
         """Assign splits by scene and write the JSONL files, LLaMA-Factory copy and card."""
         sizes = Counter(r["meta"]["scene"] for r in self._rows)
         splits = assign_splits(sizes, self.fractions, self.seed)
-        (self.root / "llamafactory").mkdir(exist_ok=True)
+        ensure_dir(self.root / "llamafactory")
         counts: Counter[tuple[str, str, str]] = Counter()
         frames: Counter[str] = Counter()
         scenes: dict[str, set[str]] = {s: set() for s in SPLITS}
         for split in SPLITS:
             rows = [r for r in self._rows if splits[r["meta"]["scene"]] == split]
             with (
+                output_errors(self.root / f"{split}.jsonl"),
                 (self.root / f"{split}.jsonl").open("w", encoding="utf-8") as trl,
                 (self.root / "llamafactory" / f"{split}.jsonl").open("w", encoding="utf-8") as lf,
             ):
@@ -281,7 +283,7 @@ class DatasetWriter:
                     counts[(split, meta["obstacle_kind"], meta["label"])] += 1
                     frames[split] += 1
                     scenes[split].add(meta["scene"])
-        (self.root / "dataset_info.json").write_text(json.dumps(_lf_info(), indent=2) + "\n")
+        write_text(self.root / "dataset_info.json", json.dumps(_lf_info(), indent=2) + "\n")
         summary = DatasetSummary(
             status="written" if self._rows else "empty",
             root=self.root,
@@ -294,7 +296,7 @@ class DatasetWriter:
             sources=dict(Counter(r["meta"]["source"] for r in self._rows)),
             maps=dict(Counter(r["meta"]["scene"].split(":", 1)[0] for r in self._rows)),
         )
-        (self.root / "CARD.md").write_text(render_card(summary, self.notes), encoding="utf-8")
+        write_text(self.root / "CARD.md", render_card(summary, self.notes))
         return summary
 
 

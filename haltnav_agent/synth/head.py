@@ -9,6 +9,7 @@ Training and inference need torch (extra ``[train]``).
 
 from __future__ import annotations
 
+import io
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -22,6 +23,7 @@ import numpy.typing as npt
 
 from haltnav_agent.errors import DependencyMissing, UserError
 from haltnav_agent.executor.types import Pose, Snippet
+from haltnav_agent.outputs import ensure_parent, write_bytes
 from haltnav_agent.rvh.types import TraversabilityScore
 from haltnav_agent.synth.types import passage_geometry
 
@@ -89,18 +91,25 @@ def prepare_image(
 
 
 def save_head(net: HaltingHeadNet, cfg: HeadConfig, path: str | Path) -> Path:
-    """Save weights: safetensors by default, a torch ``state_dict`` for ``.pt``/``.pth``."""
+    """Save weights: safetensors by default, a torch ``state_dict`` for ``.pt``/``.pth``.
+
+    Raises:
+        OutputError: The file cannot be written (missing folders are made).
+    """
     torch = _torch()
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
     meta = {"format": _FORMAT, **cfg.to_dict()}
     if p.suffix in (".pt", ".pth"):
-        torch.save({"state_dict": state, "config": meta}, p)
+        buf = io.BytesIO()
+        torch.save({"state_dict": state, "config": meta}, buf)
+        data = buf.getvalue()
     else:
-        from safetensors.torch import save_file
+        from safetensors.torch import save
 
-        save_file(state, str(p), metadata=meta)
+        data = save(state, metadata=meta)
+    # Serialised in memory first, so that a full disk is an OutputError, not a torn file.
+    write_bytes(p, data)
     return p
 
 
@@ -206,6 +215,7 @@ def train_head(
     Raises:
         UserError: The dataset is missing or its train split is empty or one-class.
         DependencyMissing: torch is not installed.
+        OutputError: ``out`` cannot be written.
     """
     torch = _torch()
     from haltnav_agent.synth.head_net import HaltingHeadNet, HeadConfig
@@ -214,6 +224,7 @@ def train_head(
     t0 = time.perf_counter()
     if epochs < 1:
         raise UserError(f"epochs must be at least 1, got {epochs}")
+    ensure_parent(out)  # before training, so that a bad --out does not cost the epochs
     train_recs, val_recs = load_split(data_dir, "train"), load_split(data_dir, "val")
     labels_seen = {r.is_halt for r in train_recs}
     if len(labels_seen) < 2:

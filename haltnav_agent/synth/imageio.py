@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import UserError
+from haltnav_agent.outputs import write_image
 
 __all__ = ["DEPTH_PNG_SCALE", "read_depth", "read_rgb", "write_depth_png", "write_rgb"]
 
@@ -88,8 +89,7 @@ def write_rgb(path: str | Path, rgb: npt.NDArray[np.uint8]) -> None:
     """Write an RGB ``uint8`` image; the suffix picks the format (``.png`` or ``.jpg``)."""
     if rgb.dtype != np.uint8 or rgb.ndim != 3 or rgb.shape[2] != 3:
         raise UserError(f"cannot write {str(path)!r}: expected uint8 (H, W, 3), got {rgb.shape}")
-    if not cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
-        raise UserError(f"could not write image {str(path)!r}")
+    write_image(path, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
 
 
 def write_depth_png(
@@ -98,5 +98,4 @@ def write_depth_png(
     """Write metres as a 16-bit PNG of ``depth / png_scale`` (millimetres by default)."""
     units = np.nan_to_num(np.asarray(depth, dtype=np.float64) / png_scale, nan=0.0, posinf=0.0)
     raw = np.clip(np.rint(units), 0, 65535).astype(np.uint16)
-    if not cv2.imwrite(str(path), raw):
-        raise UserError(f"could not write depth {str(path)!r}")
+    write_image(path, raw)

@@ -23,6 +23,7 @@ import numpy.typing as npt
 
 from haltnav_agent.errors import BackendError, DependencyMissing, UserError
 from haltnav_agent.executor.types import Pose, Snippet
+from haltnav_agent.outputs import ensure_dir, output_errors, write_text
 from haltnav_agent.rvh.types import TraversabilityScore
 from haltnav_agent.synth.dataset import build_prompt
 from haltnav_agent.synth.types import ANSWERS, PlanContext, passage_geometry
@@ -165,6 +166,7 @@ def train_lora(
         UserError: No dataset, no model folder, or no module matches ``target_modules``.
         DependencyMissing: torch, transformers or peft is not installed.
         BackendError: The model does not load.
+        OutputError: ``out_dir`` cannot be written.
     """
     torch, _, peft = _deps()
     from haltnav_agent.synth.records import load_split
@@ -172,6 +174,7 @@ def train_lora(
     t0 = time.perf_counter()
     if steps < 1 or batch_size < 1:
         raise UserError(f"steps and batch size must be positive, got {steps} and {batch_size}")
+    ensure_dir(out_dir)  # before training, so that a bad --out does not cost the steps
     records = load_split(data_dir, "train")
     if not records:
         raise UserError(f"{data_dir}: the train split is empty")
@@ -206,12 +209,12 @@ def train_lora(
         losses.append(float(loss.detach()))
         if on_step is not None:
             on_step(step + 1, losses[-1])
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    model.save_pretrained(str(out))
-    processor.save_pretrained(str(out))
+    out = ensure_dir(out_dir)
+    with output_errors(out):
+        model.save_pretrained(str(out))
+        processor.save_pretrained(str(out))
     meta = {"base_model": str(Path(model_path).resolve()), "answers": ANSWERS, "steps": steps}
-    (out / _META).write_text(json.dumps(meta, indent=2) + "\n")
+    write_text(out / _META, json.dumps(meta, indent=2) + "\n")
     return LoraTrainResult(
         status="trained",
         adapter_dir=out,

@@ -11,6 +11,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from haltnav_agent.errors import DependencyMissing
+from haltnav_agent.outputs import ensure_dir, output_errors
 
 __all__ = ["CHAT_TEMPLATE", "build_tiny_vlm"]
 
@@ -66,8 +67,7 @@ def build_tiny_vlm(
     except ImportError:
         raise DependencyMissing("transformers", "train", "Building a tiny VLM") from None
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_dir(out_dir)
     bpe = Tokenizer(models.BPE())
     bpe.pre_tokenizer = pre_tokenizers.ByteLevel(add_prefix_space=False)
     bpe.decoder = decoders.ByteLevel()
@@ -130,6 +130,7 @@ def build_tiny_vlm(
     )
     torch.manual_seed(seed)
     model = LlavaForConditionalGeneration(cfg)
-    model.save_pretrained(out)
-    processor.save_pretrained(out)
+    with output_errors(out):
+        model.save_pretrained(out)
+        processor.save_pretrained(out)
     return out

@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import UserError
+from haltnav_agent.outputs import write_image
 
 __all__ = ["depth_colour", "depth_mm16", "write_png"]
 
@@ -28,13 +29,14 @@ def depth_mm16(depth: npt.NDArray[np.float32]) -> npt.NDArray[np.uint16]:
 
 
 def write_png(path: str | Path, image: npt.NDArray[np.uint8] | npt.NDArray[np.uint16]) -> Path:
-    """Write an RGB ``(H, W, 3)`` or single-channel ``(H, W)`` image; returns the path."""
+    """Write an RGB ``(H, W, 3)`` or single-channel ``(H, W)`` image; returns the path.
+
+    Raises:
+        UserError: The name does not end in ``.png``.
+        OutputError: The file cannot be written (missing folders are made).
+    """
     out = Path(path)
     if out.suffix.lower() != ".png":
         raise UserError(f"{out}: image files are written as PNG; use a .png name")
     data = cv2.cvtColor(image, cv2.COLOR_RGB2BGR) if image.ndim == 3 else image
-    if out.parent and not out.parent.exists():
-        raise UserError(f"{out}: folder {out.parent} does not exist")
-    if not cv2.imwrite(str(out), data):
-        raise UserError(f"{out}: could not write the image")
-    return out
+    return write_image(out, data)
