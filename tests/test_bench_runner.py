@@ -7,8 +7,14 @@ import pytest
 
 from haltnav_agent.bench.generate import generate_tasks
 from haltnav_agent.bench.report import CSV_COLUMNS, write_report
-from haltnav_agent.bench.runner import BenchConfig, load_records, run_bench
-from haltnav_agent.errors import UserError
+from haltnav_agent.bench.runner import (
+    BenchConfig,
+    load_records,
+    read_episode_log,
+    run_bench,
+)
+from haltnav_agent.bench.tasks import expand_episodes
+from haltnav_agent.errors import OutputError, UserError
 
 
 @pytest.fixture(scope="module")
@@ -43,9 +49,63 @@ def test_resume_skips_done_and_redoes_torn_line(tmp_path, tasks) -> None:
     with path.open("a") as f:
         f.write('{"key": "haltnav/' + tasks[1].task_id + '/L2/B", "sr": 1')  # killed mid-write
     second = run_bench(tasks, tmp_path, CFG)
-    assert second.skipped == 4 and second.ran == 4
+    assert second.skipped == 4 and second.ran == 4 and second.bad_lines == (5,)
     keys = [r["key"] for r in load_records(tmp_path)]
     assert len(keys) == len(set(keys)) == 8
+
+
+# One cheap episode per task: the resume tests are about the log, not the navigation.
+ONE = BenchConfig(methods=("map_free",), levels=("L2",), settings=("B",), workers=1)
+
+
+def test_resume_skips_lines_that_are_not_records_and_says_which(tmp_path, tasks) -> None:
+    first = run_bench(tasks[:1], tmp_path, ONE)
+    assert first.ran == 1 and first.bad_lines == ()
+    log = tmp_path / "episodes.jsonl"
+    with log.open("ab") as f:
+        f.write(b"{}\n")  # valid JSON, not a record
+        f.write(b'{"key": "caf\xe9"}\n')  # not UTF-8
+        f.write(b"[1, 2]\n\n")  # not an object; a blank line is not counted as bad
+        f.write(
+            b'{"key": 7, "method": "m", "task_id": "t", "level": "L2", "setting": "B",'
+            b' "status": "stopped", "sr": 1}\n'
+        )  # a key that is not text
+        f.write(b"[" * 100_000 + b"\n")  # nested past the recursion limit
+    second = run_bench(tasks, tmp_path, ONE)
+    assert second.bad_lines == (2, 3, 4, 6, 7)
+    assert second.skipped == 1 and second.ran == 1 and len(second.records) == 2
+    assert read_episode_log(tmp_path).status == "damaged"
+    assert log.read_bytes().count(b"{}\n") == 1  # the log is appended to, never rewritten
+
+
+def test_errored_episodes_are_retried_and_the_newest_record_counts(tmp_path, tasks) -> None:
+    spec = next(expand_episodes(tasks[:1], ONE.methods, ONE.levels, ONE.settings))
+    errored = {
+        "key": spec.key, "method": spec.method, "task_id": spec.task.task_id,
+        "map": spec.task.map, "difficulty": spec.task.difficulty, "level": spec.level,
+        "setting": spec.setting, "status": "error", "error": "RuntimeError: the GPU fell over",
+        "sr": 0.0, "spl": 0.0, "os": 0.0, "ne": None, "stop_called": False,
+    }  # fmt: skip
+    (tmp_path / "episodes.jsonl").write_text(json.dumps(errored) + "\n")
+    run = run_bench(tasks[:1], tmp_path, ONE)
+    assert run.ran == 1 and run.retried == 1 and run.skipped == 0
+    assert [r["key"] for r in run.records] == [spec.key]
+    assert run.records[0]["status"] != "error"
+    again = run_bench(tasks[:1], tmp_path, ONE)
+    assert again.ran == 0 and again.retried == 0 and again.skipped == 1
+    assert [r["status"] for r in load_records(tmp_path)] == [run.records[0]["status"]]
+
+
+def test_a_folder_in_place_of_the_log_is_a_clear_error(tmp_path, tasks) -> None:
+    (tmp_path / "episodes.jsonl").mkdir()
+    with pytest.raises(OutputError) as info:
+        run_bench(tasks[:1], tmp_path, ONE)
+    assert info.value.path == str(tmp_path / "episodes.jsonl")
+    assert "it is a folder, not the episode log" in info.value.message
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    with pytest.raises(OutputError, match="is a file, not a folder"):
+        run_bench(tasks[:1], blocker / "out", ONE)
 
 
 def test_process_pool_matches_inline(tmp_path, tasks) -> None:

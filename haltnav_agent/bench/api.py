@@ -4,14 +4,38 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 from haltnav_agent.bench.generate import builtin_suite_path
-from haltnav_agent.bench.report import ReportFiles, write_report
-from haltnav_agent.bench.runner import BenchConfig, run_bench
+from haltnav_agent.bench.report import ReportFiles, report_markdown, write_report
+from haltnav_agent.bench.runner import EPISODES_FILE, BenchConfig, BenchRun, run_bench
 from haltnav_agent.bench.tasks import expand_episodes, load_tasks
+from haltnav_agent.errors import OutputError
 
-__all__ = ["run_and_report"]
+__all__ = ["BenchReport", "run_and_report"]
+
+
+@dataclass(frozen=True)
+class BenchReport:
+    """A finished benchmark and what became of its report files.
+
+    Attributes:
+        status: ``written``, or ``write_failed`` (the episodes are recorded; the report is not).
+        run: The run (records, resumed and retried counts, skipped log lines).
+        markdown: The report text (as ``report.md`` holds it, or would).
+        files: Where the report went, if it was written.
+        error: Why it was not.
+        notes: What a person should know about the resume (skipped lines, retried errors).
+    """
+
+    status: Literal["written", "write_failed"]
+    run: BenchRun
+    markdown: str
+    files: ReportFiles | None = None
+    error: OutputError | None = None
+    notes: tuple[str, ...] = ()
 
 
 def run_and_report(
@@ -27,8 +51,14 @@ def run_and_report(
     llm: str = "route",
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
-) -> ReportFiles:
-    """Run ``suite`` (``builtin`` or a JSONL file) and write the report into ``out_dir``."""
+) -> BenchReport:
+    """Run ``suite`` (``builtin`` or a JSONL file) and write the report into ``out_dir``.
+
+    Raises:
+        UserError: A bad suite, method or engine.
+        OutputError: ``out_dir`` or its episode log cannot be written; a report that cannot be
+            written is returned as ``write_failed`` instead, with its text.
+    """
     path = builtin_suite_path() if suite == "builtin" else Path(suite)
     tasks = load_tasks(path)[: limit if limit is not None else None]
     cfg = BenchConfig(
@@ -52,4 +82,27 @@ def run_and_report(
         "workers": workers, "seed": seed, "wall time (s)": round(time.perf_counter() - began, 1),
         "success radius": "3.0 m geodesic (strict), STOP = finish()",
     }  # fmt: skip
-    return write_report(run.records, out_dir, meta=meta)
+    notes = []
+    if run.retried:
+        meta["retried (status error before)"] = run.retried
+        notes.append(f"retried {run.retried} episode(s) recorded with status error")
+    if run.bad_lines:
+        log = Path(out_dir) / EPISODES_FILE
+        lines = _lines(run.bad_lines)
+        meta[f"unreadable {EPISODES_FILE} lines skipped"] = lines
+        notes.append(
+            f"skipped {lines} of {log}: not episode records; their episodes were run again "
+            "(the lines are kept; remove them to silence this)"
+        )
+    text = report_markdown(run.records, meta)
+    try:
+        files = write_report(run.records, out_dir, meta=meta)
+    except OutputError as exc:
+        return BenchReport("write_failed", run, text, error=exc, notes=tuple(notes))
+    return BenchReport("written", run, text, files, notes=tuple(notes))
+
+
+def _lines(numbers: Sequence[int], shown: int = 10) -> str:
+    more = f" and {len(numbers) - shown} more" if len(numbers) > shown else ""
+    word = "line" if len(numbers) == 1 else "lines"
+    return f"{len(numbers)} {word} ({', '.join(map(str, numbers[:shown]))}{more})"

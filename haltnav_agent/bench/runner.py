@@ -2,7 +2,10 @@
 
 Each finished episode is appended to ``episodes.jsonl`` in the output folder and flushed at
 once, so an interrupted run loses nothing: the next run with the same folder skips every episode
-already recorded (a torn last line from a kill is ignored and redone).
+already recorded. Lines that are not episode records (a torn last line from a kill, a stray
+``{}``, bytes that are not UTF-8) are skipped and reported by line number, and their episodes
+run again; so do episodes recorded with status ``error``. The file is only ever appended to, so
+the lines that were skipped stay for a person to look at; the newest record of a key counts.
 """
 
 from __future__ import annotations
@@ -10,18 +13,26 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from haltnav_agent.bench.methods import METHODS, run_episode_spec
 from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec, expand_episodes
-from haltnav_agent.errors import DependencyMissing, UserError
+from haltnav_agent.bench.workers import orphan_safe_pool
+from haltnav_agent.errors import DependencyMissing, OutputError, UserError
+from haltnav_agent.outputs import ensure_dir, output_errors
 
-__all__ = ["BenchConfig", "BenchRun", "load_records", "run_bench"]
+__all__ = ["BenchConfig", "BenchRun", "EpisodeLog", "load_records", "read_episode_log", "run_bench"]
 
 EPISODES_FILE = "episodes.jsonl"
+
+# What the report reads from every record; a line without these is not a record.
+_RECORD_FIELDS: dict[str, type | tuple[type, ...]] = {
+    "key": str, "method": str, "task_id": str, "level": str, "setting": str, "status": str,
+    "sr": (int, float),
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -53,26 +64,99 @@ class BenchConfig:
 
 @dataclass(frozen=True)
 class BenchRun:
-    """A finished (or resumed) run: every record in the output folder."""
+    """A finished (or resumed) run: every record in the output folder.
+
+    Attributes:
+        out_dir: The output folder.
+        records: The newest record of each episode of this run's tasks.
+        ran: Episodes run now (new ones, retried errors, and those of skipped lines).
+        skipped: Episodes already recorded, not run again.
+        retried: Of ``ran``, episodes whose earlier record had status ``error``.
+        bad_lines: 1-based numbers of the lines of ``episodes.jsonl`` that are not records.
+    """
 
     out_dir: Path
     records: tuple[dict[str, Any], ...]
     ran: int
     skipped: int
+    retried: int = 0
+    bad_lines: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class EpisodeLog:
+    """What ``episodes.jsonl`` holds.
+
+    Attributes:
+        status: ``missing`` (no file yet), ``ok``, or ``damaged`` (some lines are not records).
+        records: The records, in file order (a key may repeat; the last one is the newest).
+        bad_lines: 1-based numbers of the lines that are not records.
+    """
+
+    status: Literal["missing", "ok", "damaged"]
+    records: tuple[dict[str, Any], ...] = ()
+    bad_lines: tuple[int, ...] = ()
+
+    def latest(self) -> dict[str, dict[str, Any]]:
+        """The newest record of each key."""
+        return {r["key"]: r for r in self.records}
+
+
+def _record(raw: bytes) -> dict[str, Any] | None:
+    try:
+        rec = json.loads(raw.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    if not isinstance(rec, dict):
+        return None
+    ok = all(
+        isinstance(rec.get(k), t) and not isinstance(rec.get(k), bool)
+        for k, t in _RECORD_FIELDS.items()
+    )
+    return rec if ok else None
+
+
+def read_episode_log(out_dir: str | Path) -> EpisodeLog:
+    """Read ``episodes.jsonl`` in ``out_dir``, skipping (and numbering) lines that are not records.
+
+    Raises:
+        OutputError: ``episodes.jsonl`` is a folder or cannot be read.
+    """
+    path = Path(out_dir) / EPISODES_FILE
+    if path.is_dir():
+        raise OutputError(
+            path, "it is a folder, not the episode log",
+            hint="move it away, or choose another --out folder",
+        )  # fmt: skip
+    with output_errors(path):
+        try:
+            data = path.read_bytes()
+        except FileNotFoundError:
+            return EpisodeLog("missing")
+    records: list[dict[str, Any]] = []
+    bad: list[int] = []
+    for number, raw in enumerate(data.split(b"\n"), start=1):
+        if not raw.strip():
+            continue
+        rec = _record(raw)
+        if rec is None:
+            bad.append(number)
+        else:
+            records.append(rec)
+    return EpisodeLog("damaged" if bad else "ok", tuple(records), tuple(bad))
+
+
+def _ends_torn(path: Path) -> bool:
+    if not path.is_file() or not path.stat().st_size:
+        return False
+    with path.open("rb") as fh:
+        fh.seek(-1, os.SEEK_END)
+        return fh.read(1) != b"\n"
 
 
 def load_records(out_dir: Path) -> list[dict[str, Any]]:
-    """The episode records already in ``out_dir`` (a torn last line is ignored)."""
-    path = out_dir / EPISODES_FILE
-    if not path.is_file():
-        return []
-    out = []
-    for line in path.read_text(encoding="utf-8").splitlines():
-        try:
-            out.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue
-    return out
+    """The episode records in ``out_dir``, newest per key (lines that are not records skipped)."""
+    return list(read_episode_log(out_dir).latest().values())
 
 
 def _run(spec_json: str, llm: str, llm_options: Mapping[str, Any] | None, max_steps: int) -> str:
@@ -95,7 +179,7 @@ def _local(todo: Sequence[EpisodeSpec], cfg: BenchConfig, emit: Callable[[str], 
         for spec in todo:
             emit(_run(spec.model_dump_json(), *args))
         return
-    with ProcessPoolExecutor(max_workers=cfg.workers) as pool:
+    with orphan_safe_pool(cfg.workers) as pool:
         pending: set[Future[str]] = set()
         it = iter(todo)
         # Keep a bounded number in flight so an interrupt loses at most a few episodes.
@@ -146,6 +230,11 @@ def run_bench(
         config: Methods, levels, settings, workers, engine.
         limit: Only the first ``limit`` tasks.
         progress: Called with each finished record.
+
+    Raises:
+        UserError: An unknown method or engine.
+        OutputError: ``out_dir`` or its episode log cannot be written (what was recorded stays;
+            run again to resume).
     """
     cfg = config or BenchConfig()
     unknown = [m for m in cfg.methods if m not in METHODS]
@@ -153,27 +242,37 @@ def run_bench(
         raise UserError(f"unknown method(s) {', '.join(unknown)}; choose from {', '.join(METHODS)}")
     if cfg.engine not in ("local", "ray"):
         raise UserError(f"unknown engine {cfg.engine!r}: use local or ray")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_dir(out_dir)
     task_list = list(tasks)[: limit if limit is not None else None]
-    done = {r["key"] for r in load_records(out)}
+    log = read_episode_log(out)
+    before = log.latest()
+    done = {k for k, r in before.items() if r["status"] != "error"}
     specs = list(expand_episodes(task_list, cfg.methods, cfg.levels, cfg.settings, seed=cfg.seed))
     todo = [s for s in specs if s.key not in done]
+    retried = sum(1 for s in todo if s.key in before)
     path = out / EPISODES_FILE
-    # A torn last line (killed mid-write) would glue onto the next record: end it first.
-    if path.is_file() and path.stat().st_size and not path.read_bytes().endswith(b"\n"):
-        with path.open("a", encoding="utf-8") as f:
-            f.write("\n")
-    with path.open("a", encoding="utf-8") as f:
+    with output_errors(path):
+        # A torn last line (killed mid-write) would glue onto the next record: end it first.
+        if _ends_torn(path):
+            with path.open("ab") as f:
+                f.write(b"\n")
+        log_file = path.open("a", encoding="utf-8")
 
-        def emit(line: str) -> None:
-            f.write(line + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-            if progress is not None:
-                progress(json.loads(line))
+    def emit(line: str) -> None:
+        with output_errors(path):
+            log_file.write(line + "\n")
+            log_file.flush()
+            os.fsync(log_file.fileno())
+        if progress is not None:
+            progress(json.loads(line))
 
+    try:
         (_ray if cfg.engine == "ray" else _local)(todo, cfg, emit)
+    finally:
+        with output_errors(path):  # closing flushes what a failed write left in the buffer
+            log_file.close()
     keys = {s.key for s in specs}
-    records = tuple(r for r in load_records(out) if r.get("key") in keys)
-    return BenchRun(out, records, len(todo), len(specs) - len(todo))
+    records = tuple(r for k, r in read_episode_log(out).latest().items() if k in keys)
+    return BenchRun(
+        out, records, len(todo), len(specs) - len(todo), retried=retried, bad_lines=log.bad_lines
+    )

@@ -6,6 +6,7 @@ import time
 
 import click
 
+from haltnav_agent.commands.common import EXIT_OUTPUT, fail
 from haltnav_agent.errors import HaltnavError
 
 
@@ -23,7 +24,10 @@ def _csv(value: str) -> tuple[str, ...]:
 @click.option("--limit", type=int, default=None, help="Only the first N tasks.")
 @click.option("--llm", default="route", show_default=True, help="Dispatcher backend.")
 @click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--out", "out_dir", default="bench-out", show_default=True)
+@click.option(
+    "--out", "out_dir", default="bench-out", show_default=True,
+    help="Output folder (made if missing); run again with the same one to resume.",
+)  # fmt: skip
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
     limit: int | None, llm: str, seed: int, out_dir: str,
@@ -39,23 +43,29 @@ def bench_cmd(
                 bar.length = max(total, 1)
                 bar.update(done - bar.pos)
 
-            files = run_and_report(
+            report = run_and_report(
                 suite, out_dir, methods=_csv(methods), levels=_csv(levels),
                 settings=_csv(settings), workers=workers, engine=engine, limit=limit, llm=llm,
                 seed=seed, progress=progress,
             )  # fmt: skip
     except HaltnavError as exc:
-        click.echo(f"error: {exc.message}", err=True)
-        raise SystemExit(2) from None
-    click.echo(files.markdown.read_text(encoding="utf-8"))
-    click.echo(f"wall time {time.perf_counter() - started:.1f} s; wrote {files.markdown.parent}/")
+        fail(exc)
+    for note in report.notes:
+        click.echo(f"note: {note}", err=True)
+    click.echo(report.markdown)
+    wall = f"wall time {time.perf_counter() - started:.1f} s"
+    if report.error is not None:
+        click.echo(f"{wall}; episodes are in {out_dir}/, the report is not", err=True)
+        click.echo(f"error: {report.error.message}", err=True)
+        raise SystemExit(EXIT_OUTPUT)
+    click.echo(f"{wall}; wrote {out_dir}/")
 
 
 @click.command("bench-tasks")
 @click.argument("maps", nargs=-1, required=True)
 @click.option("--per-map", type=int, default=30, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--out", "out_file", required=True, help="JSONL file to write.")
+@click.option("--out", "out_file", required=True, help="JSONL file to write (folders made).")
 def bench_tasks_cmd(maps: tuple[str, ...], per_map: int, seed: int, out_file: str) -> None:
     """Generate benchmark tasks (easy, medium, with obstacle variants) for osmAG maps."""
     from haltnav_agent.bench.generate import generate_tasks
@@ -63,10 +73,9 @@ def bench_tasks_cmd(maps: tuple[str, ...], per_map: int, seed: int, out_file: st
 
     try:
         tasks = [t for m in maps for t in generate_tasks(m, per_map, seed=seed)]
+        save_tasks(tasks, out_file)
     except HaltnavError as exc:
-        click.echo(f"error: {exc.message}", err=True)
-        raise SystemExit(2) from None
-    save_tasks(tasks, out_file)
+        fail(exc)
     with_o = sum(t.obstacle is not None for t in tasks)
     click.echo(f"wrote {len(tasks)} tasks ({with_o} with an O variant) to {out_file}")
 
