@@ -55,7 +55,7 @@ def test_resume_skips_done_and_redoes_torn_line(tmp_path, tasks) -> None:
 
 
 # One cheap episode per task: the resume tests are about the log, not the navigation.
-ONE = BenchConfig(methods=("map_free",), levels=("L2",), settings=("B",), workers=1)
+ONE = BenchConfig(methods=("haltnav",), levels=("L2",), settings=("B",), workers=1)
 
 
 def test_resume_skips_lines_that_are_not_records_and_says_which(tmp_path, tasks) -> None:

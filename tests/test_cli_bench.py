@@ -3,17 +3,17 @@
 from __future__ import annotations
 
 import json
-import resource
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from click.testing import CliRunner
 
 from haltnav_agent.cli import cli
 
 # One cheap episode: these tests are about where the results go.
-ONE = ["bench", "--limit", "1", "--methods", "map_free", "--levels", "L2", "--settings", "B",
+ONE = ["bench", "--limit", "1", "--methods", "haltnav", "--levels", "L2", "--settings", "B",
        "--workers", "1"]  # fmt: skip
 
 
@@ -37,27 +37,35 @@ def test_a_report_that_cannot_be_written_is_printed_then_reported(tmp_path) -> N
     (tmp_path / "report.md").mkdir()  # the report's place is taken by a folder
     out = CliRunner().invoke(cli, [*ONE, "--out", str(tmp_path)])
     assert out.exit_code == 4, out.output
-    assert "Episode end status" in out.stdout and "| map_free | B |" in out.stdout
+    assert "Episode end status" in out.stdout and "| haltnav | B |" in out.stdout
     assert f"error: cannot write {tmp_path / 'report.md'}: it is a folder" in out.stderr
     records = (tmp_path / "episodes.jsonl").read_text().splitlines()
-    assert len(records) == 1 and json.loads(records[0])["method"] == "map_free"
+    assert len(records) == 1 and json.loads(records[0])["method"] == "haltnav"
 
 
-def _small_files_only() -> None:
-    # Writes past 2 KB fail with EFBIG (Python ignores SIGXFSZ): a disk that fills mid-run.
-    resource.setrlimit(resource.RLIMIT_FSIZE, (2048, resource.getrlimit(resource.RLIMIT_FSIZE)[1]))
+# Writes past 2 KB fail with EFBIG (Python ignores SIGXFSZ): a disk that fills mid-run.
+SMALL_FILES_ONLY = (
+    "import resource, runpy, sys\n"
+    "hard = resource.getrlimit(resource.RLIMIT_FSIZE)[1]\n"
+    "resource.setrlimit(resource.RLIMIT_FSIZE, (2048, hard))\n"
+    "sys.argv = ['haltnav', *sys.argv[1:]]\n"
+    "runpy.run_module('haltnav_agent', run_name='__main__')\n"
+)
 
 
 def test_a_disk_that_fills_mid_run_exits_4_and_the_next_run_resumes(tmp_path) -> None:
-    cmd = [sys.executable, "-m", "haltnav_agent", *ONE, "--out", str(tmp_path)]
+    pytest.importorskip("resource")
+    args = [*ONE, "--out", str(tmp_path)]
     full = subprocess.run(
-        cmd, capture_output=True, text=True, timeout=600, preexec_fn=_small_files_only
+        [sys.executable, "-c", SMALL_FILES_ONLY, *args], capture_output=True, text=True, timeout=600
     )
     assert full.returncode == 4, full.stderr
     log = tmp_path / "episodes.jsonl"
     assert f"error: cannot write {log}: File too large" in full.stderr
     assert "Traceback" not in full.stderr
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    again = subprocess.run(
+        [sys.executable, "-m", "haltnav_agent", *args], capture_output=True, text=True, timeout=600
+    )
     assert again.returncode == 0, again.stderr
     assert f"note: skipped 1 line (1) of {log}" in again.stderr
     assert "resumed (already done): 0" in again.stdout and "ran now: 1" in again.stdout

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import errno
 import os
-import resource
 import stat
 import threading
 from pathlib import Path
@@ -85,6 +84,7 @@ def test_a_fifo_is_written_into_not_replaced(tmp_path) -> None:
 
 
 def test_a_failed_write_keeps_the_previous_file(tmp_path) -> None:
+    resource = pytest.importorskip("resource")
     target = tmp_path / "report.md"
     target.write_text("the old report\n")
     soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
