@@ -111,7 +111,7 @@ def test_the_goal_is_grounded_once_per_run(monkeypatch: pytest.MonkeyPatch) -> N
         return phrase(*args)
 
     monkeypatch.setattr(grounder, "_phrase", counted)
-    ep = run_episode("home_apartment", "take me to the restroom", monitor="none")
+    ep = run_episode("home_apartment", "take me to the restroom", monitor="none").episode
     assert ep.success, ep.message
     # The default start, the episode goal and every get_route share the one grounding.
     assert phrases == ["take me to the restroom"]

@@ -28,7 +28,12 @@ PACKAGE = "haltnav_agent"
 # ``executor.sim`` is its own part and the rest of ``executor`` is another. "" is the package's
 # own ``__init__`` (the facade), and nothing else.
 LAYERS: tuple[tuple[tuple[str, tuple[str, ...]], ...], ...] = (
-    (("ground", ("errors", "types", "messages", "protocols", "resources", "_version")),),
+    (
+        (
+            "ground",
+            ("errors", "types", "messages", "protocols", "resources", "outputs", "_version"),
+        ),
+    ),
     (("osmag", ("osmag",)),),
     (("grounding", ("grounding",)),),
     (("planning", ("planning",)),),

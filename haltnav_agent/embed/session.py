@@ -5,15 +5,22 @@ needs: sync and async runs with cancellation from the host, event callbacks for 
 halts, the belief saved to and restored from JSON, the map written with its closed passages, and
 episodes driven by the app's own model through tool calls (the MCP server, the OpenAI dispatcher
 and the LangChain tools all execute their calls here).
+
+Cancellation is per request: each run and each tool call has its own cancel event, so cancelling
+one (a client's queued ``get_route``) never stops another (another client's ``navigate``).
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import logging
+import math
+import os
+import stat
 import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -37,7 +44,7 @@ from haltnav_agent.embed.driven import (
     error_result,
     session_toolbox,
 )
-from haltnav_agent.errors import HaltnavError, UserError
+from haltnav_agent.errors import BeliefFileError, HaltnavError, MapError, UserError
 from haltnav_agent.grounding import Place, ground
 from haltnav_agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.osmag.model import OsmAGMap
@@ -48,12 +55,15 @@ if TYPE_CHECKING:
     from haltnav_agent.agent.factory import SimSession
     from haltnav_agent.executor.sim.simulator import Simulator
 
-__all__ = ["BELIEF_FORMAT", "PROGRESS_EVENTS", "NavSession"]
+__all__ = ["BELIEF_FORMAT", "MAX_BELIEF_BYTES", "PROGRESS_EVENTS", "NavSession"]
 
 _log = logging.getLogger(__name__)
 
 BELIEF_FORMAT = "haltnav-belief"
 """The ``format`` field of a saved belief file."""
+
+MAX_BELIEF_BYTES = 16 * 2**20
+"""The largest belief file :meth:`NavSession.load_belief` reads (about 150 000 updates)."""
 
 PROGRESS_EVENTS = (SnippetDispatched, SnippetEnded, Replanned, MapUpdated, EpisodeFinished)
 """The events ``on_progress`` callbacks receive (halts go to ``on_halt``, steps to neither)."""
@@ -78,6 +88,13 @@ class NavSession:
         # Re-entrant: the navigate tool runs a whole episode from inside execute().
         self._busy = threading.RLock()
         self._running = False
+        # The cancel event of the work running now (None when idle); cancel() sets it.
+        self._state = threading.Lock()
+        self._active: threading.Event | None = None
+        # The event of the tool call being executed, for the navigate session tool.
+        self._call_cancel: threading.Event | None = None
+        # A tool-driven episode whose call was cancelled: the next call ends it "cancelled".
+        self._driven_cancelled = False
         self._driven: DrivenEpisode | None = None
         self._session_tools = session_toolbox()
         navigator.subscribe(self._fan_out)
@@ -180,8 +197,19 @@ class NavSession:
             return start
         return ground(self.map, start).require()
 
-    def go(self, goal: str, *, start: Pose | str | None = None) -> Episode:
+    def go(
+        self,
+        goal: str,
+        *,
+        start: Pose | str | None = None,
+        cancel: threading.Event | None = None,
+    ) -> Episode:
         """Navigate to ``goal`` with the session's dispatcher model; blocks until it ends.
+
+        Args:
+            goal: The goal in words the map knows.
+            start: Where to place the robot first; by default it stays where it is.
+            cancel: Set it (from any thread) to stop this episode; :meth:`cancel` works too.
 
         Raises:
             UserError: Another episode is running or a tool-driven episode is open.
@@ -194,30 +222,49 @@ class NavSession:
                 raise UserError(
                     "a tool-driven episode is open; finish it (or start_episode anew) first"
                 )
-            return self._run(goal, start)
+            return self._run(goal, start, cancel)
         finally:
             self._busy.release()
 
     async def ago(self, goal: str, *, start: Pose | str | None = None) -> Episode:
         """``go`` in a worker thread; cancelling the awaiting task stops the robot.
 
-        On cancellation the navigator's cancel event is set, the episode ends ``cancelled``
-        (kept in :attr:`last_episode`) and the cancellation propagates to the caller.
+        On cancellation this run's cancel event is set, the episode ends ``cancelled`` (kept in
+        :attr:`last_episode`) and the cancellation propagates to the caller.
         """
-        work = asyncio.ensure_future(asyncio.to_thread(self.go, goal, start=start))
+        cancel = threading.Event()
+        work = asyncio.ensure_future(asyncio.to_thread(self.go, goal, start=start, cancel=cancel))
         try:
             return await asyncio.shield(work)
         except asyncio.CancelledError:
-            # Keep asking until the worker ends: a run that was just starting clears the event
-            # once. Waiting keeps the session consistent before the caller goes on.
-            while not work.done():
-                self.cancel()
-                await asyncio.wait({work}, timeout=0.05)
+            # The event is this run's own and never cleared, so setting it once is enough even
+            # before the run starts; waiting keeps the session consistent for the caller.
+            cancel.set()
+            await asyncio.wait({work})
             raise
 
     def cancel(self) -> None:
-        """Ask the running episode to stop (cooperatively, within one executor step)."""
-        self.navigator.cancel()
+        """Stop what the session is running now, cooperatively within one executor step.
+
+        That is the episode of ``go``/``ago``/``navigate`` or the tool call in progress; an open
+        tool-driven episode is ended ``cancelled`` at its next call. To stop one request among
+        several, give it its own event instead (``go(cancel=...)``, ``execute(cancel=...)``).
+        """
+        with self._state:
+            if self._active is not None:
+                self._active.set()
+            if self._driven is not None:
+                self._driven_cancelled = True
+
+    @contextlib.contextmanager
+    def _working(self, cancel: threading.Event) -> Iterator[None]:
+        with self._state:
+            previous, self._active = self._active, cancel
+        try:
+            yield
+        finally:
+            with self._state:
+                self._active = previous
 
     @property
     def running(self) -> bool:
@@ -232,41 +279,74 @@ class NavSession:
         return self.navigator.planner.belief.to_dict()
 
     def save_belief(self, path: str | Path) -> Path:
-        """Write the belief to a JSON file (with the map's content hash); returns the path."""
+        """Write the belief to a JSON file (with the map's content hash); returns the path.
+
+        The file is strict JSON (no ``NaN``) and replaced whole: a failed write leaves the
+        previous file as it was.
+
+        Raises:
+            BeliefFileError: The file cannot be written.
+        """
+        out = Path(path)
         doc = {
             "format": BELIEF_FORMAT,
             "map_hash": self.map.content_hash,
             "map_source": self.map.source,
             "belief": self.belief,
         }
-        out = Path(path)
-        out.write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+        try:
+            text = json.dumps(doc, indent=2, sort_keys=True, allow_nan=False) + "\n"
+        except ValueError as exc:
+            raise BeliefFileError(
+                f"cannot save the belief to {out}: {exc}", path=str(out)
+            ) from None
+        tmp = out.with_name(f".{out.name}.{os.getpid()}-{threading.get_ident()}.tmp")
+        try:
+            tmp.write_text(text, encoding="utf-8")
+            os.replace(tmp, out)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                tmp.unlink(missing_ok=True)
+            raise BeliefFileError(
+                f"cannot save the belief to {out}: {exc.strerror or exc}; choose a writable file",
+                path=str(out),
+            ) from None
         return out
 
     def load_belief(self, path: str | Path, *, check_map: bool = True) -> None:
         """Replace the belief with one saved by :meth:`save_belief`.
 
+        Every bad file raises the same error and leaves the session's belief as it was: one that
+        cannot be read, is not a regular file, is over :data:`MAX_BELIEF_BYTES`, is not UTF-8 or
+        not strict JSON (``NaN``, ``Infinity``, nesting past the parser's depth), is not a belief,
+        has an update time that is not a finite number, or names a passage or area this map lacks.
+
         Raises:
-            UserError: The file is not a saved belief, or was saved on another map
-                (``check_map=False`` skips that check; unknown ids still fail).
-            MapError: The belief names a passage or area this map does not have.
+            BeliefFileError: The file cannot be loaded; the message says why. It was saved on
+                another map unless ``check_map=False`` (unknown ids still fail).
         """
         from haltnav_agent.planning.belief import BeliefState
 
         src = Path(path)
-        try:
-            doc = json.loads(src.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise UserError(f"cannot read belief file {src}: {exc}") from None
+        doc = _read_json(src)
         if not isinstance(doc, dict) or doc.get("format") != BELIEF_FORMAT:
-            raise UserError(f"{src} is not a haltnav belief file (format {BELIEF_FORMAT!r})")
-        if check_map and doc.get("map_hash") != self.map.content_hash:
-            raise UserError(
-                f"{src} was saved on another map ({doc.get('map_source')}); "
-                "pass check_map=False to load it anyway"
+            raise BeliefFileError(
+                f"{src} is not a haltnav belief file (format {BELIEF_FORMAT!r})", path=str(src)
             )
-        state = BeliefState.from_dict(doc.get("belief"))
-        self.navigator.planner.set_belief(state)
+        if check_map and doc.get("map_hash") != self.map.content_hash:
+            source = doc.get("map_source")
+            where = f" ({source[:200]})" if isinstance(source, str) else ""
+            raise BeliefFileError(
+                f"{src} was saved on another map{where}; pass check_map=False to load it anyway",
+                path=str(src),
+            )
+        try:
+            state = BeliefState.from_dict(doc.get("belief"))
+            self.navigator.planner.set_belief(state)
+        except (UserError, MapError) as exc:
+            raise BeliefFileError(
+                f"cannot load belief file {src}: {exc.message}", path=str(src)
+            ) from None
 
     def write_map(self, path: str | Path) -> Path:
         """Write the map as osmAG XML with the believed-closed passages marked closed."""
@@ -321,11 +401,14 @@ class NavSession:
         )
 
     def navigate(self, goal: str, start: str | None = None) -> NavigateOutput:
-        """Run a whole episode with the session's own dispatcher (the ``navigate`` tool)."""
+        """Run a whole episode with the session's own dispatcher (the ``navigate`` tool).
+
+        Called through :meth:`execute`, the episode stops when that call's cancel event is set.
+        """
         with self._busy:
             if self._driven is not None:
                 self._close_driven("cancelled", "superseded by navigate")
-            ep = self._run(goal, start)
+            ep = self._run(goal, start, self._call_cancel)
         return NavigateOutput(
             status=ep.status,
             success=ep.success,
@@ -334,40 +417,65 @@ class NavSession:
             summary=ep.summary(),
         )
 
-    def _run(self, goal: str, start: Pose | str | None) -> Episode:
+    def _run(self, goal: str, start: Pose | str | None, cancel: threading.Event | None) -> Episode:
         where = self._start(start) if start is not None else None
+        event = cancel if cancel is not None else threading.Event()
         self._running = True
         try:
-            episode = self.navigator.run(goal, start=where)
+            with self._working(event):
+                episode = self.navigator.run(goal, start=where, cancel=event)
         finally:
             self._running = False
         self.last_episode = episode
         return episode
 
-    def execute(self, call: ToolCall) -> ToolResultMessage:
+    def execute(
+        self, call: ToolCall, *, cancel: threading.Event | None = None
+    ) -> ToolResultMessage:
         """Answer one tool call from a remote model; never raises for a bad call.
 
         Session tools (``start_episode``, ``navigate``) run on the session; navigation tools run
         in the open tool-driven episode, which is opened at the robot's pose if none is (so
         ``get_route`` alone sets the goal). ``finish`` closes the episode into
         :attr:`last_episode`. Calls run one at a time, in arrival order.
+
+        Args:
+            call: The tool call.
+            cancel: This call's own cancel event. Set before the call runs, the call does
+                nothing; set while ``navigate`` runs, that episode ends ``cancelled``; set while a
+                snippet runs, the robot stops and the tool-driven episode ends ``cancelled`` at the
+                next call. Other calls and episodes are not affected.
         """
+        event = cancel if cancel is not None else threading.Event()
         with self._busy:
-            if self._session_tools.get(call.name) is not None:
-                return self._session_tools.execute(self, call)
-            if self._driven is not None and self.navigator.cancel_event.is_set():
-                self._close_driven("cancelled", "cancelled by the host application")
-                return error_result(call, "the episode was cancelled; start a new one", "cancelled")
-            if self._driven is None:
-                try:
-                    self._open_driven(None)
-                except HaltnavError as exc:
-                    return error_result(call, f"{exc.message}; call start_episode with a start")
-            assert self._driven is not None
-            answer = self._driven.execute(self.navigator.toolbox, call)
-            if self._driven.finished:
-                self._close_driven()
-            return answer
+            if event.is_set():  # cancelled while it waited for an earlier call
+                return error_result(call, "the call was cancelled before it ran", "cancelled")
+            outer, self._call_cancel = self._call_cancel, event
+            try:
+                with self._working(event):
+                    return self._execute(call, event)
+            finally:
+                self._call_cancel = outer
+
+    def _execute(self, call: ToolCall, cancel: threading.Event) -> ToolResultMessage:
+        if self._session_tools.get(call.name) is not None:
+            return self._session_tools.execute(self, call)
+        if self._driven is not None and self._driven_cancelled:
+            self._close_driven("cancelled", "cancelled by the host application")
+            return error_result(call, "the episode was cancelled; start a new one", "cancelled")
+        if self._driven is None:
+            try:
+                self._open_driven(None)
+            except HaltnavError as exc:
+                return error_result(call, f"{exc.message}; call start_episode with a start")
+        assert self._driven is not None
+        self.navigator.watch_cancel(self._driven.ctx, cancel)
+        answer = self._driven.execute(self.navigator.toolbox, call)
+        if self._driven.finished:
+            self._close_driven()
+        elif cancel.is_set():
+            self._driven_cancelled = True
+        return answer
 
     def end_episode(self, status: str = "cancelled", message: str = "") -> Episode | None:
         """Close the open tool-driven episode (if any) with ``status``; returns it."""
@@ -380,11 +488,52 @@ class NavSession:
         where = self._start(start) if start is not None else None
         ctx = self.navigator.open_context(start=where)
         self._driven = DrivenEpisode(ctx=ctx, start=ctx.pose)
+        self._driven_cancelled = False
         return self._driven
 
     def _close_driven(self, status: str | None = None, message: str = "") -> Episode:
         assert self._driven is not None
         driven, self._driven = self._driven, None
+        self._driven_cancelled = False
         episode = driven.close(self.navigator, status, message)
         self.last_episode = episode
         return episode
+
+
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):  # 1e999 parses as inf
+        raise ValueError(f"{text[:40]} is out of the float range")
+    return value
+
+
+def _read_json(src: Path) -> Any:
+    """A belief file's JSON: a bounded regular file, strict UTF-8, strict JSON."""
+
+    def bad(why: str) -> BeliefFileError:
+        return BeliefFileError(f"cannot read belief file {src}: {why}", path=str(src))
+
+    try:
+        # Checked before opening: opening a FIFO for reading waits for a writer.
+        if not stat.S_ISREG(src.stat().st_mode):
+            raise bad("not a regular file")
+        with src.open("rb") as fh:
+            raw = fh.read(MAX_BELIEF_BYTES + 1)
+    except OSError as exc:
+        raise bad(exc.strerror or str(exc)) from None
+    if len(raw) > MAX_BELIEF_BYTES:
+        raise bad(f"larger than {MAX_BELIEF_BYTES // 2**20} MiB")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise bad(f"not UTF-8 text (byte {exc.start})") from None
+    try:
+        return json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
+    except RecursionError:
+        raise bad("JSON nested too deeply") from None
+    except ValueError as exc:  # also an integer past int()'s digit limit
+        raise bad(str(exc)[:300]) from None

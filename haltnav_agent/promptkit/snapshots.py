@@ -2,17 +2,21 @@
 
 A snapshot folder holds one text file per rendered prompt (``<state>/<file>``). Comparing gives a
 typed report whose text is a unified diff per changed file plus the words that changed, so a
-one-word template edit reads as ``'Leave' -> 'Exit'``.
+one-word template edit reads as ``'Leave' -> 'Exit'``. Texts are compared through a
+:class:`~haltnav_agent.promptkit.matching.Matcher` (decimal numbers within tolerance by default).
 """
 
 from __future__ import annotations
 
-import difflib
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
+
+from haltnav_agent.promptkit.diffs import describe_diff, word_changes
+
+if TYPE_CHECKING:
+    from haltnav_agent.promptkit.matching import Matcher
 
 __all__ = [
     "SnapshotReport",
@@ -21,48 +25,6 @@ __all__ = [
     "word_changes",
     "write_snapshots",
 ]
-
-_WORD = re.compile(r"\S+")
-
-
-def word_changes(old: str, new: str, limit: int = 12) -> list[str]:
-    """The changed words between two texts, as ``'old' -> 'new'``, ``+'added'``, ``-'gone'``."""
-    a, b = _WORD.findall(old), _WORD.findall(new)
-    out: list[str] = []
-    for op, i1, i2, j1, j2 in difflib.SequenceMatcher(None, a, b, autojunk=False).get_opcodes():
-        if op == "equal":
-            continue
-        was, now = " ".join(a[i1:i2]), " ".join(b[j1:j2])
-        if op == "replace":
-            out.append(f"{_short(was)!r} -> {_short(now)!r}")
-        elif op == "delete":
-            out.append(f"-{_short(was)!r}")
-        else:
-            out.append(f"+{_short(now)!r}")
-        if len(out) >= limit:
-            out.append("...")
-            break
-    return out
-
-
-def _short(text: str, n: int = 80) -> str:
-    return text if len(text) <= n else text[: n - 3] + "..."
-
-
-def describe_diff(old: str, new: str, old_name: str, new_name: str, context: int = 2) -> str:
-    """A unified diff of two texts followed by the changed words; empty when they are equal."""
-    if old == new:
-        return ""
-    lines = difflib.unified_diff(
-        old.splitlines(keepends=True),
-        new.splitlines(keepends=True),
-        old_name,
-        new_name,
-        n=context,
-    )
-    body = "".join(x if x.endswith("\n") else x + "\n" for x in lines)
-    words = word_changes(old, new)
-    return body + (f"changed words: {', '.join(words)}\n" if words else "")
 
 
 @dataclass(frozen=True)
@@ -114,8 +76,16 @@ def _existing(directory: Path) -> dict[str, Path]:
     }
 
 
-def compare_snapshots(rendered: Mapping[str, str], directory: str | Path) -> SnapshotReport:
-    """Compare rendered prompts (``relative path -> text``) with a snapshot folder."""
+def compare_snapshots(
+    rendered: Mapping[str, str], directory: str | Path, *, matcher: Matcher | None = None
+) -> SnapshotReport:
+    """Compare rendered prompts (``relative path -> text``) with a snapshot folder.
+
+    ``matcher`` gives the normalisers (default ``Matcher()``: decimal numbers within tolerance).
+    """
+    from haltnav_agent.promptkit.matching import Matcher
+
+    match = matcher if matcher is not None else Matcher()
     root = Path(directory)
     have = _existing(root)
     changed, missing, diffs = [], [], []
@@ -125,10 +95,12 @@ def compare_snapshots(rendered: Mapping[str, str], directory: str | Path) -> Sna
             missing.append(name)
             diffs.append(describe_diff("", text, f"{name} (no snapshot)", f"{name} (rendered)"))
             continue
-        old = path.read_text(encoding="utf-8")
-        if old != text:
+        diff = match.diff(
+            path.read_text(encoding="utf-8"), text, f"{name} (snapshot)", f"{name} (rendered)"
+        )
+        if diff:
             changed.append(name)
-            diffs.append(describe_diff(old, text, f"{name} (snapshot)", f"{name} (rendered)"))
+            diffs.append(diff)
     stale = [n for n in have if n not in rendered]
     status: Literal["match", "changed"] = "changed" if changed or missing or stale else "match"
     return SnapshotReport(
@@ -138,7 +110,9 @@ def compare_snapshots(rendered: Mapping[str, str], directory: str | Path) -> Sna
 
 def write_snapshots(rendered: Mapping[str, str], directory: str | Path) -> SnapshotReport:
     """Rewrite the snapshot folder to the rendered prompts (stale files are removed)."""
-    before = compare_snapshots(rendered, directory)
+    from haltnav_agent.promptkit.matching import Matcher
+
+    before = compare_snapshots(rendered, directory, matcher=Matcher.exact())
     root = Path(directory)
     for name, text in rendered.items():
         path = root / name
