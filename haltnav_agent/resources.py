@@ -3,11 +3,21 @@
 from __future__ import annotations
 
 import importlib.util
+from functools import lru_cache
 from pathlib import Path
+from string import Template
 
 from haltnav_agent.errors import UserError
 
-__all__ = ["bundled_map", "bundled_maps", "maps_dir", "prompt_path", "prompts_dir"]
+__all__ = [
+    "bundled_map",
+    "bundled_maps",
+    "load_template",
+    "maps_dir",
+    "prompt_path",
+    "prompts_dir",
+    "render_template",
+]
 
 _SOURCE_ROOT = Path(__file__).resolve().parent.parent
 
@@ -67,3 +77,34 @@ def prompt_path(name: str) -> Path:
     if not p.is_file():
         raise UserError(f"no prompt template {name!r} in {prompts_dir()}")
     return p
+
+
+@lru_cache(maxsize=32)
+def _read(path: str) -> str:
+    return Path(path).read_text(encoding="utf-8")
+
+
+def load_template(name: str, directory: Path | None = None) -> str:
+    """The text of a prompt template, from ``directory`` or the bundled prompts.
+
+    Templates are cached by path for the life of the process.
+
+    Raises:
+        UserError: There is no such template.
+    """
+    path = directory / name if directory is not None else prompt_path(name)
+    if not path.is_file():
+        raise UserError(f"no prompt template {name!r} in {path.parent}")
+    return _read(str(path))
+
+
+def render_template(template: str, name: str = "template", **values: object) -> str:
+    """Fill ``$placeholders`` (``string.Template``, so JSON and braces need no escaping).
+
+    Raises:
+        UserError: A placeholder has no value; the message names it.
+    """
+    try:
+        return Template(template).substitute({k: str(v) for k, v in values.items()})
+    except KeyError as exc:
+        raise UserError(f"prompt {name} needs a value for ${exc.args[0]}") from None

@@ -20,6 +20,10 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "GOAL_ARRIVE_RADIUS_M",
+    "PASSAGE_ARRIVE_RADIUS_M",
+    "SNIPPET_MAX_STEPS",
+    "THROUGH_MARGIN_M",
     "Action",
     "ActionSpace",
     "Continue",
@@ -130,6 +134,15 @@ class Observation:
     info: Mapping[str, Any] = field(default_factory=dict)
 
 
+# Where door legs end and what counts as arrived. A door leg's target lies THROUGH_MARGIN_M
+# past the door, so PASSAGE_ARRIVE_RADIUS_M still leaves the robot beyond the frame; the goal leg
+# ends at a point an object stands near, where a looser radius does.
+THROUGH_MARGIN_M = 0.6
+PASSAGE_ARRIVE_RADIUS_M = 0.5
+GOAL_ARRIVE_RADIUS_M = 0.75
+SNIPPET_MAX_STEPS = 200
+
+
 @dataclass(frozen=True)
 class Snippet:
     """One door-to-door leg handed to the local policy.
@@ -153,8 +166,8 @@ class Snippet:
     passage_segment: tuple[tuple[float, float], tuple[float, float]] | None = None
     from_area: str | None = None
     to_area: str | None = None
-    arrive_radius: float = 0.5
-    max_steps: int = 200
+    arrive_radius: float = PASSAGE_ARRIVE_RADIUS_M
+    max_steps: int = SNIPPET_MAX_STEPS
     index: int = 0
 
 

@@ -95,3 +95,15 @@ def test_no_route_is_reported_cleanly() -> None:
     ep = s2.navigator.run(goal, start=start)
     assert ep.status == "no_route" and not ep.success
     assert door in ep.invalidated
+
+
+def test_navigator_and_a_hand_built_context_share_their_budgets() -> None:
+    import dataclasses
+
+    from haltnav_agent.agent.context import NavContext
+    from haltnav_agent.agent.navigator import NavigatorConfig
+
+    cfg = NavigatorConfig()
+    ctx = {f.name: f.default for f in dataclasses.fields(NavContext)}
+    for name in ("snippet_max_steps", "max_total_steps", "goal_radius_m"):
+        assert ctx[name] == getattr(cfg, name), name

@@ -7,8 +7,9 @@ import pytest
 from planning_support import MERGE_2, MapBuilder, shared_cache, strip_map
 
 from haltnav_agent.osmag.parse import load_map
+from haltnav_agent.osmag.phrasing import area_phrase
 from haltnav_agent.planning import Planner, snippets_from_route
-from haltnav_agent.planning.snippets import SnippetContext, area_phrase, through_point
+from haltnav_agent.planning.snippets import SnippetContext, through_point
 
 
 @pytest.fixture
@@ -79,3 +80,19 @@ def test_real_map_names_and_floor_change(tmp_path_factory: pytest.TempPathFactor
     assert any(t.startswith("Take the elevator to level 1") for t in text)
     assert snips[0].target.level == "2" and snips[-1].target.level == "1"
     assert area_phrase(m.find_area("E2-P4")) == "elevator E2-P4"
+
+
+def test_dispatcher_and_planner_snippets_share_their_radii(strip: Planner) -> None:
+    from haltnav_agent.agent.placement import snippet_through, snippet_to_point
+    from haltnav_agent.types import GOAL_ARRIVE_RADIUS_M, PASSAGE_ARRIVE_RADIUS_M
+
+    m = strip.map
+    r = strip.route((2.0, 1.0, "1"), (1.0, 5.0, "1"))
+    planned = snippets_from_route(m, r)
+    door = snippet_through(m, m.passages["ac"], "C", "go")
+    assert door.arrive_radius == planned[0].arrive_radius == PASSAGE_ARRIVE_RADIUS_M
+    assert door.target == planned[0].target  # same margin past the door
+    goal = snippet_to_point(m, (1.0, 5.0, "1"), "A", "go")
+    assert goal.arrive_radius == GOAL_ARRIVE_RADIUS_M
+    # The planner's goal leg keeps the door radius (its arrive_radius covers every snippet).
+    assert planned[-1].arrive_radius == PASSAGE_ARRIVE_RADIUS_M

@@ -21,7 +21,20 @@ if TYPE_CHECKING:
     from haltnav_agent.planning.route import Route
     from haltnav_agent.types import Halt
 
-__all__ = ["EpisodeGoal", "HistoryEntry", "NavContext"]
+__all__ = [
+    "EPISODE_MAX_STEPS",
+    "GOAL_RADIUS_M",
+    "SNIPPET_STEP_BUDGET",
+    "EpisodeGoal",
+    "HistoryEntry",
+    "NavContext",
+]
+
+# The dispatcher's budgets: NavigatorConfig's defaults, and NavContext's for a context built by
+# hand. A dispatched snippet gets SNIPPET_STEP_BUDGET steps (capped by what the episode has left).
+SNIPPET_STEP_BUDGET = 250
+EPISODE_MAX_STEPS = 3000
+GOAL_RADIUS_M = 1.5
 
 
 @dataclass(frozen=True)
@@ -86,9 +99,9 @@ class NavContext:
     events: EventBus
     observation: Observation
     goal: EpisodeGoal | None = None
-    goal_radius_m: float = 1.5
-    snippet_max_steps: int = 200
-    max_total_steps: int = 2000
+    goal_radius_m: float = GOAL_RADIUS_M
+    snippet_max_steps: int = SNIPPET_STEP_BUDGET
+    max_total_steps: int = EPISODE_MAX_STEPS
     cancel: threading.Event = field(default_factory=threading.Event)
     history: list[HistoryEntry] = field(default_factory=list)
     snippet_results: list[SnippetResult] = field(default_factory=list)

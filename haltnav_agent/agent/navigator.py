@@ -12,7 +12,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from haltnav_agent.agent.context import NavContext
+from haltnav_agent.agent.context import (
+    EPISODE_MAX_STEPS,
+    GOAL_RADIUS_M,
+    SNIPPET_STEP_BUDGET,
+    NavContext,
+)
 from haltnav_agent.agent.episode import Episode
 from haltnav_agent.agent.events import EpisodeFinished, Event, EventBus, StepTaken
 from haltnav_agent.agent.loop import LoopConfig, LoopResult, run_loop
@@ -46,9 +51,9 @@ class NavigatorConfig:
     """
 
     loop: LoopConfig = field(default_factory=LoopConfig)
-    snippet_max_steps: int = 250
-    max_total_steps: int = 3000
-    goal_radius_m: float = 1.5
+    snippet_max_steps: int = SNIPPET_STEP_BUDGET
+    max_total_steps: int = EPISODE_MAX_STEPS
+    goal_radius_m: float = GOAL_RADIUS_M
     prompts_dir: Path | None = None
     keep_step_events: bool = False
 

@@ -10,7 +10,14 @@ from typing import TYPE_CHECKING
 
 from haltnav_agent.osmag.model import OsmAGMap, Passage
 from haltnav_agent.osmag.placement import free_point, start_pose
-from haltnav_agent.types import Snippet, Target
+from haltnav_agent.types import (
+    GOAL_ARRIVE_RADIUS_M,
+    PASSAGE_ARRIVE_RADIUS_M,
+    SNIPPET_MAX_STEPS,
+    THROUGH_MARGIN_M,
+    Snippet,
+    Target,
+)
 
 if TYPE_CHECKING:
     from haltnav_agent.planning.planner import Planner
@@ -39,10 +46,10 @@ def snippet_through(
     from_area: str,
     instruction: str,
     index: int = 0,
-    max_steps: int = 200,
+    max_steps: int = SNIPPET_MAX_STEPS,
     *,
-    margin: float = 0.6,
-    arrive_radius: float = 0.5,
+    margin: float = THROUGH_MARGIN_M,
+    arrive_radius: float = PASSAGE_ARRIVE_RADIUS_M,
 ) -> Snippet:
     """A snippet that crosses ``passage`` out of ``from_area`` (as the planner's snippets do)."""
     from haltnav_agent.planning.snippets import crossing_target
@@ -67,9 +74,9 @@ def snippet_to_point(
     area: str | None,
     instruction: str,
     index: int = 0,
-    max_steps: int = 200,
+    max_steps: int = SNIPPET_MAX_STEPS,
     *,
-    arrive_radius: float = 0.75,
+    arrive_radius: float = GOAL_ARRIVE_RADIUS_M,
 ) -> Snippet:
     """A snippet that ends at a point in the robot's area (the last leg to a goal)."""
     x, y, level = point

@@ -3,23 +3,29 @@
 One snippet per passage crossed: its target is the passage midpoint pushed ``through_margin_m``
 into the next area along the passage normal, so the robot ends on the far side of the door. A
 final snippet goes to the goal point (an explicit point, or the representative point of the goal
-area or object). The wording comes from ``phrase``, a function of a :class:`SnippetContext`.
+area or object). The wording comes from ``phrase``, a function of a :class:`SnippetContext`;
+the default one renders the ``route_*`` templates of ``prompts/snippet.txt``.
 """
 
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
-from haltnav_agent.osmag.classify import is_corridor
 from haltnav_agent.osmag.model import Area, OsmAGMap, Passage, Point
+from haltnav_agent.osmag.phrasing import area_phrase, phrase_leg
 from haltnav_agent.planning.costs import passage_level_in
 from haltnav_agent.planning.place import Place
 from haltnav_agent.planning.route import Route
-from haltnav_agent.types import Snippet, Target
+from haltnav_agent.types import (
+    PASSAGE_ARRIVE_RADIUS_M,
+    SNIPPET_MAX_STEPS,
+    THROUGH_MARGIN_M,
+    Snippet,
+    Target,
+)
 
 __all__ = [
     "Phrase",
@@ -57,41 +63,19 @@ class SnippetContext:
 
 Phrase = Callable[[SnippetContext], str]
 
-# Words of letters, optionally numbered at the end: "kitchen", "living room", "bedroom 2".
-_PLAIN_NAME = re.compile(r"^[^\W\d_]+(?:['-][^\W\d_]+)*(?: [^\W\d_]+(?:['-][^\W\d_]+)*)*(?: \d+)?$")
-
-
-def area_phrase(area: Area) -> str:
-    """How to name an area in an instruction: "the kitchen", "corridor E1d-F2-COR-01"."""
-    name = area.name.replace("_", " ").strip() if area.name else None
-    if name and _PLAIN_NAME.match(name):
-        return f"the {name}"
-    kind = {"stairs": "staircase", "elevator": "elevator", "structure": "area"}.get(
-        area.area_type, "corridor" if is_corridor(area) else "room"
-    )
-    return f"{kind} {area.label}"
-
 
 def default_phrase(ctx: SnippetContext) -> str:
     """English instructions such as "Leave the kitchen through the door to the hallway."."""
-    src, dst = area_phrase(ctx.from_area), area_phrase(ctx.to_area)
-    if ctx.kind == "passage":
-        if ctx.level_change is not None:
-            how = "elevator" if ctx.from_area.area_type == "elevator" else "stairs"
-            vertical = ctx.passage is not None and ctx.passage.vertical
-            if vertical or ctx.from_area.label == ctx.to_area.label:
-                return f"Take the {how} to level {ctx.level_change[1]}."
-            return (
-                f"Take the {how} to level {ctx.level_change[1]}, then leave {src} "
-                f"through the door to {dst}."
-            )
-        return f"Leave {src} through the door to {dst}."
     goal = ctx.goal
-    if goal is not None and goal.kind == "object" and goal.object_name:
-        return f"Go to the {goal.object_name} in {dst}."
-    if goal is not None and goal.kind == "point" and goal.point is not None:
-        return f"Go to the point ({goal.point[0]:.1f}, {goal.point[1]:.1f}) in {dst}."
-    return f"Go to the middle of {dst} and stop."
+    return phrase_leg(
+        ctx.kind,
+        ctx.from_area,
+        ctx.to_area,
+        passage=ctx.passage,
+        level_change=ctx.level_change,
+        goal_object=goal.object_name if goal is not None and goal.kind == "object" else None,
+        goal_point=goal.point if goal is not None and goal.kind == "point" else None,
+    )
 
 
 def through_point(
@@ -143,9 +127,9 @@ def snippets_from_route(
     route: Route,
     *,
     phrase: Phrase = default_phrase,
-    through_margin_m: float = 0.6,
-    arrive_radius: float = 0.5,
-    max_steps: int = 200,
+    through_margin_m: float = THROUGH_MARGIN_M,
+    arrive_radius: float = PASSAGE_ARRIVE_RADIUS_M,
+    max_steps: int = SNIPPET_MAX_STEPS,
 ) -> list[Snippet]:
     """One snippet per passage of ``route``, plus one to the goal point.
 
@@ -154,7 +138,8 @@ def snippets_from_route(
         route: The route.
         phrase: Words each snippet from its :class:`SnippetContext`.
         through_margin_m: How far past each door the snippet's target lies.
-        arrive_radius: Arrival radius written into each snippet.
+        arrive_radius: Arrival radius written into each snippet, the last one included (the
+            dispatcher's own goal leg uses :data:`~haltnav_agent.types.GOAL_ARRIVE_RADIUS_M`).
         max_steps: Step budget written into each snippet.
     """
     out: list[Snippet] = []

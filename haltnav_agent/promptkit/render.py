@@ -20,10 +20,11 @@ from haltnav_agent.agent.context import EpisodeGoal, HistoryEntry, NavContext
 from haltnav_agent.agent.events import EventBus
 from haltnav_agent.agent.goals import resolve_goal
 from haltnav_agent.agent.loop import task_message
-from haltnav_agent.agent.prompts import PromptSet, phrase_snippet
+from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.tools import make_toolbox
 from haltnav_agent.errors import UserError
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.osmag.phrasing import phrase_snippet
 from haltnav_agent.osmag.placement import free_point, start_pose
 from haltnav_agent.osmag.text import area_kind, neighbourhood, render_subgraph
 from haltnav_agent.planning.belief import BeliefState
