@@ -175,3 +175,18 @@ def test_closed_in_file_starts_closed(tmp_path: Path) -> None:
     assert pl.route("C", "A").passages == ("ac",)
     pl.reset_belief()
     assert set(pl.belief.closed) == {"ac", "ad"}
+
+
+def test_planner_is_a_route_planner_and_probes_leave_the_belief_alone() -> None:
+    from haltnav_agent.planning.route import RoutePlanner, detour_exists
+    from haltnav_agent.resources import bundled_map
+
+    pl = Planner(load_map(bundled_map("home_apartment")), use_cache=False)
+    assert isinstance(pl, RoutePlanner)
+    before = pl.route("living_room", "study")
+    # The living room's hallway door has a detour through the kitchen; the study has one door.
+    assert before.passages == ("-200009", "-200012")
+    assert detour_exists(pl, "-200009", "living_room", "study")
+    assert not detour_exists(pl, "-200012", "living_room", "study")
+    assert not pl.belief.closed
+    assert pl.route("living_room", "study").passages == before.passages

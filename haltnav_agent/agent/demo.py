@@ -13,10 +13,11 @@ from pathlib import Path
 from haltnav_agent.agent.episode import Episode
 from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.report import LiveReporter
-from haltnav_agent.errors import NoRoute, UserError
+from haltnav_agent.errors import UserError
 from haltnav_agent.osmag.classify import is_door
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
+from haltnav_agent.planning.route import RoutePlanner, detour_exists
 from haltnav_agent.resources import bundled_map
 
 __all__ = ["DemoResult", "choose_blocked_door", "run_demo"]
@@ -40,24 +41,18 @@ class DemoResult:
     belief_file: Path
 
 
-def choose_blocked_door(m: OsmAGMap, planner: object, start: str, goal_area: str) -> str:
+def choose_blocked_door(m: OsmAGMap, planner: RoutePlanner, start: str, goal_area: str) -> str:
     """The passage on the shortest route whose closing still leaves a detour (latest first).
 
     Raises:
         UserError: Every passage of the route is a cut (no detour exists anywhere).
     """
-    route = planner.route(start, goal_area)  # type: ignore[attr-defined]
+    route = planner.route(start, goal_area)
     # Prefer real doors (not wide openings) near the goal: the robot drives a while first.
     order = sorted(reversed(route.passages), key=lambda pid: not is_door(m.passage(pid)))
     for pid in order:
-        planner.invalidate_passage(pid, "probe")  # type: ignore[attr-defined]
-        try:
-            planner.route(start, goal_area)  # type: ignore[attr-defined]
+        if detour_exists(planner, pid, start, goal_area):
             return str(pid)
-        except NoRoute:
-            continue
-        finally:
-            planner.restore_passage(pid)  # type: ignore[attr-defined]
     raise UserError(f"no passage between {start} and {goal_area} can close with a detour left")
 
 

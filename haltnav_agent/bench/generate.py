@@ -21,6 +21,7 @@ from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.osmag.placement import free_point
 from haltnav_agent.osmag.text import area_kind
+from haltnav_agent.planning.route import RoutePlanner, detour_exists
 from haltnav_agent.resources import bundled_map, bundled_maps
 
 __all__ = ["BUILTIN_SUITE_SIZES", "builtin_suite_path", "generate_suite", "generate_tasks"]
@@ -71,7 +72,7 @@ def _physically_passable(
 
 
 def _obstacle(
-    planner: object,
+    planner: RoutePlanner,
     m: OsmAGMap,
     start: str,
     goal: str,
@@ -83,15 +84,7 @@ def _obstacle(
     doors = [p for p in passages if is_door(m.passage(p))]
     rng.shuffle(doors)
     for pid in doors:
-        planner.invalidate_passage(pid, "probe")  # type: ignore[attr-defined]
-        try:
-            planner.route(start, goal)  # type: ignore[attr-defined]
-            ok = True
-        except NoRoute:
-            ok = False
-        finally:
-            planner.restore_passage(pid)  # type: ignore[attr-defined]
-        if ok:
+        if detour_exists(planner, pid, start, goal):
             kind = rng.choice(OBSTACLE_KINDS)
             side = m.passage(pid).areas[0]
             spec = ObstacleSpec(kind=kind, passage=pid, area=None if kind == "door" else side)  # type: ignore[arg-type]

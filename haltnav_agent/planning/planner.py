@@ -20,12 +20,11 @@ from haltnav_agent.planning.costs import CostTable, build_costs
 from haltnav_agent.planning.graph import PassageGraph
 from haltnav_agent.planning.grid import GridParams
 from haltnav_agent.planning.place import Place, parse_place, place_at
-from haltnav_agent.planning.route import Route
+from haltnav_agent.planning.route import PlaceLike, Route
 from haltnav_agent.planning.search import End, search
 
 __all__ = ["PlaceLike", "Planner"]
 
-PlaceLike = Place | str | tuple[float, float] | tuple[float, float, str | None]
 MAP_CLOSED = "closed in the map file"
 
 

@@ -1,13 +1,17 @@
-"""Route results: the legs through each area and the whole route."""
+"""Route results (the legs through each area, the whole route) and what a route planner does."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, Protocol, runtime_checkable
 
+from haltnav_agent.errors import NoRoute
 from haltnav_agent.planning.place import Place
 
-__all__ = ["Leg", "Route", "RoutePoint"]
+__all__ = ["Leg", "PlaceLike", "Route", "RoutePlanner", "RoutePoint", "detour_exists"]
+
+PlaceLike = Place | str | tuple[float, float] | tuple[float, float, str | None]
+"""A place as route queries take it: a grounded place, text, or a point."""
 
 RoutePoint = tuple[float, float, str | None]
 """``(x, y, level)`` in map metres."""
@@ -69,3 +73,35 @@ class Route:
             "cost_m": round(self.cost_m, 3),
             "polyline": [[round(x, 3), round(y, 3), lv] for x, y, lv in self.polyline],
         }
+
+
+@runtime_checkable
+class RoutePlanner(Protocol):
+    """What code that probes routes needs of a planner (:class:`~.planner.Planner` is one)."""
+
+    def route(self, start: PlaceLike, goal: PlaceLike) -> Route:
+        """The cheapest route under the current belief; raises NoRoute when there is none."""
+        ...
+
+    def invalidate_passage(self, passage: str, reason: str = "", at: float | None = None) -> None:
+        """Mark a passage closed."""
+        ...
+
+    def restore_passage(self, passage: str, reason: str = "", at: float | None = None) -> bool:
+        """Open a passage again; True when it was closed."""
+        ...
+
+
+def detour_exists(planner: RoutePlanner, passage: str, start: PlaceLike, goal: PlaceLike) -> bool:
+    """True when ``start`` still reaches ``goal`` with ``passage`` closed.
+
+    The passage is open again afterwards, whatever the outcome.
+    """
+    planner.invalidate_passage(passage, "probe")
+    try:
+        planner.route(start, goal)
+    except NoRoute:
+        return False
+    finally:
+        planner.restore_passage(passage)
+    return True
