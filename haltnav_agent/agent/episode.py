@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from haltnav_agent.agent.events import Event
 from haltnav_agent.messages import Message
@@ -25,7 +25,7 @@ EpisodeStatus = Literal[
     "llm_error",
     "cancelled",
 ]
-EPISODE_STATUSES: tuple[str, ...] = EpisodeStatus.__args__  # type: ignore[attr-defined]
+EPISODE_STATUSES: tuple[str, ...] = get_args(EpisodeStatus)
 
 
 @dataclass(frozen=True)

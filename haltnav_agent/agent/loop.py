@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from haltnav_agent.agent.context import NavContext
+from haltnav_agent.agent.episode import EpisodeStatus
 from haltnav_agent.agent.events import LLMCalled, ToolExecuted
 from haltnav_agent.agent.gating import guide_turn, narrow_spec
 from haltnav_agent.agent.prompts import PromptSet
@@ -61,7 +62,7 @@ class LoopConfig:
 class LoopResult:
     """How the loop ended (the Navigator turns it into an Episode)."""
 
-    status: str
+    status: EpisodeStatus
     message: str
     llm_calls: int
     prompt_tokens: int
@@ -139,7 +140,7 @@ def run_loop(
     calls = prompt_tokens = completion_tokens = errors = idle = 0
     settings = config.settings.model_copy(update={"allowed_values": allowed_values(ctx)})
 
-    def result(status: str, message: str) -> LoopResult:
+    def result(status: EpisodeStatus, message: str) -> LoopResult:
         return LoopResult(
             status, message, calls, prompt_tokens, completion_tokens, tuple(transcript)
         )

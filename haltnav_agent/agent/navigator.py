@@ -18,7 +18,7 @@ from haltnav_agent.agent.context import (
     SNIPPET_STEP_BUDGET,
     NavContext,
 )
-from haltnav_agent.agent.episode import Episode
+from haltnav_agent.agent.episode import Episode, EpisodeStatus
 from haltnav_agent.agent.events import EpisodeFinished, Event, EventBus, StepTaken
 from haltnav_agent.agent.loop import LoopConfig, LoopResult, run_loop
 from haltnav_agent.agent.prompts import PromptSet
@@ -191,7 +191,7 @@ class Navigator:
         ctx: NavContext,
         start: Pose,
         goal: str,
-        status: str,
+        status: EpisodeStatus,
         message: str,
         loop: LoopResult | None = None,
     ) -> Episode:
@@ -204,7 +204,7 @@ class Navigator:
         ctx: NavContext,
         start: Pose,
         goal: str,
-        status: str,
+        status: EpisodeStatus,
         message: str,
         loop: LoopResult | None,
     ) -> Episode:
@@ -213,7 +213,7 @@ class Navigator:
         for r in ctx.snippet_results:
             trajectory.extend(r.trajectory[1:])
         ep = Episode(
-            status=status,  # type: ignore[arg-type]
+            status=status,
             success=status == "succeeded",
             goal=goal,
             goal_area=ctx.goal.area_id if ctx.goal else None,

@@ -13,7 +13,7 @@ from typing import Any, Literal, Protocol
 from pydantic import BaseModel, ConfigDict, Field
 
 from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.episode import Episode
+from haltnav_agent.agent.episode import Episode, EpisodeStatus
 from haltnav_agent.agent.events import ToolExecuted
 from haltnav_agent.agent.loop import LoopResult
 from haltnav_agent.agent.navigator import Navigator
@@ -79,7 +79,9 @@ class DrivenEpisode:
         )
         return answer
 
-    def close(self, navigator: Navigator, status: str | None = None, message: str = "") -> Episode:
+    def close(
+        self, navigator: Navigator, status: EpisodeStatus | None = None, message: str = ""
+    ) -> Episode:
         """End the episode: ``finish``'s outcome, or ``status`` (e.g. ``cancelled``).
 
         The outside model's turns are not seen here, so ``llm_calls`` counts the calls received

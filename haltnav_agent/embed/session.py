@@ -17,7 +17,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from haltnav_agent.agent.episode import Episode
+from haltnav_agent.agent.episode import Episode, EpisodeStatus
 from haltnav_agent.agent.events import (
     EpisodeFinished,
     Event,
@@ -370,7 +370,7 @@ class NavSession:
                 self._close_driven()
             return answer
 
-    def end_episode(self, status: str = "cancelled", message: str = "") -> Episode | None:
+    def end_episode(self, status: EpisodeStatus = "cancelled", message: str = "") -> Episode | None:
         """Close the open tool-driven episode (if any) with ``status``; returns it."""
         with self._busy:
             if self._driven is None:
@@ -383,7 +383,7 @@ class NavSession:
         self._driven = DrivenEpisode(ctx=ctx, start=ctx.pose)
         return self._driven
 
-    def _close_driven(self, status: str | None = None, message: str = "") -> Episode:
+    def _close_driven(self, status: EpisodeStatus | None = None, message: str = "") -> Episode:
         assert self._driven is not None
         driven, self._driven = self._driven, None
         episode = driven.close(self.navigator, status, message)
