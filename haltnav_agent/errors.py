@@ -1,23 +1,20 @@
 """The one exception tree of haltnav_agent.
 
 Failures derive from :class:`HaltnavError`; every class keeps its text in ``.message`` and the
-constructors have no side effects. Two classes are signals rather than failures:
-:class:`ToolRetry` (fed back to the LLM so that it can correct a call) and :class:`Interrupted`
-(propagates with the state of a halted run).
+constructors have no side effects. :class:`ToolRetry` is a signal rather than a failure: it is
+fed back to the LLM so that it can correct a call. A halted snippet, a spent budget and a
+cancelled episode are outcomes, not errors: they come back as the ``status`` of a
+``SnippetResult`` or an ``Episode``.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
 __all__ = [
     "AmbiguousArea",
     "BackendError",
-    "BudgetExceeded",
     "DependencyMissing",
     "ExecutorError",
     "HaltnavError",
-    "Interrupted",
     "LLMError",
     "MapError",
     "NoRoute",
@@ -143,25 +140,5 @@ class LLMError(HaltnavError):
     """An LLM backend failed to answer (connection, protocol, model load)."""
 
 
-class BudgetExceeded(HaltnavError):
-    """A step or token budget ran out.
-
-    Attributes:
-        budget: Which budget ran out: ``"steps"`` or ``"tokens"``.
-    """
-
-    def __init__(self, message: str, *, budget: str) -> None:
-        super().__init__(message)
-        self.budget = budget
-
-
 class ToolRetry(HaltnavError):
     """Signal: a tool call was malformed; the message goes back to the model for a retry."""
-
-
-class Interrupted(HaltnavError):
-    """Signal: a run was interrupted (halted or cancelled); ``state`` carries what was done."""
-
-    def __init__(self, message: str, *, state: Any = None) -> None:
-        super().__init__(message)
-        self.state = state
