@@ -28,7 +28,12 @@ PACKAGE = "haltnav_agent"
 # ``executor.sim`` is its own part and the rest of ``executor`` is another. "" is the package's
 # own ``__init__`` (the facade), and nothing else.
 LAYERS: tuple[tuple[tuple[str, tuple[str, ...]], ...], ...] = (
-    (("ground", ("errors", "types", "messages", "protocols", "resources", "_version")),),
+    (
+        (
+            "ground",
+            ("errors", "types", "messages", "protocols", "resources", "camera", "_version"),
+        ),
+    ),
     (("osmag", ("osmag",)),),
     (("planning", ("planning",)),),
     (("sim", ("executor.sim",)), ("policies", ("executor.policies",))),
@@ -356,6 +361,7 @@ def test_checker_finds_cycles_through_functions_and_type_checking(tmp_path: Path
         ("haltnav_agent.executor.sim.world", "sim"),
         ("haltnav_agent.executor.drive", "executor"),
         ("haltnav_agent.types", "ground"),
+        ("haltnav_agent.camera", "ground"),
         ("haltnav_agent.pytest_plugin", "testing"),
         ("haltnav_agent.newthing", None),
     ],

@@ -1,10 +1,9 @@
 """Camera model and passage geometry shared by the scorers and the monitor.
 
-The camera is a level pinhole camera at ``camera_height_m`` looking along the robot's heading,
-with square pixels: ``fx = fy = (W / 2) / tan(HFOV / 2)`` and the principal point at the image
-centre. The robot frame has ``forward`` along the heading and ``left`` 90 degrees
-counter-clockwise of it, matching :class:`~haltnav_agent.types.Pose` (yaw 0 = east,
-counter-clockwise).
+The camera is the level pinhole camera of :mod:`haltnav_agent.camera`, at ``camera_height_m``
+and looking along the robot's heading. The robot frame has ``forward`` along the heading and
+``left`` 90 degrees counter-clockwise of it, matching :class:`~haltnav_agent.types.Pose` (yaw 0
+= east, counter-clockwise).
 """
 
 from __future__ import annotations
@@ -17,6 +16,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from haltnav_agent.camera import focal_px, principal_point, ray_slopes
 from haltnav_agent.types import Pose, Snippet
 
 __all__ = [
@@ -51,17 +51,17 @@ class CameraModel:
     @property
     def fx(self) -> float:
         """Focal length in pixels (also ``fy``: square pixels)."""
-        return (self.width / 2.0) / math.tan(math.radians(self.hfov_deg) / 2.0)
+        return focal_px(self.width, self.hfov_deg)
 
     @property
     def cx(self) -> float:
         """Principal point column (image centre, in pixel-centre coordinates)."""
-        return (self.width - 1) / 2.0
+        return principal_point(self.width, self.height)[0]
 
     @property
     def cy(self) -> float:
         """Principal point row."""
-        return (self.height - 1) / 2.0
+        return principal_point(self.width, self.height)[1]
 
     def column_of_bearing(self, bearing: float) -> float:
         """The (fractional) image column that looks along ``bearing`` (radians, left positive)."""
@@ -77,21 +77,22 @@ class CameraModel:
         npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.intp], npt.NDArray[np.intp]
     ]:
         """Per-pixel ray slopes on a subsampled grid: ``(right/z, down/z, rows, cols)``."""
-        return _rays(self.width, self.height, self.fx, self.cx, self.cy, row_step, col_step)
+        return _rays(self.width, self.height, self.hfov_deg, row_step, col_step)
 
 
 @lru_cache(maxsize=32)
 def _rays(
-    width: int, height: int, fx: float, cx: float, cy: float, row_step: int, col_step: int
+    width: int, height: int, hfov_deg: float, row_step: int, col_step: int
 ) -> tuple[
     npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.intp], npt.NDArray[np.intp]
 ]:
     # Cached per image geometry: building the grids costs more than scoring a frame.
     rows = np.arange(row_step // 2, height, row_step, dtype=np.intp)
     cols = np.arange(col_step // 2, width, col_step, dtype=np.intp)
-    rx = ((cols - cx) / fx).astype(np.float32)
-    ry = ((rows - cy) / fx).astype(np.float32)
-    slope_x, slope_y = np.meshgrid(rx, ry)
+    col_slope, row_slope = ray_slopes(width, height, hfov_deg)
+    slope_x, slope_y = np.meshgrid(
+        col_slope[cols].astype(np.float32), row_slope[rows].astype(np.float32)
+    )
     for a in (slope_x, slope_y, rows, cols):
         a.setflags(write=False)
     return slope_x, slope_y, rows, cols

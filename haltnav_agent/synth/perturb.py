@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from haltnav_agent.camera import focal_px, principal_point
 from haltnav_agent.errors import UserError
 from haltnav_agent.synth.sprites import SPRITE_KINDS, SPRITE_SIZE_M, draw_sprite
 from haltnav_agent.types import PerturbResult
@@ -55,12 +56,13 @@ class CameraModel:
 
     def focal_px(self, width: int) -> float:
         """Focal length in pixels for an image ``width`` pixels wide."""
-        return (width / 2.0) / math.tan(math.radians(self.hfov_deg) / 2.0)
+        return focal_px(width, self.hfov_deg)
 
     def floor_distance(self, row: float, height: int, width: int) -> float | None:
         """Distance along the floor to the point seen at ``row``; None at or above the horizon."""
         f = self.focal_px(width)
-        angle = math.atan2(row - (height - 1) / 2.0, f) + math.radians(self.pitch_down_deg)
+        cy = principal_point(width, height)[1]
+        angle = math.atan2(row - cy, f) + math.radians(self.pitch_down_deg)
         if angle <= 1e-3:
             return None
         return self.height_m / math.tan(angle)

@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from haltnav_agent.camera import ray_slopes
 from haltnav_agent.types import Pose
 
 __all__ = ["DepthCamera", "LocalMap", "obstacle_points"]
@@ -51,12 +52,12 @@ def obstacle_points(
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Obstacle points in the robot frame ``(forward, left)`` from a z-depth image."""
     h, w = depth.shape
-    f = (w / 2.0) / math.tan(math.radians(cam.hfov_deg) / 2.0)
+    col_slope, row_slope = ray_slopes(w, h, cam.hfov_deg)
     rows = np.arange(row_step // 2, h, row_step)
     cols = np.arange(col_step // 2, w, col_step)
     d = depth[np.ix_(rows, cols)].astype(np.float64)
-    down = ((rows - (h - 1) / 2.0) / f)[:, None]
-    right = ((cols - (w - 1) / 2.0) / f)[None, :]
+    down = row_slope[rows][:, None]
+    right = col_slope[cols][None, :]
     up = cam.height_m - down * d
     ok = (d > 0.0) & (d < cam.max_range_m) & (up > cam.floor_tolerance_m) & (up < cam.max_height_m)
     fwd = d[ok]

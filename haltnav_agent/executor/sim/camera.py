@@ -1,25 +1,22 @@
 """The simulated camera, the rendered frame, and the renderer interface.
 
-Conventions shared by every renderer: a level pinhole camera at ``height_m`` above the floor
-looking along the robot's heading, square pixels with ``f = (W/2) / tan(HFOV/2)`` and the
-principal point at the image centre (``cx = (W-1)/2``, as in
-:class:`haltnav_agent.rvh.geometry.CameraModel`). Row 0 is the top of the image and column 0 its
-left. Depth is the z-buffer distance along the optical axis (not the ray length), float32
-metres; where nothing is within ``max_depth`` it is 0 (``beyond="zero"``, the
-:class:`~haltnav_agent.types.Observation` convention) or ``max_depth``
-(``beyond="clip"``, habitat's clipping).
+Conventions shared by every renderer: the level pinhole camera of :mod:`haltnav_agent.camera`
+at ``height_m`` above the floor, looking along the robot's heading. Depth is the z-buffer
+distance along the optical axis (not the ray length), float32 metres; where nothing is within
+``max_depth`` it is 0 (``beyond="zero"``, the :class:`~haltnav_agent.types.Observation`
+convention) or ``max_depth`` (``beyond="clip"``, habitat's clipping).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
 
+from haltnav_agent.camera import focal_px, principal_point, ray_slopes
 from haltnav_agent.errors import UserError
 from haltnav_agent.types import Pose
 
@@ -61,32 +58,32 @@ class Camera:
     @property
     def focal(self) -> float:
         """Focal length in pixels (horizontal and vertical)."""
-        return (self.width / 2.0) / math.tan(math.radians(self.hfov_deg) / 2.0)
+        return focal_px(self.width, self.hfov_deg)
 
     @property
     def cx(self) -> float:
         """Principal point column."""
-        return (self.width - 1) / 2.0
+        return principal_point(self.width, self.height)[0]
 
     @property
     def cy(self) -> float:
         """Principal point row."""
-        return (self.height - 1) / 2.0
+        return principal_point(self.width, self.height)[1]
 
     @property
     def vfov_deg(self) -> float:
         """Vertical field of view in degrees."""
         return math.degrees(2.0 * math.atan((self.height / 2.0) / self.focal))
 
-    @cached_property
+    @property
     def col_slope(self) -> npt.NDArray[np.float64]:
-        """``right / forward`` of each column's ray, shape ``(W,)``."""
-        return np.asarray((np.arange(self.width) - self.cx) / self.focal, np.float64)
+        """``right / forward`` of each column's ray, shape ``(W,)``, read-only."""
+        return ray_slopes(self.width, self.height, self.hfov_deg)[0]
 
-    @cached_property
+    @property
     def row_slope(self) -> npt.NDArray[np.float64]:
-        """``down / forward`` of each row's ray, shape ``(H,)``."""
-        return np.asarray((np.arange(self.height) - self.cy) / self.focal, np.float64)
+        """``down / forward`` of each row's ray, shape ``(H,)``, read-only."""
+        return ray_slopes(self.width, self.height, self.hfov_deg)[1]
 
     def finish_depth(self, depth: npt.NDArray[np.float32]) -> None:
         """Apply the ``max_depth``/``beyond`` convention in place."""
