@@ -17,6 +17,7 @@ torch = pytest.importorskip("torch")
 transformers = pytest.importorskip("transformers")
 
 from haltnav_agent.rvh.vlm_scorer import VLMScorer  # noqa: E402
+from haltnav_agent.synth.tiny_vlm import build_tiny_vlm  # noqa: E402
 
 # The tiny tokenizer's vocabulary: the words of the bundled prompt, so that few map to <unk>.
 VOCAB_TEXT = (
@@ -44,80 +45,8 @@ SNIP = Snippet(
 def build_tiny_llava(
     folder: Path, *, chat_template: str | None = None, zero_head: bool = False
 ) -> Path:
-    """A 2-layer random Llava (tiny CLIP vision tower + tiny Llama) and its processor on disk."""
-    from tokenizers import Tokenizer, models, pre_tokenizers
-    from transformers import (
-        CLIPImageProcessorPil,
-        CLIPVisionConfig,
-        LlamaConfig,
-        LlavaConfig,
-        LlavaForConditionalGeneration,
-        LlavaProcessor,
-        PreTrainedTokenizerFast,
-    )
-
-    specials = ["<unk>", "<pad>", "<s>", "</s>", "<image>"]
-    vocab = {w: i for i, w in enumerate(dict.fromkeys([*specials, *WORDS]))}
-    tk = Tokenizer(models.WordLevel(vocab, unk_token="<unk>"))
-    tk.pre_tokenizer = pre_tokenizers.Sequence(
-        [pre_tokenizers.WhitespaceSplit(), pre_tokenizers.Punctuation()]
-    )
-    tok = PreTrainedTokenizerFast(
-        tokenizer_object=tk,
-        unk_token="<unk>",
-        pad_token="<pad>",
-        bos_token="<s>",
-        eos_token="</s>",
-        extra_special_tokens={"image_token": "<image>"},
-    )
-    image_proc = CLIPImageProcessorPil(
-        size={"shortest_edge": 32}, crop_size={"height": 32, "width": 32}
-    )
-    proc = LlavaProcessor(
-        image_processor=image_proc,
-        tokenizer=tok,
-        patch_size=8,
-        vision_feature_select_strategy="default",
-        image_token="<image>",
-        num_additional_image_tokens=1,
-        chat_template=chat_template,
-    )
-    vision = CLIPVisionConfig(
-        hidden_size=16,
-        intermediate_size=32,
-        num_hidden_layers=1,
-        num_attention_heads=2,
-        image_size=32,
-        patch_size=8,
-        projection_dim=16,
-    )
-    text = LlamaConfig(
-        vocab_size=len(tok),
-        hidden_size=16,
-        intermediate_size=32,
-        num_hidden_layers=1,
-        num_attention_heads=2,
-        num_key_value_heads=2,
-        max_position_embeddings=256,
-        pad_token_id=1,
-        bos_token_id=2,
-        eos_token_id=3,
-    )
-    cfg = LlavaConfig(
-        vision_config=vision,
-        text_config=text,
-        image_token_index=tok.convert_tokens_to_ids("<image>"),
-        vision_feature_select_strategy="default",
-        vision_feature_layer=-1,
-    )
-    torch.manual_seed(0)
-    model = LlavaForConditionalGeneration(cfg).eval()
-    if zero_head:
-        with torch.no_grad():
-            model.lm_head.weight.zero_()  # every logit 0: a uniform next-token distribution
-    model.save_pretrained(folder)
-    proc.save_pretrained(folder)
-    return folder
+    """The package's tiny random Llava, over the prompt's words (each one token)."""
+    return build_tiny_vlm(folder, words=WORDS, chat_template=chat_template, zero_head=zero_head)
 
 
 @pytest.fixture(scope="module")

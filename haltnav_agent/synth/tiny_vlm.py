@@ -42,11 +42,24 @@ def build_tiny_vlm(
     seed: int = 0,
     image_size: int = 30,
     corpus: Iterable[str] = _CORPUS,
+    words: Iterable[str] | None = None,
+    chat_template: str | None = CHAT_TEMPLATE,
+    zero_head: bool = False,
 ) -> Path:
     """Save a tiny LLaVA model and processor to ``out_dir`` and return it.
 
-    The tokenizer is a byte-level BPE trained on ``corpus`` (any text still encodes); the
-    vision tower sees ``image_size`` pixels square in 6-pixel patches.
+    The tokenizer is a byte-level BPE trained on ``corpus`` (any text still encodes), or, with
+    ``words``, a word-level one over exactly those words (each one token; others are ``<unk>``).
+    The vision tower sees ``image_size`` pixels square in 6-pixel patches.
+
+    Args:
+        out_dir: Where to save the model and processor.
+        seed: Seed of the random weights.
+        image_size: Side of the square image the vision tower sees.
+        corpus: Text the BPE tokenizer is trained on.
+        words: A fixed vocabulary instead of the BPE tokenizer.
+        chat_template: The processor's chat template; None for none.
+        zero_head: Zero the output layer, so that every next token is equally likely.
 
     Raises:
         DependencyMissing: torch, transformers or tokenizers is not installed.
@@ -68,23 +81,39 @@ def build_tiny_vlm(
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    bpe = Tokenizer(models.BPE())
-    bpe.pre_tokenizer = pre_tokenizers.ByteLevel(add_prefix_space=False)
-    bpe.decoder = decoders.ByteLevel()
-    trainer = trainers.BpeTrainer(
-        vocab_size=320,
-        special_tokens=["<pad>", "<s>", "</s>", "<image>"],
-        initial_alphabet=pre_tokenizers.ByteLevel.alphabet(),
-        show_progress=False,
-    )
-    bpe.train_from_iterator(list(corpus) * 3, trainer=trainer)
-    tok = PreTrainedTokenizerFast(
-        tokenizer_object=bpe,
-        bos_token="<s>",
-        eos_token="</s>",
-        pad_token="<pad>",
-        extra_special_tokens={"image_token": "<image>"},
-    )
+    if words is None:
+        bpe = Tokenizer(models.BPE())
+        bpe.pre_tokenizer = pre_tokenizers.ByteLevel(add_prefix_space=False)
+        bpe.decoder = decoders.ByteLevel()
+        trainer = trainers.BpeTrainer(
+            vocab_size=320,
+            special_tokens=["<pad>", "<s>", "</s>", "<image>"],
+            initial_alphabet=pre_tokenizers.ByteLevel.alphabet(),
+            show_progress=False,
+        )
+        bpe.train_from_iterator(list(corpus) * 3, trainer=trainer)
+        tok = PreTrainedTokenizerFast(
+            tokenizer_object=bpe,
+            bos_token="<s>",
+            eos_token="</s>",
+            pad_token="<pad>",
+            extra_special_tokens={"image_token": "<image>"},
+        )
+    else:
+        specials = ["<unk>", "<pad>", "<s>", "</s>", "<image>"]
+        vocab = {w: i for i, w in enumerate(dict.fromkeys([*specials, *words]))}
+        wl = Tokenizer(models.WordLevel(vocab, unk_token="<unk>"))
+        wl.pre_tokenizer = pre_tokenizers.Sequence(
+            [pre_tokenizers.WhitespaceSplit(), pre_tokenizers.Punctuation()]
+        )
+        tok = PreTrainedTokenizerFast(
+            tokenizer_object=wl,
+            unk_token="<unk>",
+            bos_token="<s>",
+            eos_token="</s>",
+            pad_token="<pad>",
+            extra_special_tokens={"image_token": "<image>"},
+        )
     patch = 6
     processor = LlavaProcessor(
         image_processor=CLIPImageProcessorPil(
@@ -94,7 +123,7 @@ def build_tiny_vlm(
         tokenizer=tok,
         patch_size=patch,
         vision_feature_select_strategy="default",
-        chat_template=CHAT_TEMPLATE,
+        chat_template=chat_template,
         image_token="<image>",
         num_additional_image_tokens=1,
     )
@@ -130,6 +159,9 @@ def build_tiny_vlm(
     )
     torch.manual_seed(seed)
     model = LlavaForConditionalGeneration(cfg)
+    if zero_head:
+        with torch.no_grad():
+            model.lm_head.weight.zero_()
     model.save_pretrained(out)
     processor.save_pretrained(out)
     return out
