@@ -14,7 +14,7 @@ from functools import lru_cache
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["focal_px", "principal_point", "ray_slopes"]
+__all__ = ["Pinhole", "focal_px", "principal_point", "ray_slopes"]
 
 
 def focal_px(width: int, hfov_deg: float) -> float:
@@ -40,3 +40,26 @@ def ray_slopes(
     for a in (cols, rows):
         a.setflags(write=False)
     return cols, rows
+
+
+class Pinhole:
+    """The intrinsics of a camera with ``width``, ``height`` and ``hfov_deg`` (a mixin)."""
+
+    width: int
+    height: int
+    hfov_deg: float
+
+    @property
+    def focal(self) -> float:
+        """Focal length in pixels (horizontal and vertical: square pixels)."""
+        return focal_px(self.width, self.hfov_deg)
+
+    @property
+    def cx(self) -> float:
+        """Principal point column (image centre, in pixel-centre coordinates)."""
+        return principal_point(self.width, self.height)[0]
+
+    @property
+    def cy(self) -> float:
+        """Principal point row."""
+        return principal_point(self.width, self.height)[1]

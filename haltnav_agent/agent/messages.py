@@ -3,30 +3,5 @@
 Code inside haltnav_agent imports :mod:`haltnav_agent.messages`; this module stays for users.
 """
 
-from haltnav_agent.messages import (
-    AssistantMessage,
-    LLMResponse,
-    LLMSettings,
-    Message,
-    SystemMessage,
-    ToolCall,
-    ToolResultMessage,
-    ToolSpec,
-    Usage,
-    UserMessage,
-    message_adapter,
-)
-
-__all__ = [
-    "AssistantMessage",
-    "LLMResponse",
-    "LLMSettings",
-    "Message",
-    "SystemMessage",
-    "ToolCall",
-    "ToolResultMessage",
-    "ToolSpec",
-    "Usage",
-    "UserMessage",
-    "message_adapter",
-]
+from haltnav_agent.messages import *  # noqa: F403
+from haltnav_agent.messages import __all__ as __all__

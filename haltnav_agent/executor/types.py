@@ -3,26 +3,5 @@
 Code inside haltnav_agent imports :mod:`haltnav_agent.types`; this module stays for users.
 """
 
-from haltnav_agent.types import (
-    Action,
-    ActionSpace,
-    Observation,
-    Pose,
-    Snippet,
-    SnippetResult,
-    SnippetStatus,
-    StepEvent,
-    Target,
-)
-
-__all__ = [
-    "Action",
-    "ActionSpace",
-    "Observation",
-    "Pose",
-    "Snippet",
-    "SnippetResult",
-    "SnippetStatus",
-    "StepEvent",
-    "Target",
-]
+from haltnav_agent.types import *  # noqa: F403
+from haltnav_agent.types import __all__ as __all__

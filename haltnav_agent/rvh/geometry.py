@@ -16,7 +16,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from haltnav_agent.camera import focal_px, principal_point, ray_slopes
+from haltnav_agent.camera import Pinhole, ray_slopes
 from haltnav_agent.types import Pose, Snippet
 
 __all__ = [
@@ -33,7 +33,7 @@ def wrap_angle(a: float) -> float:
 
 
 @dataclass(frozen=True)
-class CameraModel:
+class CameraModel(Pinhole):
     """A level pinhole camera.
 
     Attributes:
@@ -51,17 +51,7 @@ class CameraModel:
     @property
     def fx(self) -> float:
         """Focal length in pixels (also ``fy``: square pixels)."""
-        return focal_px(self.width, self.hfov_deg)
-
-    @property
-    def cx(self) -> float:
-        """Principal point column (image centre, in pixel-centre coordinates)."""
-        return principal_point(self.width, self.height)[0]
-
-    @property
-    def cy(self) -> float:
-        """Principal point row."""
-        return principal_point(self.width, self.height)[1]
+        return self.focal
 
     def column_of_bearing(self, bearing: float) -> float:
         """The (fractional) image column that looks along ``bearing`` (radians, left positive)."""

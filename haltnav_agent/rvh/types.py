@@ -3,13 +3,5 @@
 Code inside haltnav_agent imports :mod:`haltnav_agent.types`; this module stays for users.
 """
 
-from haltnav_agent.types import (
-    Continue,
-    Decision,
-    Halt,
-    HaltKind,
-    ScoreStatus,
-    TraversabilityScore,
-)
-
-__all__ = ["Continue", "Decision", "Halt", "HaltKind", "ScoreStatus", "TraversabilityScore"]
+from haltnav_agent.types import *  # noqa: F403
+from haltnav_agent.types import __all__ as __all__

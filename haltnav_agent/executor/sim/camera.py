@@ -16,7 +16,7 @@ from typing import Literal, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from haltnav_agent.camera import focal_px, principal_point, ray_slopes
+from haltnav_agent.camera import Pinhole, ray_slopes
 from haltnav_agent.errors import UserError
 from haltnav_agent.types import Pose
 
@@ -24,7 +24,7 @@ __all__ = ["Camera", "Frame", "Renderer"]
 
 
 @dataclass(frozen=True)
-class Camera:
+class Camera(Pinhole):
     """Camera intrinsics and depth range.
 
     Attributes:
@@ -54,21 +54,6 @@ class Camera:
             raise UserError(f"max_depth must be positive, got {self.max_depth}")
         if self.beyond not in ("zero", "clip"):
             raise UserError(f"beyond must be 'zero' or 'clip', got {self.beyond!r}")
-
-    @property
-    def focal(self) -> float:
-        """Focal length in pixels (horizontal and vertical)."""
-        return focal_px(self.width, self.hfov_deg)
-
-    @property
-    def cx(self) -> float:
-        """Principal point column."""
-        return principal_point(self.width, self.height)[0]
-
-    @property
-    def cy(self) -> float:
-        """Principal point row."""
-        return principal_point(self.width, self.height)[1]
 
     @property
     def vfov_deg(self) -> float:
