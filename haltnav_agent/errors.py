@@ -9,15 +9,19 @@ cancelled episode are outcomes, not errors: they come back as the ``status`` of 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 __all__ = [
     "AmbiguousArea",
     "BackendError",
+    "BeliefFileError",
     "DependencyMissing",
     "ExecutorError",
     "HaltnavError",
     "LLMError",
     "MapError",
     "NoRoute",
+    "OutputError",
     "PlanningError",
     "ToolRetry",
     "UnknownArea",
@@ -36,6 +40,22 @@ class HaltnavError(Exception):
 
 class UserError(HaltnavError):
     """A usage mistake: a bad argument, option or file given by the caller."""
+
+
+class BeliefFileError(UserError):
+    """A saved belief file cannot be read, is not a belief for this map, or cannot be written.
+
+    Raised by ``NavSession.load_belief`` for every bad file (unreadable, not UTF-8, not strict
+    JSON, nested too deep, a NaN or infinite time, from another map, naming an unknown passage)
+    and by ``save_belief``; the session's belief is unchanged either way.
+
+    Attributes:
+        path: The belief file.
+    """
+
+    def __init__(self, message: str, *, path: str) -> None:
+        super().__init__(message)
+        self.path = path
 
 
 class DependencyMissing(HaltnavError):
@@ -126,6 +146,24 @@ class NoRoute(PlanningError):
         self.goal = goal
         self.blocked = blocked
         self.reachable_areas = reachable_areas
+
+
+class OutputError(HaltnavError):
+    """A result could not be written (a file, a folder, a full disk).
+
+    Attributes:
+        path: The file or folder that could not be written.
+        reason: Why, in the operating system's words where it gave any.
+        errno: The OS error number, if the OS reported one.
+    """
+
+    def __init__(
+        self, path: str | Path, reason: str, *, errno: int | None = None, hint: str = ""
+    ) -> None:
+        super().__init__(f"cannot write {path}: {reason}" + (f"; {hint}" if hint else ""))
+        self.path = str(path)
+        self.reason = reason
+        self.errno = errno
 
 
 class BackendError(HaltnavError):

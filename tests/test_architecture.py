@@ -31,7 +31,16 @@ LAYERS: tuple[tuple[tuple[str, tuple[str, ...]], ...], ...] = (
     (
         (
             "ground",
-            ("errors", "types", "messages", "protocols", "resources", "camera", "_version"),
+            (
+                "errors",
+                "types",
+                "messages",
+                "protocols",
+                "resources",
+                "outputs",
+                "camera",
+                "_version",
+            ),
         ),
     ),
     (("osmag", ("osmag",)),),
