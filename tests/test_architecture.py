@@ -31,7 +31,16 @@ LAYERS: tuple[tuple[tuple[str, tuple[str, ...]], ...], ...] = (
     (
         (
             "ground",
-            ("errors", "types", "messages", "protocols", "resources", "outputs", "_version"),
+            (
+                "errors",
+                "types",
+                "messages",
+                "protocols",
+                "resources",
+                "outputs",
+                "camera",
+                "_version",
+            ),
         ),
     ),
     (("osmag", ("osmag",)),),
@@ -362,6 +371,7 @@ def test_checker_finds_cycles_through_functions_and_type_checking(tmp_path: Path
         ("haltnav_agent.executor.sim.world", "sim"),
         ("haltnav_agent.executor.drive", "executor"),
         ("haltnav_agent.types", "ground"),
+        ("haltnav_agent.camera", "ground"),
         ("haltnav_agent.pytest_plugin", "testing"),
         ("haltnav_agent.newthing", None),
     ],

@@ -12,8 +12,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.episode import Episode
+from haltnav_agent.agent.context import (
+    EPISODE_MAX_STEPS,
+    GOAL_RADIUS_M,
+    SNIPPET_STEP_BUDGET,
+    NavContext,
+)
+from haltnav_agent.agent.episode import Episode, EpisodeStatus
 from haltnav_agent.agent.events import EpisodeFinished, Event, EventBus, StepTaken
 from haltnav_agent.agent.loop import LoopConfig, LoopResult, run_loop
 from haltnav_agent.agent.prompts import PromptSet
@@ -48,9 +53,9 @@ class NavigatorConfig:
     """
 
     loop: LoopConfig = field(default_factory=LoopConfig)
-    snippet_max_steps: int = 250
-    max_total_steps: int = 3000
-    goal_radius_m: float = 1.5
+    snippet_max_steps: int = SNIPPET_STEP_BUDGET
+    max_total_steps: int = EPISODE_MAX_STEPS
+    goal_radius_m: float = GOAL_RADIUS_M
     prompts_dir: Path | None = None
     keep_step_events: bool = False
 
@@ -214,7 +219,7 @@ class Navigator:
         ctx: NavContext,
         start: Pose,
         goal: str,
-        status: str,
+        status: EpisodeStatus,
         message: str,
         loop: LoopResult | None = None,
     ) -> Episode:
@@ -227,7 +232,7 @@ class Navigator:
         ctx: NavContext,
         start: Pose,
         goal: str,
-        status: str,
+        status: EpisodeStatus,
         message: str,
         loop: LoopResult | None,
     ) -> Episode:
@@ -236,7 +241,7 @@ class Navigator:
         for r in ctx.snippet_results:
             trajectory.extend(r.trajectory[1:])
         ep = Episode(
-            status=status,  # type: ignore[arg-type]
+            status=status,
             success=status == "succeeded",
             goal=goal,
             goal_area=ctx.goal.area_id if ctx.goal else None,

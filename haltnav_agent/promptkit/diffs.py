@@ -1,6 +1,7 @@
 """Readable differences between two texts: a unified diff plus the words that changed.
 
-Both the snapshot folders and the matcher report through these, so they live below both.
+Snapshots, the matcher and cassettes all report through :func:`describe_diff`, so a one-word
+template edit reads as ``'Leave' -> 'Exit'`` everywhere.
 """
 
 from __future__ import annotations

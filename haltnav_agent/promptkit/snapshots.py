@@ -11,12 +11,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 from haltnav_agent.promptkit.diffs import describe_diff, word_changes
-
-if TYPE_CHECKING:
-    from haltnav_agent.promptkit.matching import Matcher
+from haltnav_agent.promptkit.matching import Matcher
 
 __all__ = [
     "SnapshotReport",
@@ -83,8 +81,6 @@ def compare_snapshots(
 
     ``matcher`` gives the normalisers (default ``Matcher()``: decimal numbers within tolerance).
     """
-    from haltnav_agent.promptkit.matching import Matcher
-
     match = matcher if matcher is not None else Matcher()
     root = Path(directory)
     have = _existing(root)
@@ -110,8 +106,6 @@ def compare_snapshots(
 
 def write_snapshots(rendered: Mapping[str, str], directory: str | Path) -> SnapshotReport:
     """Rewrite the snapshot folder to the rendered prompts (stale files are removed)."""
-    from haltnav_agent.promptkit.matching import Matcher
-
     before = compare_snapshots(rendered, directory, matcher=Matcher.exact())
     root = Path(directory)
     for name, text in rendered.items():
