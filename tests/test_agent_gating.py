@@ -58,3 +58,23 @@ def test_a_rejected_finish_is_offered_again() -> None:
     # Not a new route to where the robot already stands: finish again, the error to read.
     assert offered(llm)[2:] == [("finish",), ("finish",)]
     assert llm.requests[-1].settings.allowed_values["success"] == ("true",)
+
+
+def test_a_rejected_dispatch_is_offered_again_with_the_same_ids() -> None:
+    bad = [True]
+
+    def turn(messages: Sequence[Message], tools: Sequence[ToolSpec], s: LLMSettings) -> Any:
+        tool = tools[0]
+        if tool.name == "dispatch_snippet" and bad[0]:
+            bad[0] = False
+            return (tool.name, {"instruction": "Go.", "target_passage": "p-nowhere"})
+        return follower().fn(messages, tools, s)
+
+    llm = FunctionLLM(turn)
+    s = build_sim_session("home_studio_loft", llm=llm, config=GUIDED)
+    ep = s.navigator.run("toilet", start="sleeping_area")
+    assert ep.status == "succeeded", ep.message
+    names = offered(llm)
+    assert names[:3] == [("get_route",), ("dispatch_snippet",), ("dispatch_snippet",)]
+    first, again = llm.requests[1].settings, llm.requests[2].settings
+    assert first.allowed_values["target_passage"] == again.allowed_values["target_passage"]

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.messages import Message, ToolResultMessage, ToolSpec
+from haltnav_agent.agent.messages import AssistantMessage, Message, ToolResultMessage, ToolSpec
 
 __all__ = ["TurnGuide", "guide_turn", "narrow_spec"]
 
@@ -61,6 +61,15 @@ def _last_result(transcript: Sequence[Message]) -> ToolResultMessage | None:
     return None
 
 
+def _turn_of(transcript: Sequence[Message], call_id: str) -> int | None:
+    """The index of the assistant message that made the call ``call_id``."""
+    for i in range(len(transcript) - 1, -1, -1):
+        m = transcript[i]
+        if isinstance(m, AssistantMessage) and any(c.id == call_id for c in m.tool_calls):
+            return i
+    return None
+
+
 def guide_turn(ctx: NavContext, transcript: Sequence[Message]) -> TurnGuide:
     """What the next turn may call, given the state and the last tool result."""
     last = _last_result(transcript)
@@ -70,10 +79,12 @@ def guide_turn(ctx: NavContext, transcript: Sequence[Message]) -> TurnGuide:
     closed = set(ctx.planner.belief.closed)
     open_doors = tuple(p.id for p in ctx.map.passages_of(area or "") if p.id not in closed)
     goal = (ctx.goal.query,) if ctx.goal else ()
-    if last is not None and last.is_error and name == "finish":
-        # A rejected finish changed nothing: offer it again, with the error to read, rather
-        # than a new route to the place the robot already is.
-        return TurnGuide(("finish",), {"success": ("true",) if ctx.at_goal() else ("false",)})
+    if last is not None and (last.data or {}).get("status") == "error":
+        # A rejected call (bad arguments, a wrong id) changed nothing: the same turn again, with
+        # the error to read, so the loop's error budget counts the retries.
+        turn = _turn_of(transcript, last.tool_call_id)
+        if turn is not None:
+            return guide_turn(ctx, transcript[:turn])
     if last is None or last.is_error and name not in ("dispatch_snippet",):
         return TurnGuide(("get_route",), {"goal": goal})
     if name in ("invalidate_passage", "block_passage_pair", "block_area"):
