@@ -270,6 +270,31 @@ class TransformersLLM:
         with self._lock:
             return self._load()
 
+    def ensure_converted(self) -> Path:
+        """The model as a Hugging Face folder, converting a GGUF once (no model kept loaded).
+
+        Returns:
+            The safetensors copy of a GGUF model, or the model folder itself.
+
+        Raises:
+            DependencyMissing: A GGUF must be converted and torch or transformers is missing.
+            LLMError: The GGUF cannot be converted, or the source is no local folder.
+        """
+        with self._lock:
+            cache = self.cache_path
+            if cache is None:
+                folder = Path(self.source)
+                if not (folder / "config.json").is_file():
+                    raise LLMError(f"{self.source} is not a local model folder (no config.json)")
+                return folder
+            if not (cache / "config.json").is_file():
+                _, transformers = _require()
+                try:
+                    self._convert_gguf(transformers, cache)
+                except (OSError, ValueError) as exc:
+                    raise LLMError(f"cannot convert {self.gguf_path}: {exc}") from exc
+            return cache
+
     def _load(self) -> LoadReport:
         if self.load_report is not None:
             return self.load_report
