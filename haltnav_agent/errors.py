@@ -1,26 +1,27 @@
 """The one exception tree of haltnav_agent.
 
 Failures derive from :class:`HaltnavError`; every class keeps its text in ``.message`` and the
-constructors have no side effects. Two classes are signals rather than failures:
-:class:`ToolRetry` (fed back to the LLM so that it can correct a call) and :class:`Interrupted`
-(propagates with the state of a halted run).
+constructors have no side effects. :class:`ToolRetry` is a signal rather than a failure: it is
+fed back to the LLM so that it can correct a call. A halted snippet, a spent budget and a
+cancelled episode are outcomes, not errors: they come back as the ``status`` of a
+``SnippetResult`` or an ``Episode``.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from pathlib import Path
 
 __all__ = [
     "AmbiguousArea",
     "BackendError",
-    "BudgetExceeded",
+    "BeliefFileError",
     "DependencyMissing",
     "ExecutorError",
     "HaltnavError",
-    "Interrupted",
     "LLMError",
     "MapError",
     "NoRoute",
+    "OutputError",
     "PlanningError",
     "ToolRetry",
     "UnknownArea",
@@ -39,6 +40,22 @@ class HaltnavError(Exception):
 
 class UserError(HaltnavError):
     """A usage mistake: a bad argument, option or file given by the caller."""
+
+
+class BeliefFileError(UserError):
+    """A saved belief file cannot be read, is not a belief for this map, or cannot be written.
+
+    Raised by ``NavSession.load_belief`` for every bad file (unreadable, not UTF-8, not strict
+    JSON, nested too deep, a NaN or infinite time, from another map, naming an unknown passage)
+    and by ``save_belief``; the session's belief is unchanged either way.
+
+    Attributes:
+        path: The belief file.
+    """
+
+    def __init__(self, message: str, *, path: str) -> None:
+        super().__init__(message)
+        self.path = path
 
 
 class DependencyMissing(HaltnavError):
@@ -131,6 +148,24 @@ class NoRoute(PlanningError):
         self.reachable_areas = reachable_areas
 
 
+class OutputError(HaltnavError):
+    """A result could not be written (a file, a folder, a full disk).
+
+    Attributes:
+        path: The file or folder that could not be written.
+        reason: Why, in the operating system's words where it gave any.
+        errno: The OS error number, if the OS reported one.
+    """
+
+    def __init__(
+        self, path: str | Path, reason: str, *, errno: int | None = None, hint: str = ""
+    ) -> None:
+        super().__init__(f"cannot write {path}: {reason}" + (f"; {hint}" if hint else ""))
+        self.path = str(path)
+        self.reason = reason
+        self.errno = errno
+
+
 class BackendError(HaltnavError):
     """A robot or simulator backend, or a remote policy server, failed."""
 
@@ -143,25 +178,5 @@ class LLMError(HaltnavError):
     """An LLM backend failed to answer (connection, protocol, model load)."""
 
 
-class BudgetExceeded(HaltnavError):
-    """A step or token budget ran out.
-
-    Attributes:
-        budget: Which budget ran out: ``"steps"`` or ``"tokens"``.
-    """
-
-    def __init__(self, message: str, *, budget: str) -> None:
-        super().__init__(message)
-        self.budget = budget
-
-
 class ToolRetry(HaltnavError):
     """Signal: a tool call was malformed; the message goes back to the model for a retry."""
-
-
-class Interrupted(HaltnavError):
-    """Signal: a run was interrupted (halted or cancelled); ``state`` carries what was done."""
-
-    def __init__(self, message: str, *, state: Any = None) -> None:
-        super().__init__(message)
-        self.state = state

@@ -7,8 +7,8 @@ from typing import Any
 
 from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.loop import LoopConfig
-from haltnav_agent.agent.messages import LLMSettings, Message, ToolSpec
 from haltnav_agent.agent.navigator import NavigatorConfig
+from haltnav_agent.messages import LLMSettings, Message, ToolSpec
 from haltnav_agent.testing import FunctionLLM
 
 GUIDED = NavigatorConfig(loop=LoopConfig(guided=True, max_iterations=12))

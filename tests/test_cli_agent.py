@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -46,7 +47,7 @@ def test_run_with_obstacle_detours_and_monitor_off_does_not(tmp_path) -> None:
     door = choose_blocked_door(m, pl, m.find_area("office_302").id, m.find_area("kitchenette").id)
     args = ["run", "office_floor", "--goal", "coffee machine", "--from", "office_302",
             "--obstacle", door, "--json"]  # fmt: skip
-    out_map = tmp_path / "belief.osm"
+    out_map = tmp_path / "not" / "yet" / "belief.osm"  # missing folders are made
     full = json.loads(CliRunner().invoke(cli, [*args, "--write-map", str(out_map)]).output)
     assert full["success"] and door in full["invalidated"] and full["halts"] >= 1
     written = load_map(out_map)
@@ -55,6 +56,32 @@ def test_run_with_obstacle_detours_and_monitor_off_does_not(tmp_path) -> None:
     none = CliRunner().invoke(cli, [*args, "--monitor", "none"])
     data = json.loads(none.output)
     assert data["halts"] == 0 and not data["invalidated"]
+
+
+def _unwritable(kind: str, tmp_path: Path) -> tuple[Path, str]:
+    """A path that cannot be written, and the reason the error must give."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    if kind == "under_a_file":
+        return blocker / "belief.osm", f"{blocker} is a file, not a folder"
+    if kind == "a_folder":
+        return tmp_path, "it is a folder"
+    if not Path("/dev/full").exists():
+        pytest.skip("needs /dev/full")
+    link = tmp_path / "full.osm"
+    link.symlink_to("/dev/full")  # a disk that is always full
+    return link, "No space left on device"
+
+
+@pytest.mark.parametrize("kind", ["under_a_file", "a_folder", "full_disk"])
+def test_run_prints_the_summary_then_the_write_error(kind: str, tmp_path) -> None:
+    target, reason = _unwritable(kind, tmp_path)
+    args = ["run", "home_apartment", "--goal", "fridge", "--from", "study", "--json"]
+    out = CliRunner().invoke(cli, [*args, "--write-map", str(target)])
+    assert out.exit_code == 4, out.output
+    assert out.exception is None or isinstance(out.exception, SystemExit)
+    assert json.loads(out.stdout)["status"] == "succeeded"
+    assert f"error: cannot write {target}: {reason}" in out.stderr
 
 
 def test_run_bad_input_names_it() -> None:
@@ -84,6 +111,15 @@ def test_demo_writes_picture_and_belief(tmp_path) -> None:
     )
 
 
+def test_demo_into_an_unwritable_folder_reports_after_the_episode(tmp_path) -> None:
+    target, reason = _unwritable("under_a_file", tmp_path)
+    out = CliRunner().invoke(cli, ["demo", "--out", str(target)])
+    assert out.exit_code == 4, out.output
+    assert "SUCCESS" in out.stdout and "wrote" not in out.stdout
+    for name in ("demo.png", "belief.osm"):
+        assert f"error: cannot write {target / name}: {reason}" in out.stderr
+
+
 def test_chat_over_stdin_script() -> None:
     script = "\n".join([
         "where am I?",
@@ -111,18 +147,26 @@ def test_chat_over_stdin_script() -> None:
     assert out.rstrip().endswith("Bye.")
 
 
+def test_chat_answers_any_line_from_real_stdin() -> None:
+    # A superscript two (a digit to str.isdigit(), not to int()), a number past int()'s 4300
+    # digits and bytes that are not UTF-8, under a strict stdin decoder.
+    lines = [b"take me to the desk", "\u00b2".encode(), b"9" * 5000, b"\xff\xfe", b"where am i"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "haltnav_agent", "chat", "office_floor"],
+        input=b"\n".join([*lines, b"quit"]) + b"\n", capture_output=True, timeout=300,
+        env={**os.environ, "PYTHONIOENCODING": "utf-8"},
+    )  # fmt: skip
+    out, err = proc.stdout.decode(), proc.stderr.decode()
+    assert proc.returncode == 0 and "Traceback" not in err, err
+    assert "Which one do you mean?" in out and "Pick a number from 1 to" in out
+    assert out.count("you> robot> ") == len(lines) + 1  # every line answered, then Bye.
+    assert out.rstrip().endswith("Bye.")
+
+
 # ---- --llm openai against a loopback server --------------------------------------------------
 
-OPENAI_RUN = [
-    "run",
-    "home_studio_loft",
-    "--goal",
-    "toilet",
-    "--from",
-    "bathroom",
-    "--llm",
-    "openai",
-]
+OPENAI_RUN = ["run", "home_studio_loft", "--goal", "toilet", "--from", "bathroom"]
+OPENAI_RUN += ["--llm", "openai"]
 
 
 def test_run_openai_guided_with_the_served_model_and_limits(monkeypatch) -> None:

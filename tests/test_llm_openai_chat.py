@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from haltnav_agent.agent.episode import EPISODE_STATUSES, Episode
 from haltnav_agent.agent.factory import SimSession, build_sim_session
 from haltnav_agent.agent.llm.openai_chat import OpenAIChatLLM
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import LLMError, UserError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMSettings,
     Message,
@@ -23,7 +24,6 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     UserMessage,
 )
-from haltnav_agent.errors import LLMError, UserError
 from haltnav_agent.testing import FakeOpenAIServer
 
 TOOLS = (

@@ -26,9 +26,9 @@ from click.testing import CliRunner
 
 from haltnav_agent.agent.llm.openai_chat import OpenAIChatLLM
 from haltnav_agent.agent.llm.serve_folder import ServeFolder, write_serve_folder
-from haltnav_agent.agent.messages import LLMSettings, SystemMessage, UserMessage
 from haltnav_agent.cli import cli
 from haltnav_agent.errors import DependencyMissing, LLMError
+from haltnav_agent.messages import LLMSettings, SystemMessage, UserMessage
 
 pytestmark = pytest.mark.slow
 

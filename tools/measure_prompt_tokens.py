@@ -58,8 +58,8 @@ def tool_prompts(map_ref: str, goal: str | None, count: Callable[[str], int]) ->
     from haltnav_agent.agent.factory import build_sim_session
     from haltnav_agent.agent.gating import guide_turn
     from haltnav_agent.agent.loop import allowed_values, task_message
-    from haltnav_agent.agent.messages import SystemMessage
     from haltnav_agent.agent.tools import set_goal
+    from haltnav_agent.messages import SystemMessage
     from haltnav_agent.resources import prompt_path
 
     s = build_sim_session(map_ref, monitor="none")

@@ -12,18 +12,23 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.episode import Episode
+from haltnav_agent.agent.context import (
+    EPISODE_MAX_STEPS,
+    GOAL_RADIUS_M,
+    SNIPPET_STEP_BUDGET,
+    NavContext,
+)
+from haltnav_agent.agent.episode import Episode, EpisodeStatus
 from haltnav_agent.agent.events import EpisodeFinished, Event, EventBus, StepTaken
 from haltnav_agent.agent.loop import LoopConfig, LoopResult, run_loop
-from haltnav_agent.agent.placement import start_pose
 from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.toolkit import ToolBox
 from haltnav_agent.agent.tools import make_toolbox, set_goal
 from haltnav_agent.errors import ExecutorError, ToolRetry
-from haltnav_agent.executor.types import Observation, Pose
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.osmag.placement import start_pose
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
+from haltnav_agent.types import Observation, Pose
 
 if TYPE_CHECKING:
     from haltnav_agent.planning.planner import Planner
@@ -46,9 +51,9 @@ class NavigatorConfig:
     """
 
     loop: LoopConfig = field(default_factory=LoopConfig)
-    snippet_max_steps: int = 250
-    max_total_steps: int = 3000
-    goal_radius_m: float = 1.5
+    snippet_max_steps: int = SNIPPET_STEP_BUDGET
+    max_total_steps: int = EPISODE_MAX_STEPS
+    goal_radius_m: float = GOAL_RADIUS_M
     prompts_dir: Path | None = None
     keep_step_events: bool = False
 
@@ -102,6 +107,14 @@ class Navigator:
         """Ask the running episode to stop (cooperatively, at the next step)."""
         self.cancel_event.set()
 
+    def watch_cancel(self, ctx: NavContext, cancel: threading.Event) -> None:
+        """Make ``cancel`` the event that stops ``ctx``'s episode from now on.
+
+        A host serving several requests gives each its own event (``run(cancel=...)`` does so
+        for a whole episode), so cancelling one request stops only the work done for it.
+        """
+        self.cancel_event = ctx.cancel = self.executor.cancel = cancel
+
     def start_at(self, start: Pose | str) -> Observation:
         """Reset the backend at a pose, or at a free point of an area given by name or id."""
         if isinstance(start, str):
@@ -120,6 +133,7 @@ class Navigator:
         *,
         start: Pose | str | None = None,
         on_event: Callable[[Event], None] | None = None,
+        cancel: threading.Event | None = None,
     ) -> Episode:
         """Navigate to ``goal`` (an area, an object or ``x,y[,level]``) and return the episode.
 
@@ -127,11 +141,12 @@ class Navigator:
             goal: The goal in words the map knows.
             start: Where to start; by default the robot stays where the last run left it.
             on_event: Receives this episode's events as they happen.
+            cancel: Set it to stop this episode (default: a fresh event :meth:`cancel` sets).
 
         Raises:
             ExecutorError: No start was given and the robot has never been placed.
         """
-        ctx = self.open_context(start=start, on_event=on_event)
+        ctx = self.open_context(start=start, on_event=on_event, cancel=cancel)
         start_pose_ = ctx.pose
         try:
             set_goal(ctx, goal)
@@ -149,11 +164,13 @@ class Navigator:
         *,
         start: Pose | str | None = None,
         on_event: Callable[[Event], None] | None = None,
+        cancel: threading.Event | None = None,
     ) -> NavContext:
         """A fresh episode context at the robot's pose, its event stream wired to subscribers.
 
         ``run`` uses it; apps whose own model drives the tools (MCP, OpenAI tool calls) use it
-        too and then end the episode with :meth:`close_context`.
+        too and then end the episode with :meth:`close_context`. ``cancel`` stops the episode
+        when set; by default it gets a fresh event, which :meth:`cancel` sets.
 
         Raises:
             ExecutorError: No start was given and the robot has never been placed.
@@ -162,7 +179,10 @@ class Navigator:
             self.start_at(start)
         if self.observation is None:
             raise ExecutorError("the robot has no pose yet: pass start= (a Pose or an area name)")
-        self.cancel_event.clear()
+        # A fresh event per episode: a cancel meant for an earlier one cannot stop this one.
+        self.cancel_event = self.executor.cancel = (
+            cancel if cancel is not None else threading.Event()
+        )
         bus = EventBus(keep_steps=self.config.keep_step_events)
         for fn in (*self._subscribers, *((on_event,) if on_event else ())):
             bus.subscribe(fn)
@@ -186,7 +206,7 @@ class Navigator:
         ctx: NavContext,
         start: Pose,
         goal: str,
-        status: str,
+        status: EpisodeStatus,
         message: str,
         loop: LoopResult | None = None,
     ) -> Episode:
@@ -199,7 +219,7 @@ class Navigator:
         ctx: NavContext,
         start: Pose,
         goal: str,
-        status: str,
+        status: EpisodeStatus,
         message: str,
         loop: LoopResult | None,
     ) -> Episode:
@@ -208,7 +228,7 @@ class Navigator:
         for r in ctx.snippet_results:
             trajectory.extend(r.trajectory[1:])
         ep = Episode(
-            status=status,  # type: ignore[arg-type]
+            status=status,
             success=status == "succeeded",
             goal=goal,
             goal_area=ctx.goal.area_id if ctx.goal else None,

@@ -12,15 +12,17 @@ from typing import Any, Literal
 from haltnav_agent.agent.episode import Episode
 from haltnav_agent.agent.factory import build_sim_session, default_start
 from haltnav_agent.agent.loop import LoopConfig
-from haltnav_agent.agent.messages import LLMSettings
 from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.agent.report import LiveReporter
-from haltnav_agent.executor.types import Pose
+from haltnav_agent.messages import LLMSettings
+from haltnav_agent.outputs import WriteOutcome, write_each
 from haltnav_agent.planning.place import parse_place
 from haltnav_agent.protocols import LLMBackend
+from haltnav_agent.types import Pose
 
 __all__ = [
     "Dispatcher",
+    "EpisodeRun",
     "Switch",
     "config_for",
     "guided_by_default",
@@ -35,6 +37,19 @@ Switch = Literal["auto", "on", "off"]
 _SMALL_B = 8.0
 """Models of up to this many billion parameters count as small (guided by default)."""
 _SIZE_TAG = re.compile(r"(?<![\d.])(\d+(?:\.\d+)?)\s*([mb])(?![a-z])", re.IGNORECASE)
+
+
+@dataclass(frozen=True)
+class EpisodeRun:
+    """An episode and what became of the files it was asked to write.
+
+    Attributes:
+        episode: The episode (its own ``status`` says how it ended).
+        output: The map file (``write_map``): ``none`` when not asked, else written or why not.
+    """
+
+    episode: Episode
+    output: WriteOutcome = WriteOutcome("none")
 
 
 def guided_by_default(llm: str, model: str | None = None, base_url: str | None = None) -> bool:
@@ -198,7 +213,7 @@ def run_episode(
     enums: Switch = "auto",
     timeout_s: float | None = None,
     max_tokens: int | None = None,
-) -> Episode:
+) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
 
     Args:
@@ -213,7 +228,8 @@ def run_episode(
         policy: ``builtin`` or a policy server URL.
         seed: Seed of the built-in policy's noise.
         echo: Receives the live account, line by line.
-        write_map: Write the map with the episode's belief (closed passages and why) here.
+        write_map: Write the map with the episode's belief (closed passages and why) here,
+            after the episode; a failed write is reported in the result, the episode is kept.
         guided: Guided turns (see :func:`make_dispatcher`).
         enums: Id enums in tool schemas (see :func:`make_dispatcher`).
         timeout_s: Seconds per model reply (``openai``).
@@ -235,9 +251,12 @@ def run_episode(
         else default_start(session.map, session.planner, goal)
     )
     episode = session.navigator.run(goal, start=where)
-    if write_map is not None:
-        from haltnav_agent.osmag.write import write_osm
+    if write_map is None:
+        return EpisodeRun(episode)
+    from haltnav_agent.osmag.write import write_osm
 
-        closed = {pid: b.reason for pid, b in session.planner.belief.closed.items()}
-        write_osm(session.map, Path(write_map), closed_passages=closed)
-    return episode
+    closed = {pid: b.reason for pid, b in session.planner.belief.closed.items()}
+    output = write_each(
+        [(Path(write_map), lambda p: write_osm(session.map, p, closed_passages=closed))]
+    )
+    return EpisodeRun(episode, output)

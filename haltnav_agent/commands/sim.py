@@ -9,7 +9,8 @@ import math
 
 import click
 
-from haltnav_agent.errors import HaltnavError, UserError
+from haltnav_agent.commands.common import fail
+from haltnav_agent.errors import HaltnavError, OutputError, UserError
 
 __all__ = ["parse_pose", "register", "sim_group"]
 
@@ -88,9 +89,9 @@ def render_cmd(
     """Render the robot's RGB-D view at --pose on MAP (a file or a bundled map name)."""
     from haltnav_agent.executor.sim.images import depth_colour, depth_mm16, write_png
     from haltnav_agent.executor.sim.simulator import Simulator
-    from haltnav_agent.executor.types import Pose
     from haltnav_agent.osmag.parse import load_map
     from haltnav_agent.resources import bundled_map
+    from haltnav_agent.types import Pose
 
     try:
         x, y, level, yaw = parse_pose(pose)
@@ -113,6 +114,8 @@ def render_cmd(
                 written.append(write_png(depth_out, depth_colour(frame.depth, max_depth)))
             if depth_mm_out:
                 written.append(write_png(depth_mm_out, depth_mm16(frame.depth)))
+    except OutputError as exc:
+        fail(exc)
     except HaltnavError as exc:
         raise click.ClickException(exc.message) from None
     valid = frame.depth[frame.depth > 0]

@@ -41,7 +41,8 @@ from haltnav_agent.agent.codecs.openai import (
     usage_from_openai,
 )
 from haltnav_agent.agent.llm.tokens import estimate_usage
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import LLMError, UserError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMResponse,
     LLMSettings,
@@ -49,7 +50,6 @@ from haltnav_agent.agent.messages import (
     ToolCall,
     ToolSpec,
 )
-from haltnav_agent.errors import LLMError, UserError
 
 __all__ = [
     "DEFAULT_BASE_URL",
