@@ -147,18 +147,26 @@ def test_chat_over_stdin_script() -> None:
     assert out.rstrip().endswith("Bye.")
 
 
+def test_chat_answers_any_line_from_real_stdin() -> None:
+    # A superscript two (a digit to str.isdigit(), not to int()), a number past int()'s 4300
+    # digits and bytes that are not UTF-8, under a strict stdin decoder.
+    lines = [b"take me to the desk", "\u00b2".encode(), b"9" * 5000, b"\xff\xfe", b"where am i"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "haltnav_agent", "chat", "office_floor"],
+        input=b"\n".join([*lines, b"quit"]) + b"\n", capture_output=True, timeout=300,
+        env={**os.environ, "PYTHONIOENCODING": "utf-8"},
+    )  # fmt: skip
+    out, err = proc.stdout.decode(), proc.stderr.decode()
+    assert proc.returncode == 0 and "Traceback" not in err, err
+    assert "Which one do you mean?" in out and "Pick a number from 1 to" in out
+    assert out.count("you> robot> ") == len(lines) + 1  # every line answered, then Bye.
+    assert out.rstrip().endswith("Bye.")
+
+
 # ---- --llm openai against a loopback server --------------------------------------------------
 
-OPENAI_RUN = [
-    "run",
-    "home_studio_loft",
-    "--goal",
-    "toilet",
-    "--from",
-    "bathroom",
-    "--llm",
-    "openai",
-]
+OPENAI_RUN = ["run", "home_studio_loft", "--goal", "toilet", "--from", "bathroom"]
+OPENAI_RUN += ["--llm", "openai"]
 
 
 def test_run_openai_guided_with_the_served_model_and_limits(monkeypatch) -> None:
@@ -216,19 +224,3 @@ def test_run_openai_errors_are_clear() -> None:
     assert out.exit_code == 2 and "--timeout" in out.output
     out = CliRunner().invoke(cli, [*OPENAI_RUN, "--max-tokens", "0"])
     assert out.exit_code == 2 and "--max-tokens" in out.output
-
-
-def test_chat_answers_any_line_from_real_stdin() -> None:
-    # A superscript two (a digit to str.isdigit(), not to int()), a number past int()'s 4300
-    # digits and bytes that are not UTF-8, under a strict stdin decoder.
-    lines = [b"take me to the desk", "\u00b2".encode(), b"9" * 5000, b"\xff\xfe", b"where am i"]
-    proc = subprocess.run(
-        [sys.executable, "-m", "haltnav_agent", "chat", "office_floor"],
-        input=b"\n".join([*lines, b"quit"]) + b"\n", capture_output=True, timeout=300,
-        env={**os.environ, "PYTHONIOENCODING": "utf-8"},
-    )  # fmt: skip
-    out, err = proc.stdout.decode(), proc.stderr.decode()
-    assert proc.returncode == 0 and "Traceback" not in err, err
-    assert "Which one do you mean?" in out and "Pick a number from 1 to" in out
-    assert out.count("you> robot> ") == len(lines) + 1  # every line answered, then Bye.
-    assert out.rstrip().endswith("Bye.")

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.toolkit import Offer, ToolBox, drop_arguments
-from haltnav_agent.messages import Message, ToolResultMessage, ToolSpec
+from haltnav_agent.messages import AssistantMessage, Message, ToolResultMessage, ToolSpec
 
 __all__ = ["TurnGuide", "guide_turn", "narrow_spec"]
 
@@ -48,6 +48,15 @@ def _last_result(transcript: Sequence[Message]) -> ToolResultMessage | None:
     return None
 
 
+def _turn_of(transcript: Sequence[Message], call_id: str) -> int | None:
+    """The index of the assistant message that made the call ``call_id``."""
+    for i in range(len(transcript) - 1, -1, -1):
+        m = transcript[i]
+        if isinstance(m, AssistantMessage) and any(c.id == call_id for c in m.tool_calls):
+            return i
+    return None
+
+
 def guide_turn(
     ctx: NavContext, transcript: Sequence[Message], toolbox: ToolBox[NavContext] | None = None
 ) -> TurnGuide:
@@ -65,6 +74,12 @@ def guide_turn(
         toolbox = make_toolbox()
     msg = _last_result(transcript)
     last = toolbox.output_of(msg) if msg is not None else None
+    if msg is not None and last is not None and last.status == "error":
+        # A rejected call (bad arguments, a wrong id) changed nothing: the same turn again, with
+        # the error to read, so the loop's error budget counts the retries.
+        turn = _turn_of(transcript, msg.tool_call_id)
+        if turn is not None:
+            return guide_turn(ctx, transcript[:turn], toolbox)
     offers: list[tuple[str, Offer]] = []
     for tool in toolbox.tools:
         offer = tool.prepare(ctx, last) if tool.prepare is not None else Offer()

@@ -33,6 +33,10 @@ __all__ = [
 
 Switch = Literal["auto", "on", "off"]
 
+_SMALL_B = 8.0
+"""Models of up to this many billion parameters count as small (guided by default)."""
+_SIZE_TAG = re.compile(r"(?<![\d.])(\d+(?:\.\d+)?)\s*([mb])(?![a-z])", re.IGNORECASE)
+
 
 @dataclass(frozen=True)
 class EpisodeRun:
@@ -45,11 +49,6 @@ class EpisodeRun:
 
     episode: Episode
     output: WriteOutcome = WriteOutcome("none")
-
-
-_SMALL_B = 8.0
-"""Models of up to this many billion parameters count as small (guided by default)."""
-_SIZE_TAG = re.compile(r"(?<![\d.])(\d+(?:\.\d+)?)\s*([mb])(?![a-z])", re.IGNORECASE)
 
 
 def guided_by_default(llm: str, model: str | None = None, base_url: str | None = None) -> bool:
