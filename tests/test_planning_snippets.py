@@ -8,6 +8,7 @@ from planning_support import MERGE_2, MapBuilder, shared_cache, strip_map
 
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.planning import Planner, snippets_from_route
+from haltnav_agent.planning.budget import polyline_length
 from haltnav_agent.planning.snippets import SnippetContext, area_phrase, through_point
 
 
@@ -79,3 +80,21 @@ def test_real_map_names_and_floor_change(tmp_path_factory: pytest.TempPathFactor
     assert any(t.startswith("Take the elevator to level 1") for t in text)
     assert snips[0].target.level == "2" and snips[-1].target.level == "1"
     assert area_phrase(m.find_area("E2-P4")) == "elevator E2-P4"
+
+
+def test_long_real_corridor_leg_gets_a_budget_scaled_with_its_length(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> None:
+    # Issue 13 item 1: a fixed 200 steps ran out 3.8 m short of doors at the end of 40-60 m legs.
+    m = load_map(MERGE_2)
+    pl = Planner(m, cache_dir=shared_cache(tmp_path_factory))
+    r = pl.route("E1d-F1-14", "E1d-F2-14")
+    snips = snippets_from_route(m, r)
+    by_leg = {s.target_passage: s.max_steps for s in snips}
+    corridor = next(leg for leg in r.legs if m.areas[leg.area].label == "E1d-F1-COR-01")
+    length = polyline_length(corridor.polyline)
+    assert length > 35.0
+    assert by_leg[corridor.exit_passage] >= 2.0 * length / 0.25 > 200
+    assert min(by_leg.values()) == 200  # short legs keep the old budget
+    fixed = snippets_from_route(m, r, max_steps=120)
+    assert {s.max_steps for s in fixed} == {120}

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Literal
 from haltnav_agent.agent.events import EventBus
 from haltnav_agent.executor.types import Observation, Pose, SnippetResult
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.planning.budget import StepBudget, polyline_length
 
 if TYPE_CHECKING:
     from haltnav_agent.executor.executor import Executor
@@ -75,7 +76,8 @@ class NavContext:
         observation: The latest observation.
         goal: The episode goal, once set.
         goal_radius_m: How close to the goal point counts as there for ``finish``.
-        snippet_max_steps: Step budget per snippet.
+        snippet_max_steps: One step budget for every snippet (``None``: ``snippet_budget``).
+        snippet_budget: Scales a snippet's budget with its leg's planned length.
         max_total_steps: Step budget for the whole episode.
         cancel: Set by the host app to stop the episode cooperatively.
     """
@@ -87,7 +89,8 @@ class NavContext:
     observation: Observation
     goal: EpisodeGoal | None = None
     goal_radius_m: float = 1.5
-    snippet_max_steps: int = 200
+    snippet_max_steps: int | None = None
+    snippet_budget: StepBudget = field(default_factory=StepBudget)
     max_total_steps: int = 2000
     cancel: threading.Event = field(default_factory=threading.Event)
     history: list[HistoryEntry] = field(default_factory=list)
@@ -126,6 +129,28 @@ class NavContext:
             if best is None or d < best[0]:
                 best = (d, area.id)
         return best[1] if best else None
+
+    def snippet_steps(self, passage_id: str | None, target: tuple[float, float]) -> int:
+        """A snippet's step budget through ``passage_id`` (or to ``target``), episode-capped.
+
+        The leg's length is the planned one where the last route crosses that passage (or ends
+        at the goal) from the robot's area; otherwise, for a snippet the model chose off the
+        route, 1.5 times the straight distance (corridors seldom bend more).
+        """
+        left = self.max_total_steps - self.total_steps
+        if self.snippet_max_steps is not None:
+            return min(self.snippet_max_steps, left)
+        p = self.pose
+        length = 1.5 * math.hypot(target[0] - p.x, target[1] - p.y)
+        route = self.last_route
+        if route is not None:
+            area = self.robot_area()
+            for leg in route.legs:
+                if leg.area == area and leg.exit_passage == passage_id:
+                    length = polyline_length(leg.polyline)
+                    break
+        forward_m = self.executor.backend.action_space.forward_m
+        return min(self.snippet_budget.steps(length, forward_m), left)
 
     def distance_to_goal(self) -> float:
         """Planar distance from the robot to the goal point (inf without a goal or off-level)."""

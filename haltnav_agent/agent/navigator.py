@@ -23,6 +23,7 @@ from haltnav_agent.agent.tools import make_toolbox, set_goal
 from haltnav_agent.errors import ExecutorError, ToolRetry
 from haltnav_agent.executor.types import Observation, Pose
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
 
 if TYPE_CHECKING:
@@ -37,7 +38,9 @@ class NavigatorConfig:
 
     Attributes:
         loop: The dispatcher loop's budgets.
-        snippet_max_steps: Step budget per snippet.
+        snippet_max_steps: One step budget for every snippet; ``None`` (default) scales each
+            with its leg's planned length by ``snippet_budget``.
+        snippet_budget: The scaling rule.
         max_total_steps: Step budget per episode (VLN-CE uses 500 per instruction; door-to-door
             episodes over a building need more).
         goal_radius_m: How close to the goal point counts as arrived for ``finish``.
@@ -46,7 +49,8 @@ class NavigatorConfig:
     """
 
     loop: LoopConfig = field(default_factory=LoopConfig)
-    snippet_max_steps: int = 250
+    snippet_max_steps: int | None = None
+    snippet_budget: StepBudget = field(default_factory=lambda: StepBudget(min_steps=250))
     max_total_steps: int = 3000
     goal_radius_m: float = 1.5
     prompts_dir: Path | None = None
@@ -192,6 +196,7 @@ class Navigator:
             observation=self.observation,
             goal_radius_m=self.config.goal_radius_m,
             snippet_max_steps=self.config.snippet_max_steps,
+            snippet_budget=self.config.snippet_budget,
             max_total_steps=self.config.max_total_steps,
             cancel=self.cancel_event,
         )

@@ -14,6 +14,7 @@ from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.agent.report import LiveReporter
 from haltnav_agent.executor.types import Pose
 from haltnav_agent.outputs import WriteOutcome, write_each
+from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.planning.place import parse_place
 
 __all__ = ["EpisodeRun", "config_for", "llm_options", "resolve_start", "run_episode"]
@@ -32,11 +33,12 @@ class EpisodeRun:
     output: WriteOutcome = WriteOutcome("none")
 
 
-def config_for(llm: str) -> NavigatorConfig | None:
+def config_for(llm: str, snippet_budget: StepBudget | None = None) -> NavigatorConfig | None:
     """Episode settings for a backend: small local models get guided turns."""
+    budget = {} if snippet_budget is None else {"snippet_budget": snippet_budget}
     if llm == "transformers":
-        return NavigatorConfig(loop=LoopConfig(guided=True))
-    return None
+        return NavigatorConfig(loop=LoopConfig(guided=True), **budget)
+    return NavigatorConfig(**budget) if budget else None
 
 
 def llm_options(llm: str, model: str | None, base_url: str | None) -> dict[str, Any]:
@@ -71,6 +73,7 @@ def run_episode(
     seed: int = 0,
     echo: Callable[[str], None] | None = None,
     write_map: str | Path | None = None,
+    snippet_budget: StepBudget | None = None,
 ) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
 
@@ -88,11 +91,12 @@ def run_episode(
         echo: Receives the live account, line by line.
         write_map: Write the map with the episode's belief (closed passages and why) here,
             after the episode; a failed write is reported in the result, the episode is kept.
+        snippet_budget: How many steps each snippet gets (default: scaled with its leg).
     """
     options = llm_options(llm, model, base_url)
     session = build_sim_session(
         map_ref, llm=llm, llm_options=options, monitor=monitor, obstacles=obstacles,
-        policy=policy, seed=seed, config=config_for(llm),
+        policy=policy, seed=seed, config=config_for(llm, snippet_budget),
     )  # fmt: skip
     if echo is not None:
         session.navigator.subscribe(LiveReporter(session.map, echo))

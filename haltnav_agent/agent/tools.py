@@ -267,7 +267,6 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
         raise ToolRetry(f"the episode's step budget ({ctx.max_total_steps}) is spent; call finish")
     area = ctx.robot_area()
     index = len(ctx.snippet_results)
-    budget = min(ctx.snippet_max_steps, ctx.max_total_steps - ctx.total_steps)
     if args.target_passage is not None:
         passage = ctx.map.passage(args.target_passage)
         if area not in passage.areas:
@@ -278,6 +277,7 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
             )
         if passage.id in ctx.planner.belief.closed:
             raise ToolRetry(f"passage {passage.id} is invalidated in the map; replan first")
+        budget = ctx.snippet_steps(passage.id, passage.midpoint)
         snippet = snippet_through(
             ctx.map, passage, area or passage.areas[0], args.instruction, index, budget
         )
@@ -292,6 +292,7 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
             if res.status != "resolved" or res.area_id is None:
                 raise ToolRetry(f"goal {goal_text!r}: {res.message}")
             target = res.point or goal_point(ctx.planner, res.area_id, res.object_name)
+        budget = ctx.snippet_steps(None, (target[0], target[1]))
         snippet = snippet_to_point(ctx.map, target, area, args.instruction, index, budget)
 
     ctx.events.emit(

@@ -13,6 +13,7 @@ from haltnav_agent.bench.report import ReportFiles, report_markdown, write_repor
 from haltnav_agent.bench.runner import EPISODES_FILE, BenchConfig, BenchRun, run_bench
 from haltnav_agent.bench.tasks import expand_episodes, load_tasks
 from haltnav_agent.errors import OutputError
+from haltnav_agent.planning.budget import StepBudget
 
 __all__ = ["BenchReport", "run_and_report"]
 
@@ -51,6 +52,7 @@ def run_and_report(
     llm: str = "route",
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
+    snippet_budget: StepBudget | None = None,
 ) -> BenchReport:
     """Run ``suite`` (``builtin`` or a JSONL file) and write the report into ``out_dir``.
 
@@ -63,7 +65,7 @@ def run_and_report(
     tasks = load_tasks(path)[: limit if limit is not None else None]
     cfg = BenchConfig(
         methods=tuple(methods), levels=tuple(levels), settings=tuple(settings),
-        workers=workers, engine=engine, llm=llm, seed=seed,
+        workers=workers, engine=engine, llm=llm, seed=seed, snippet_budget=snippet_budget,
     )  # fmt: skip
     total = sum(1 for _ in expand_episodes(tasks, cfg.methods, cfg.levels, cfg.settings))
     count = {"n": 0}

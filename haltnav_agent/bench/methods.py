@@ -20,6 +20,7 @@ from haltnav_agent.bench.tasks import EpisodeSpec, ObstacleSpec
 from haltnav_agent.errors import UserError
 from haltnav_agent.executor.types import Pose, Snippet, Target
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.planning.budget import StepBudget
 
 __all__ = ["METHODS", "MethodSpec", "clear_obstacles", "inject_obstacle", "run_episode_spec"]
 
@@ -98,6 +99,7 @@ def run_episode_spec(
     llm_options: Mapping[str, Any] | None = None,
     max_steps: int = 3000,
     keep_trajectory: bool = True,
+    snippet_budget: StepBudget | None = None,
 ) -> dict[str, Any]:
     """Run one episode and score it; returns the episode record (JSON-ready)."""
     from haltnav_agent.agent.factory import build_llm, build_monitor
@@ -142,7 +144,10 @@ def run_episode_spec(
     else:
         nav = Navigator(
             m, sim, policy, build_llm(llm, m, llm_options), build_monitor(method.monitor),
-            planner=planner, config=NavigatorConfig(max_total_steps=max_steps),
+            planner=planner, config=NavigatorConfig(
+                max_total_steps=max_steps,
+                **({} if snippet_budget is None else {"snippet_budget": snippet_budget}),
+            ),
         )  # fmt: skip
         ep = nav.run(spec.instruction, start=start)
         poses = list(ep.trajectory)

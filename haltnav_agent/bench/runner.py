@@ -23,6 +23,7 @@ from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec, expand_episodes
 from haltnav_agent.bench.workers import orphan_safe_pool
 from haltnav_agent.errors import DependencyMissing, OutputError, UserError
 from haltnav_agent.outputs import ensure_dir, output_errors
+from haltnav_agent.planning.budget import StepBudget
 
 __all__ = ["BenchConfig", "BenchRun", "EpisodeLog", "load_records", "read_episode_log", "run_bench"]
 
@@ -49,6 +50,7 @@ class BenchConfig:
         llm_options: Its keyword arguments.
         seed: Seed of the policies' noise (deterministic runs).
         max_steps: Step budget per episode.
+        snippet_budget: Step budget of each snippet (``None``: the Navigator's default).
     """
 
     methods: tuple[str, ...] = ("haltnav",)
@@ -60,6 +62,7 @@ class BenchConfig:
     llm_options: Mapping[str, Any] | None = None
     seed: int = 0
     max_steps: int = 3000
+    snippet_budget: StepBudget | None = None
 
 
 @dataclass(frozen=True)
@@ -159,10 +162,19 @@ def load_records(out_dir: Path) -> list[dict[str, Any]]:
     return list(read_episode_log(out_dir).latest().values())
 
 
-def _run(spec_json: str, llm: str, llm_options: Mapping[str, Any] | None, max_steps: int) -> str:
+def _run(
+    spec_json: str,
+    llm: str,
+    llm_options: Mapping[str, Any] | None,
+    max_steps: int,
+    snippet_budget: StepBudget | None = None,
+) -> str:
     spec = EpisodeSpec.model_validate_json(spec_json)
     try:
-        rec = run_episode_spec(spec, llm=llm, llm_options=llm_options, max_steps=max_steps)
+        rec = run_episode_spec(
+            spec, llm=llm, llm_options=llm_options, max_steps=max_steps,
+            snippet_budget=snippet_budget,
+        )  # fmt: skip
     except Exception as exc:  # one broken episode is recorded as such, not a lost run
         rec = {
             "key": spec.key, "method": spec.method, "task_id": spec.task.task_id,
@@ -174,7 +186,7 @@ def _run(spec_json: str, llm: str, llm_options: Mapping[str, Any] | None, max_st
 
 
 def _local(todo: Sequence[EpisodeSpec], cfg: BenchConfig, emit: Callable[[str], None]) -> None:
-    args = (cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps)
+    args = (cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps, cfg.snippet_budget)
     if cfg.workers <= 1:
         for spec in todo:
             emit(_run(spec.model_dump_json(), *args))
@@ -203,7 +215,7 @@ def _ray(todo: Sequence[EpisodeSpec], cfg: BenchConfig, emit: Callable[[str], No
         ray.init(num_cpus=max(cfg.workers, 1), include_dashboard=False, log_to_driver=False)
     try:
         remote = ray.remote(_run)
-        args = (cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps)
+        args = (cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps, cfg.snippet_budget)
         refs = [remote.remote(s.model_dump_json(), *args) for s in todo]
         while refs:
             done, refs = ray.wait(refs, num_returns=1)

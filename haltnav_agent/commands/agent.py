@@ -8,7 +8,7 @@ from typing import Any, TypeVar
 
 import click
 
-from haltnav_agent.commands.common import exit_after_writes, fail
+from haltnav_agent.commands.common import exit_after_writes, fail, snippet_budget_options
 from haltnav_agent.errors import HaltnavError
 
 LLMS = ("route", "openai", "transformers")
@@ -41,6 +41,7 @@ def _episode_options(fn: F) -> F:
 @_episode_options
 @click.option("--policy", default="builtin", show_default=True, help="builtin or an http:// URL.")
 @click.option("--seed", type=int, default=0, show_default=True)
+@snippet_budget_options
 @click.option(
     "--write-map", default=None,
     help="Write the map with the belief to this .osm file (after the episode; exit 4 if it fails).",
@@ -57,17 +58,21 @@ def run_cmd(
     monitor: str,
     policy: str,
     seed: int,
+    snippet_steps: int | None,
+    snippet_factor: float | None,
     write_map: str | None,
     as_json: bool,
 ) -> None:
     """Run one navigation episode in the built-in simulator."""
     from haltnav_agent.agent.runner import run_episode
+    from haltnav_agent.planning.budget import StepBudget
 
     try:
+        budget = StepBudget.from_options(snippet_steps, snippet_factor, min_steps=250)
         run = run_episode(
             map_ref, goal, start=start, llm=llm, model=model, base_url=base_url,
             obstacles=obstacle, monitor=monitor, policy=policy, seed=seed,
-            echo=None if as_json else click.echo, write_map=write_map,
+            echo=None if as_json else click.echo, write_map=write_map, snippet_budget=budget,
         )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)

@@ -6,7 +6,7 @@ import time
 
 import click
 
-from haltnav_agent.commands.common import EXIT_OUTPUT, fail
+from haltnav_agent.commands.common import EXIT_OUTPUT, fail, snippet_budget_options
 from haltnav_agent.errors import HaltnavError
 
 
@@ -24,19 +24,23 @@ def _csv(value: str) -> tuple[str, ...]:
 @click.option("--limit", type=int, default=None, help="Only the first N tasks.")
 @click.option("--llm", default="route", show_default=True, help="Dispatcher backend.")
 @click.option("--seed", type=int, default=0, show_default=True)
+@snippet_budget_options
 @click.option(
     "--out", "out_dir", default="bench-out", show_default=True,
     help="Output folder (made if missing); run again with the same one to resume.",
 )  # fmt: skip
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
-    limit: int | None, llm: str, seed: int, out_dir: str,
+    limit: int | None, llm: str, seed: int, snippet_steps: int | None,
+    snippet_factor: float | None, out_dir: str,
 ) -> None:  # fmt: skip
     """Run the robustness benchmark and write report.md, report.csv, episodes.json and plots."""
     from haltnav_agent.bench.api import run_and_report
+    from haltnav_agent.planning.budget import StepBudget
 
     started = time.perf_counter()
     try:
+        budget = StepBudget.from_options(snippet_steps, snippet_factor, min_steps=250)
         with click.progressbar(length=1, label="episodes", show_pos=True) as bar:
 
             def progress(done: int, total: int) -> None:
@@ -46,7 +50,7 @@ def bench_cmd(
             report = run_and_report(
                 suite, out_dir, methods=_csv(methods), levels=_csv(levels),
                 settings=_csv(settings), workers=workers, engine=engine, limit=limit, llm=llm,
-                seed=seed, progress=progress,
+                seed=seed, progress=progress, snippet_budget=budget,
             )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)

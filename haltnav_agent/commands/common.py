@@ -12,7 +12,8 @@ Exit statuses of ``haltnav`` (README, "Exit status"):
 
 from __future__ import annotations
 
-from typing import NoReturn
+from collections.abc import Callable
+from typing import Any, NoReturn, TypeVar
 
 import click
 
@@ -27,6 +28,7 @@ __all__ = [
     "EXIT_USAGE",
     "exit_after_writes",
     "fail",
+    "snippet_budget_options",
 ]
 
 EXIT_OK = 0
@@ -34,6 +36,22 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2
 EXIT_NO_ROUTE = 3
 EXIT_OUTPUT = 4
+
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def snippet_budget_options(fn: F) -> F:
+    """``--snippet-steps`` and ``--snippet-factor``: how many steps each snippet gets."""
+    fn = click.option(
+        "--snippet-factor", type=click.FloatRange(min=1.0), default=None,
+        help="Scale each snippet's step budget with its leg's planned length: factor x length "
+        "/ forward step + 36 turn steps, at least the default minimum [default: 2.0].",
+    )(fn)  # fmt: skip
+    return click.option(
+        "--snippet-steps", type=click.IntRange(min=1), default=None,
+        help="One fixed step budget for every snippet instead of the scaled one.",
+    )(fn)  # fmt: skip
 
 
 def fail(exc: HaltnavError, code: int = EXIT_USAGE) -> NoReturn:

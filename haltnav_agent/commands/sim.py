@@ -9,7 +9,7 @@ import math
 
 import click
 
-from haltnav_agent.commands.common import fail
+from haltnav_agent.commands.common import fail, snippet_budget_options
 from haltnav_agent.errors import HaltnavError, OutputError, UserError
 
 __all__ = ["parse_pose", "register", "sim_group"]
@@ -139,6 +139,7 @@ class _UsageFailure(click.ClickException):
 )
 @click.option("--policy", default="builtin", show_default=True, help="builtin or an http:// URL.")
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the policy.")
+@snippet_budget_options
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def drive_cmd(
     map_ref: str,
@@ -147,6 +148,8 @@ def drive_cmd(
     obstacle: tuple[str, ...],
     policy: str,
     seed: int,
+    snippet_steps: int | None,
+    snippet_factor: float | None,
     as_json: bool,
 ) -> None:
     """Drive the planner's route snippet by snippet, with no monitor and no LLM (the baseline).
@@ -157,11 +160,13 @@ def drive_cmd(
 
     from haltnav_agent.executor.drive import drive_route
     from haltnav_agent.osmag.parse import load_map
+    from haltnav_agent.planning.budget import StepBudget
     from haltnav_agent.resources import bundled_map
 
     try:
+        budget = StepBudget.from_options(snippet_steps, snippet_factor)
         m = load_map(bundled_map(map_ref))
-        result = drive_route(m, start, goal, obstacle, policy, seed=seed)
+        result = drive_route(m, start, goal, obstacle, policy, seed=seed, budget=budget)
     except HaltnavError as exc:
         raise _UsageFailure(exc.message) from None
     click.echo(json.dumps(result.to_json(), indent=2) if as_json else result.summary(m))

@@ -21,6 +21,7 @@ from haltnav_agent.protocols import Backend, LocalPolicy
 
 if TYPE_CHECKING:
     from haltnav_agent.planning import Planner
+    from haltnav_agent.planning.budget import StepBudget
     from haltnav_agent.planning.route import Route
 
 __all__ = [
@@ -200,6 +201,7 @@ def drive_route(
     planner: Planner | None = None,
     seed: int | None = 0,
     max_steps: int | None = None,
+    budget: StepBudget | None = None,
     on_step: Callable[[StepEvent], None] | None = None,
 ) -> DriveResult:
     """Plan from ``start`` to ``goal`` and drive the route snippet by snippet (the baseline).
@@ -215,7 +217,9 @@ def drive_route(
             be empty: inject them yourself).
         planner: A planner to reuse.
         seed: Seed of the built-in policy.
-        max_steps: Step budget per snippet, overriding each snippet's.
+        max_steps: One step budget for every snippet, overriding ``budget``.
+        budget: How each snippet's budget scales with its leg's length (default
+            :class:`~haltnav_agent.planning.budget.StepBudget`).
         on_step: Receives every executor step.
 
     Raises:
@@ -239,12 +243,15 @@ def drive_route(
     pl = planner or Planner(m)
     route = pl.route(_endpoint(start), _endpoint(goal))
     pose = start if isinstance(start, Pose) else route_start_pose(m, route)
-    snippets = snippets_from_route(m, route)
+    forward_m = backend.action_space.forward_m
+    snippets = snippets_from_route(
+        m, route, max_steps=max_steps, budget=budget, forward_m=forward_m
+    )
     ex = Executor(backend, make_policy(policy, seed=seed), on_step=on_step)
     ex.reset(pose)
     results: list[SnippetResult] = []
     for snippet in snippets:
-        r = ex.run(snippet, max_steps=max_steps)
+        r = ex.run(snippet)
         results.append(r)
         if r.status != "arrived":
             break

@@ -17,6 +17,7 @@ from typing import Literal
 from haltnav_agent.executor.types import Snippet, Target
 from haltnav_agent.osmag.classify import is_corridor
 from haltnav_agent.osmag.model import Area, OsmAGMap, Passage, Point
+from haltnav_agent.planning.budget import StepBudget, polyline_length
 from haltnav_agent.planning.costs import passage_level_in
 from haltnav_agent.planning.place import Place
 from haltnav_agent.planning.route import Route
@@ -145,7 +146,9 @@ def snippets_from_route(
     phrase: Phrase = default_phrase,
     through_margin_m: float = 0.6,
     arrive_radius: float = 0.5,
-    max_steps: int = 200,
+    max_steps: int | None = None,
+    budget: StepBudget | None = None,
+    forward_m: float = 0.25,
 ) -> list[Snippet]:
     """One snippet per passage of ``route``, plus one to the goal point.
 
@@ -155,8 +158,12 @@ def snippets_from_route(
         phrase: Words each snippet from its :class:`SnippetContext`.
         through_margin_m: How far past each door the snippet's target lies.
         arrive_radius: Arrival radius written into each snippet.
-        max_steps: Step budget written into each snippet.
+        max_steps: One step budget for every snippet (overrides ``budget``).
+        budget: Scales each snippet's budget with its leg's planned length (default
+            :class:`StepBudget`).
+        forward_m: The robot's FORWARD step, which the budget counts legs in.
     """
+    rule = StepBudget(fixed=max_steps) if max_steps is not None else budget or StepBudget()
     out: list[Snippet] = []
     legs = route.legs
     for k, leg in enumerate(legs[:-1]):
@@ -177,7 +184,7 @@ def snippets_from_route(
                 from_area=src.id,
                 to_area=dst.id,
                 arrive_radius=arrive_radius,
-                max_steps=max_steps,
+                max_steps=rule.steps(polyline_length(leg.polyline) + through_margin_m, forward_m),
                 index=k,
             )
         )
@@ -192,7 +199,7 @@ def snippets_from_route(
             from_area=area.id,
             to_area=area.id,
             arrive_radius=arrive_radius,
-            max_steps=max_steps,
+            max_steps=rule.steps(polyline_length(last_leg.polyline), forward_m),
             index=len(out),
         )
     )
