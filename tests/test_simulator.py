@@ -189,6 +189,25 @@ def test_cross_level_boundary_passage_works_like_an_elevator() -> None:
     assert obs.pose.level == "2" and obs.info["area"] == "H2"
 
 
+def test_turning_round_in_the_doorway_after_a_ride_up_does_not_ride_down() -> None:
+    # Issue 13 item 2: on a real map the next door lay behind the elevator, the policy stepped
+    # back over the cross-level passage and rode down again, forever.
+    sim = Simulator(two_levels())
+    sim.reset(Pose(2.0, 5.0, "1", -math.pi / 2))  # in the elevator on level 1
+    obs = drive(sim, [Action.FORWARD] * 6)
+    assert obs.pose.level == "2" and obs.info["area"] == "H2" and obs.pose.y == pytest.approx(3.5)
+    obs = drive(sim, turn_around() + [Action.FORWARD] * 3)  # back over y = 4
+    assert obs.pose.y == pytest.approx(4.25) and obs.pose.level == "2"
+    obs = drive(sim, turn_around() + [Action.FORWARD] * 8)
+    assert obs.pose.level == "2" and obs.info["area"] == "H2"
+    # Farther from the passage than the elevator's far side: the ride is forgotten, and
+    # walking in again rides down as the first time.
+    obs = drive(sim, [Action.FORWARD] * 8)
+    assert obs.pose.y < 1.0
+    obs = drive(sim, turn_around() + [Action.FORWARD] * 15)
+    assert obs.pose.level == "1" and obs.info["area"] == "E1"
+
+
 def test_random_walk_never_enters_walls() -> None:
     sim = Simulator(two_rooms(), sliding=True, width=32, height=24)
     sim.add_obstacle(BoxSpec(6.0, 1.0))

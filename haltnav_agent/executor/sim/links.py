@@ -7,8 +7,12 @@ Levels are joined by the map's cross-level passages, of two kinds:
   Crossing it on A's level from A's side moves the robot to B's level; crossing it on B's level
   out of B moves it back to A's level, except right after it came in that way: then it stays on
   B's level (if there is floor there). So riding the elevator down and walking out reaches the
-  lower floor, and walking in on the lower floor and out again reaches the upper one. The
-  geodesic grid links the two sides both ways.
+  lower floor, and walking in on the lower floor and out again reaches the upper one. After
+  such a ride up, stepping back over the passage on A's level keeps the robot on A's level: a
+  policy that turns round in the doorway (the next door is often behind the elevator) must not
+  ride down again. Either memory of a ride ends once the robot is farther from the passage than
+  B's far side (``LevelLink.reach``), so a later trip can ride the other way. The geodesic grid
+  links the two sides both ways.
 - *vertical* links: a standard vertical passage (stairs or elevator to the same-named area on
   the next floor, a short segment inside both polygons). It changes the level when the robot's
   centre *enters* the disc of ``vertical_radius`` round the passage midpoint; the robot must
@@ -42,6 +46,8 @@ class LevelLink:
         levels: ``(level of areas[0], level of areas[1])``.
         segment: The passage segment.
         side_a: For ``boundary``: the sign of ``cross(b - a, p - a)`` on areas[0]'s side.
+        reach: How far from the passage midpoint the robot can be and still be in areas[1]
+            (its farthest vertex, plus half a metre); beyond it a ride is forgotten.
     """
 
     passage_id: str
@@ -49,6 +55,7 @@ class LevelLink:
     levels: tuple[Level, Level]
     segment: tuple[tuple[float, float], tuple[float, float]]
     side_a: float = 0.0
+    reach: float = 0.0
 
 
 def build_links(m: OsmAGMap, levels: Collection[Level]) -> tuple[LevelLink, ...]:
@@ -63,7 +70,9 @@ def build_links(m: OsmAGMap, levels: Collection[Level]) -> tuple[LevelLink, ...]
         if not p.vertical and p.width > 0.3:
             side = _side_of(a, b, p.segment)
         kind: Literal["boundary", "vertical"] = "boundary" if side else "vertical"
-        links.append(LevelLink(p.id, kind, (a.level, b.level), p.segment, side))
+        mx, my = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+        reach = max((math.hypot(x - mx, y - my) for x, y in b.polygon), default=0.0) + 0.5
+        links.append(LevelLink(p.id, kind, (a.level, b.level), p.segment, side, reach))
     return tuple(links)
 
 
@@ -89,9 +98,16 @@ def level_after(
         p0: Where the centre started.
         p1: Where it ended.
         bias: ``+1`` or ``-1``: the preferred direction where several links trigger.
-        rode: The boundary link the robot came in through, if any (see the module notes).
+        rode: The boundary link the robot last rode through, if any (see the module notes).
     """
     hits: list[tuple[Level, str, str | None]] = []
+    links = tuple(links)
+    if rode is not None:
+        for link in links:
+            mx = (link.segment[0][0] + link.segment[1][0]) / 2.0
+            my = (link.segment[0][1] + link.segment[1][1]) / 2.0
+            if link.passage_id == rode and math.hypot(p1[0] - mx, p1[1] - my) > link.reach:
+                rode = None
     for link in links:
         if level not in link.levels or link.passage_id in closed:
             continue
@@ -110,13 +126,16 @@ def level_after(
         from_a = s0 * link.side_a > 0.0 or (s0 == 0.0 and s1 * link.side_a < 0.0)
         on_a_level = level == link.levels[0]
         if on_a_level and from_a:
+            if rode == link.passage_id:
+                # Back over the passage right after riding up through it: no ride down.
+                return level, None, rode
             hits.append((other, link.passage_id, link.passage_id))
         elif not on_a_level and not from_a:
             # Out of the second area: back to the first area's level, unless the robot
             # came that way (then it rides on to this level's side, if there is floor).
             if rode == link.passage_id and floor_at(p1[0], p1[1], level):
                 return level, None, None
-            hits.append((other, link.passage_id, None))
+            hits.append((other, link.passage_id, link.passage_id))
     if not hits:
         return level, None, rode
     here = level_sort_key(level)

@@ -54,7 +54,7 @@ class MoveResult:
         collided: True unless the motion was free.
         level_changed: True when the robot passed to another level.
         passage_id: The passage that changed the level, if any.
-        rode: The boundary link the robot came through into its second area, to pass to the
+        rode: The boundary link the robot last rode through (either way), to pass to the
             next move: leaving that area the same way then keeps the level (an elevator ride
             continues to the floor below instead of going back up).
     """
