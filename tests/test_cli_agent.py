@@ -161,3 +161,19 @@ def test_chat_answers_any_line_from_real_stdin() -> None:
     assert "Which one do you mean?" in out and "Pick a number from 1 to" in out
     assert out.count("you> robot> ") == len(lines) + 1  # every line answered, then Bye.
     assert out.rstrip().endswith("Bye.")
+
+
+def test_run_rides_the_real_elevator_up_and_reaches_the_goal() -> None:
+    # Issue 13 item 2: this run looped back down to level 1 after every ride up and ended
+    # step_budget after 1364 steps. The collision monitor keeps the depth scorer's halts at
+    # open doors (issue 13 item 4, still open) out of this test.
+    from tests.sim_support import REAL_MAPS
+
+    args = [
+        "run", str(REAL_MAPS / "shanghaitech_merge_2.fixid.osm"), "--goal", "E1d-F2-14",
+        "--from", "E1d-F1-14", "--monitor", "collision", "--json",
+    ]  # fmt: skip
+    res = CliRunner().invoke(cli, args)
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output)
+    assert out["status"] == "succeeded" and out["final_pose"][2] == "2"

@@ -202,3 +202,31 @@ def test_cli_serve_policy_serves_until_interrupted() -> None:
 def test_cli_serve_policy_rejects_bad_noise() -> None:
     res = CliRunner().invoke(cli, ["serve-policy", "--port", "0", "--wrong-turn-p", "2"])
     assert res.exit_code == 2 and "wrong_turn_p" in res.output
+
+
+def test_cli_sim_drive_snippet_budget_options() -> None:
+    runner = CliRunner()
+    base = ["sim", "drive", "home_apartment", "--from", "kitchen", "--to", "study", "--json"]
+    res = runner.invoke(cli, [*base, "--snippet-steps", "5"])
+    assert res.exit_code == 1, res.output
+    out = json.loads(res.output)
+    assert out["status"] == "budget_exhausted" and "no arrival in 5 steps" in out["message"]
+    res = runner.invoke(cli, [*base, "--snippet-factor", "1.5"])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(cli, [*base, "--snippet-steps", "5", "--snippet-factor", "1.5"])
+    assert res.exit_code == 2 and "not both" in res.output
+    res = runner.invoke(cli, [*base, "--snippet-factor", "0.5"])
+    assert res.exit_code == 2
+
+
+def test_drive_up_the_real_elevator_along_long_corridors() -> None:
+    # Issue 13 items 1 and 2 on merge_2.fixid (floors joined by its elevators): the 45 m
+    # corridor leg to the elevator ran out of its fixed 200 steps, and after the ride up the
+    # policy turned round in the doorway and rode down again.
+    from tests.sim_support import REAL_MAPS
+
+    m = load_map(REAL_MAPS / "shanghaitech_merge_2.fixid.osm")
+    r = drive_route(m, "E1d-F1-14", "E1d-F2-14")
+    assert r.status == "arrived", r.summary(m)
+    assert r.final_pose.level == "2" and r.collisions == 0
+    assert max(s.snippet.max_steps for s in r.snippets) > 200
