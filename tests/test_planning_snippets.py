@@ -7,9 +7,10 @@ import pytest
 from planning_support import MERGE_2, MapBuilder, shared_cache, strip_map
 
 from haltnav_agent.osmag.parse import load_map
+from haltnav_agent.osmag.phrasing import area_phrase
 from haltnav_agent.planning import Planner, snippets_from_route
 from haltnav_agent.planning.budget import polyline_length
-from haltnav_agent.planning.snippets import SnippetContext, area_phrase, through_point
+from haltnav_agent.planning.snippets import SnippetContext, through_point
 
 
 @pytest.fixture
@@ -98,3 +99,19 @@ def test_long_real_corridor_leg_gets_a_budget_scaled_with_its_length(
     assert min(by_leg.values()) == 200  # short legs keep the old budget
     fixed = snippets_from_route(m, r, max_steps=120)
     assert {s.max_steps for s in fixed} == {120}
+
+
+def test_dispatcher_and_planner_snippets_share_their_radii(strip: Planner) -> None:
+    from haltnav_agent.agent.placement import snippet_through, snippet_to_point
+    from haltnav_agent.types import GOAL_ARRIVE_RADIUS_M, PASSAGE_ARRIVE_RADIUS_M
+
+    m = strip.map
+    r = strip.route((2.0, 1.0, "1"), (1.0, 5.0, "1"))
+    planned = snippets_from_route(m, r)
+    door = snippet_through(m, m.passages["ac"], "C", "go")
+    assert door.arrive_radius == planned[0].arrive_radius == PASSAGE_ARRIVE_RADIUS_M
+    assert door.target == planned[0].target  # same margin past the door
+    goal = snippet_to_point(m, (1.0, 5.0, "1"), "A", "go")
+    assert goal.arrive_radius == GOAL_ARRIVE_RADIUS_M
+    # The planner's goal leg keeps the door radius (its arrive_radius covers every snippet).
+    assert planned[-1].arrive_radius == PASSAGE_ARRIVE_RADIUS_M

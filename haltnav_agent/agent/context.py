@@ -12,17 +12,31 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
 from haltnav_agent.agent.events import EventBus
-from haltnav_agent.executor.types import Observation, Pose, SnippetResult
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.budget import StepBudget, polyline_length
+from haltnav_agent.types import Observation, Pose, SnippetResult
 
 if TYPE_CHECKING:
     from haltnav_agent.executor.executor import Executor
     from haltnav_agent.planning.planner import Planner
     from haltnav_agent.planning.route import Route
-    from haltnav_agent.rvh.types import Halt
+    from haltnav_agent.types import Halt
 
-__all__ = ["EpisodeGoal", "HistoryEntry", "NavContext"]
+__all__ = [
+    "EPISODE_MAX_STEPS",
+    "GOAL_RADIUS_M",
+    "SNIPPET_STEP_BUDGET",
+    "EpisodeGoal",
+    "HistoryEntry",
+    "NavContext",
+]
+
+# The dispatcher's budgets: NavigatorConfig's defaults, and NavContext's for a context built by
+# hand. A dispatched snippet gets at least SNIPPET_STEP_BUDGET steps, more on a long leg (see
+# haltnav_agent.planning.budget), capped by what the episode has left.
+SNIPPET_STEP_BUDGET = 250
+EPISODE_MAX_STEPS = 3000
+GOAL_RADIUS_M = 1.5
 
 
 @dataclass(frozen=True)
@@ -88,10 +102,12 @@ class NavContext:
     events: EventBus
     observation: Observation
     goal: EpisodeGoal | None = None
-    goal_radius_m: float = 1.5
+    goal_radius_m: float = GOAL_RADIUS_M
     snippet_max_steps: int | None = None
-    snippet_budget: StepBudget = field(default_factory=StepBudget)
-    max_total_steps: int = 2000
+    snippet_budget: StepBudget = field(
+        default_factory=lambda: StepBudget(min_steps=SNIPPET_STEP_BUDGET)
+    )
+    max_total_steps: int = EPISODE_MAX_STEPS
     cancel: threading.Event = field(default_factory=threading.Event)
     history: list[HistoryEntry] = field(default_factory=list)
     snippet_results: list[SnippetResult] = field(default_factory=list)

@@ -64,11 +64,14 @@ def run_cmd(
     as_json: bool,
 ) -> None:
     """Run one navigation episode in the built-in simulator."""
+    from haltnav_agent.agent.context import SNIPPET_STEP_BUDGET
     from haltnav_agent.agent.runner import run_episode
     from haltnav_agent.planning.budget import StepBudget
 
     try:
-        budget = StepBudget.from_options(snippet_steps, snippet_factor, min_steps=250)
+        budget = StepBudget.from_options(
+            snippet_steps, snippet_factor, min_steps=SNIPPET_STEP_BUDGET
+        )
         run = run_episode(
             map_ref, goal, start=start, llm=llm, model=model, base_url=base_url,
             obstacles=obstacle, monitor=monitor, policy=policy, seed=seed,

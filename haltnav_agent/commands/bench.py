@@ -35,12 +35,15 @@ def bench_cmd(
     snippet_factor: float | None, out_dir: str,
 ) -> None:  # fmt: skip
     """Run the robustness benchmark and write report.md, report.csv, episodes.json and plots."""
+    from haltnav_agent.agent.context import SNIPPET_STEP_BUDGET
     from haltnav_agent.bench.api import run_and_report
     from haltnav_agent.planning.budget import StepBudget
 
     started = time.perf_counter()
     try:
-        budget = StepBudget.from_options(snippet_steps, snippet_factor, min_steps=250)
+        budget = StepBudget.from_options(
+            snippet_steps, snippet_factor, min_steps=SNIPPET_STEP_BUDGET
+        )
         with click.progressbar(length=1, label="episodes", show_pos=True) as bar:
 
             def progress(done: int, total: int) -> None:

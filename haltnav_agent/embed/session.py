@@ -24,7 +24,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from haltnav_agent.agent.episode import Episode
+from haltnav_agent.agent.episode import Episode, EpisodeStatus
 from haltnav_agent.agent.events import (
     EpisodeFinished,
     Event,
@@ -34,7 +34,6 @@ from haltnav_agent.agent.events import (
     SnippetDispatched,
     SnippetEnded,
 )
-from haltnav_agent.agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
 from haltnav_agent.agent.toolkit import Tool, ToolBox
 from haltnav_agent.agent.tools import set_goal
@@ -46,9 +45,10 @@ from haltnav_agent.embed.driven import (
     session_toolbox,
 )
 from haltnav_agent.errors import BeliefFileError, HaltnavError, MapError, UserError
-from haltnav_agent.executor.types import Pose
+from haltnav_agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
+from haltnav_agent.types import Pose
 
 if TYPE_CHECKING:
     from haltnav_agent.agent.factory import SimSession
@@ -478,7 +478,7 @@ class NavSession:
             self._driven_cancelled = True
         return answer
 
-    def end_episode(self, status: str = "cancelled", message: str = "") -> Episode | None:
+    def end_episode(self, status: EpisodeStatus = "cancelled", message: str = "") -> Episode | None:
         """Close the open tool-driven episode (if any) with ``status``; returns it."""
         with self._busy:
             if self._driven is None:
@@ -492,7 +492,7 @@ class NavSession:
         self._driven_cancelled = False
         return self._driven
 
-    def _close_driven(self, status: str | None = None, message: str = "") -> Episode:
+    def _close_driven(self, status: EpisodeStatus | None = None, message: str = "") -> Episode:
         assert self._driven is not None
         driven, self._driven = self._driven, None
         self._driven_cancelled = False

@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 
 from haltnav_agent.errors import UserError
+from haltnav_agent.types import SNIPPET_MAX_STEPS
 
 __all__ = ["StepBudget", "polyline_length"]
 
@@ -34,7 +35,7 @@ class StepBudget:
 
     factor: float = 2.0
     turn_steps: int = 36
-    min_steps: int = 200
+    min_steps: int = SNIPPET_MAX_STEPS
     fixed: int | None = None
 
     def __post_init__(self) -> None:
@@ -50,7 +51,7 @@ class StepBudget:
 
     @classmethod
     def from_options(
-        cls, steps: int | None, factor: float | None, *, min_steps: int = 200
+        cls, steps: int | None, factor: float | None, *, min_steps: int = SNIPPET_MAX_STEPS
     ) -> StepBudget:
         """The rule the ``--snippet-steps`` / ``--snippet-factor`` options ask for."""
         if steps is not None and factor is not None:

@@ -12,7 +12,7 @@ one unit of their last digit, so a cassette survives a dependency's rounding whi
 still fails. Pass ``matcher=Matcher(ignore=..., replace=...)`` to leave volatile fields out, or
 ``Matcher.exact()`` to compare characters. Call ids are never compared.
 
-A cassette is a JSON file; messages use :data:`~haltnav_agent.agent.messages.message_adapter`.
+A cassette is a JSON file; messages use :data:`~haltnav_agent.messages.message_adapter`.
 """
 
 from __future__ import annotations
@@ -25,7 +25,8 @@ from typing import Any
 
 from pydantic import TypeAdapter
 
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import UserError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMResponse,
     LLMSettings,
@@ -34,9 +35,8 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     message_adapter,
 )
-from haltnav_agent.errors import UserError
+from haltnav_agent.promptkit.diffs import describe_diff
 from haltnav_agent.promptkit.matching import Matcher
-from haltnav_agent.promptkit.snapshots import describe_diff
 from haltnav_agent.protocols import LLMBackend
 
 __all__ = [
