@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,10 +35,13 @@ class EpisodeRun:
 
 def config_for(llm: str, snippet_budget: StepBudget | None = None) -> NavigatorConfig | None:
     """Episode settings for a backend: small local models get guided turns."""
-    budget = {} if snippet_budget is None else {"snippet_budget": snippet_budget}
     if llm == "transformers":
-        return NavigatorConfig(loop=LoopConfig(guided=True), **budget)
-    return NavigatorConfig(**budget) if budget else None
+        cfg = NavigatorConfig(loop=LoopConfig(guided=True))
+    elif snippet_budget is None:
+        return None
+    else:
+        cfg = NavigatorConfig()
+    return cfg if snippet_budget is None else replace(cfg, snippet_budget=snippet_budget)
 
 
 def llm_options(llm: str, model: str | None, base_url: str | None) -> dict[str, Any]:

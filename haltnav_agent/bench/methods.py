@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any
 
@@ -142,12 +142,12 @@ def run_episode_spec(
             "replans": 0, "invalidated": 0, "llm_calls": 0, "tokens": 0,
         }  # fmt: skip
     else:
+        cfg = NavigatorConfig(max_total_steps=max_steps)
+        if snippet_budget is not None:
+            cfg = replace(cfg, snippet_budget=snippet_budget)
         nav = Navigator(
             m, sim, policy, build_llm(llm, m, llm_options), build_monitor(method.monitor),
-            planner=planner, config=NavigatorConfig(
-                max_total_steps=max_steps,
-                **({} if snippet_budget is None else {"snippet_budget": snippet_budget}),
-            ),
+            planner=planner, config=cfg,
         )  # fmt: skip
         ep = nav.run(spec.instruction, start=start)
         poses = list(ep.trajectory)
