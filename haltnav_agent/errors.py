@@ -13,6 +13,7 @@ from typing import Any
 __all__ = [
     "AmbiguousArea",
     "BackendError",
+    "BadRequest",
     "BudgetExceeded",
     "DependencyMissing",
     "ExecutorError",
@@ -39,6 +40,20 @@ class HaltnavError(Exception):
 
 class UserError(HaltnavError):
     """A usage mistake: a bad argument, option or file given by the caller."""
+
+
+class BadRequest(UserError):
+    """A request to a server this library runs is invalid (answered 4xx, never 500).
+
+    Attributes:
+        field: The request field at fault (``camera.hfov_deg``), or ``""`` for the whole body.
+        status: The HTTP status to answer: 400, or 413 for a body or image over a size limit.
+    """
+
+    def __init__(self, message: str, *, field: str = "", status: int = 400) -> None:
+        super().__init__(message)
+        self.field = field
+        self.status = status
 
 
 class DependencyMissing(HaltnavError):
@@ -132,7 +147,15 @@ class NoRoute(PlanningError):
 
 
 class BackendError(HaltnavError):
-    """A robot or simulator backend, or a remote policy server, failed."""
+    """A robot or simulator backend, or a remote policy server, failed.
+
+    Attributes:
+        backend: Which backend failed (a server's URL, a robot's name), if the raiser knows.
+    """
+
+    def __init__(self, message: str, *, backend: str = "") -> None:
+        super().__init__(message)
+        self.backend = backend
 
 
 class ExecutorError(HaltnavError):

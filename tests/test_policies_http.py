@@ -14,6 +14,10 @@ from typing import Any
 import numpy as np
 import pytest
 
+from haltnav_agent.agent.episode import Episode
+from haltnav_agent.agent.factory import build_sim_session
+from haltnav_agent.agent.loop import LoopConfig
+from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.errors import BackendError, UserError
 from haltnav_agent.executor.executor import Executor
 from haltnav_agent.executor.policies.builtin import BuiltinPolicy
@@ -115,7 +119,9 @@ def _raw_post(port: int, body: bytes, path: str = "/eval_vln") -> tuple[int, Any
 
 
 @contextmanager
-def _fake_server(reply: Callable[[BaseHTTPRequestHandler, int], None]) -> Iterator[str]:
+def _fake_server(
+    reply: Callable[[BaseHTTPRequestHandler, int], None], *, keep_body: bool = False
+) -> Iterator[str]:
     calls = [0]
 
     class H(BaseHTTPRequestHandler):
@@ -123,7 +129,9 @@ def _fake_server(reply: Callable[[BaseHTTPRequestHandler, int], None]) -> Iterat
             pass
 
         def do_POST(self) -> None:  # noqa: N802
-            self.rfile.read(int(self.headers.get("Content-Length", "0")))
+            body = self.rfile.read(int(self.headers.get("Content-Length", "0")))
+            if keep_body:
+                self._body = body
             calls[0] += 1
             reply(self, calls[0])
 
@@ -252,3 +260,189 @@ def test_bad_urls_are_user_errors() -> None:
             HttpPolicy(url)
     assert HttpPolicy("http://h:1").url == "http://h:1/eval_vln"
     assert HttpPolicy("http://h:1/custom").url == "http://h:1/custom"
+
+
+# ---- hostile servers: a whole-request deadline, a reply cap, and an episode that ends ----------
+
+
+@contextmanager
+def _socket_server(serve: Callable[[socket.socket], None]) -> Iterator[str]:
+    """A raw TCP server on 127.0.0.1 that hands each connection to ``serve`` in a thread."""
+    lsock = socket.socket()
+    lsock.bind(("127.0.0.1", 0))
+    lsock.listen(8)
+    lsock.settimeout(0.05)
+    stop = threading.Event()
+    workers: list[threading.Thread] = []
+
+    def accept() -> None:
+        while not stop.is_set():
+            try:
+                conn, _ = lsock.accept()
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            t = threading.Thread(target=_serve_one, args=(serve, conn), daemon=True)
+            t.start()
+            workers.append(t)
+
+    acceptor = threading.Thread(target=accept, daemon=True)
+    acceptor.start()
+    try:
+        yield f"http://127.0.0.1:{lsock.getsockname()[1]}"
+    finally:
+        stop.set()
+        acceptor.join(timeout=5.0)
+        lsock.close()
+        for t in workers:
+            t.join(timeout=15.0)
+
+
+def _serve_one(serve: Callable[[socket.socket], None], conn: socket.socket) -> None:
+    with conn:
+        conn.settimeout(5.0)
+        try:
+            _read_request(conn)
+            serve(conn)
+        except OSError:  # the client hung up: what these servers are waiting for
+            pass
+
+
+def _read_request(conn: socket.socket) -> None:
+    data = b""
+    while b"\r\n\r\n" not in data:
+        data += conn.recv(65536)
+    head, _, body = data.partition(b"\r\n\r\n")
+    length = next(
+        int(line.split(b":", 1)[1])
+        for line in head.split(b"\r\n")
+        if line.lower().startswith(b"content-length:")
+    )
+    while len(body) < length:
+        body += conn.recv(65536)
+
+
+def test_a_dripping_server_hits_the_whole_request_deadline() -> None:
+    # One byte every 0.25 s never trips the 5 s per-read timeout; only a deadline on the whole
+    # request stops it. The reply would take 12 s and then be valid.
+    reply = b'HTTP/1.1 200 OK\r\nContent-Length: 15\r\n\r\n{"action": [1]}'
+    sent = [0]
+
+    def drip(conn: socket.socket) -> None:
+        for b in reply:
+            conn.sendall(bytes([b]))
+            sent[0] += 1
+            time.sleep(0.25)
+
+    with _socket_server(drip) as url:
+        r = _episode(HttpPolicy(url, timeout_s=5.0, deadline_s=1.0, retries=0))
+    assert r.status == "failed" and r.steps == 0
+    assert "within the 1 s deadline" in r.message and url in r.message
+    assert r.backend_error == f"{url}/eval_vln"
+    assert sent[0] < len(reply)  # the client hung up mid-reply
+
+
+def test_the_deadline_covers_retries() -> None:
+    def drip_forever(conn: socket.socket) -> None:
+        for _ in range(60):
+            conn.sendall(b"H")
+            time.sleep(0.25)
+
+    with _socket_server(drip_forever) as url:
+        client = HttpPolicy(url, timeout_s=5.0, deadline_s=1.0, retries=5)
+        r = _episode(client)
+    assert r.status == "failed" and "1 s deadline" in r.message
+    assert "(after 1 attempt)" in r.message
+
+
+@pytest.mark.parametrize("announce", [True, False])
+def test_a_huge_reply_is_refused_at_the_cap(announce: bool) -> None:
+    total = 64 * 1024 * 1024
+    sent = [0]
+
+    def flood(conn: socket.socket) -> None:
+        head = f"Content-Length: {total}\r\n" if announce else "Connection: close\r\n"
+        conn.sendall(f"HTTP/1.1 200 OK\r\n{head}\r\n".encode())
+        chunk = b"[" * 65536
+        while sent[0] < total:
+            conn.sendall(chunk)
+            sent[0] += len(chunk)
+
+    with _socket_server(flood) as url:
+        r = _episode(HttpPolicy(url, max_reply_bytes=100_000, retries=2))
+    assert r.status == "failed" and "over the 100000-byte cap" in r.message
+    assert r.backend_error is not None
+    # Refused from the header, or after reading just past the cap: never the whole flood.
+    assert sent[0] < total // 4
+
+
+def test_limits_come_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("HALTNAV_POLICY_DEADLINE_S", "2.5")
+    monkeypatch.setenv("HALTNAV_POLICY_MAX_REPLY_BYTES", "4096")
+    p = HttpPolicy("http://127.0.0.1:1")
+    assert (p.deadline_s, p.max_reply_bytes) == (2.5, 4096)
+    assert HttpPolicy("http://127.0.0.1:1", deadline_s=7.0).deadline_s == 7.0
+    monkeypatch.setenv("HALTNAV_POLICY_DEADLINE_S", "soon")
+    with pytest.raises(UserError, match="HALTNAV_POLICY_DEADLINE_S='soon' must be a number"):
+        HttpPolicy("http://127.0.0.1:1")
+    monkeypatch.setenv("HALTNAV_POLICY_DEADLINE_S", "-1")
+    with pytest.raises(UserError, match="must be a finite number > 0"):
+        HttpPolicy("http://127.0.0.1:1")
+    with pytest.raises(UserError, match="deadline_s"):
+        HttpPolicy("http://127.0.0.1:1", deadline_s=float("inf"))
+
+
+def test_a_deeply_nested_reply_is_a_backend_error() -> None:
+    with _fake_server(lambda h, n: _send(h, 200, b"[" * 200_000)) as url:
+        r = _episode(HttpPolicy(url, retries=0))
+    assert r.status == "failed" and "not JSON" in r.message and r.backend_error is not None
+
+
+def _nav_episode(policy: HttpPolicy, failures: int) -> Episode:
+    cfg = NavigatorConfig(loop=LoopConfig(max_backend_failures=failures))
+    s = build_sim_session("home_apartment", policy=policy, monitor="none", config=cfg)
+    return s.navigator.run("kitchen", start="study")
+
+
+def test_a_failing_backend_ends_the_episode_naming_it() -> None:
+    # Before: the route follower redispatched 29 times and the episode ended "iteration budget".
+    calls = [0]
+
+    def fail(h: BaseHTTPRequestHandler, n: int) -> None:
+        calls[0] = n
+        _send(h, 500, b'{"error": "model crashed"}')
+
+    with _fake_server(fail) as url:
+        ep = _nav_episode(HttpPolicy(url, retries=0), failures=2)
+    assert ep.status == "backend_error" and not ep.success
+    assert f"the backend {url}/eval_vln failed 2 snippets in a row" in ep.message
+    assert "model crashed" in ep.message
+    assert ep.snippets == 2 and calls[0] == 2
+    assert all(r.backend_error == f"{url}/eval_vln" for r in ep.snippet_results)
+
+
+def test_only_failures_in_a_row_end_the_episode() -> None:
+    # Two failed requests, then the real policy: a recovered backend lets the episode go on.
+    inner = PolicyServer().start()
+    try:
+
+        def flaky(h: BaseHTTPRequestHandler, n: int) -> None:
+            if n <= 2:
+                _send(h, 500, b'{"error": "warming up"}')
+                return
+            body = getattr(h, "_body", b"")
+            status, reply = _raw_post(inner.port, body)
+            _send(h, status, json.dumps(reply).encode())
+
+        with _fake_server(flaky, keep_body=True) as url:
+            ep = _nav_episode(HttpPolicy(url, retries=0), failures=3)
+    finally:
+        inner.stop()
+    assert ep.status == "succeeded", ep.message
+    assert [r.backend_error is not None for r in ep.snippet_results[:3]] == [True, True, False]
+
+
+def test_max_backend_failures_must_be_positive() -> None:
+    with pytest.raises(UserError, match="max_backend_failures must be >= 1"):
+        LoopConfig(max_backend_failures=0)

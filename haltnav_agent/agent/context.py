@@ -145,6 +145,15 @@ class NavContext:
             self.robot_area() == self.goal.area_id or self.distance_to_goal() <= self.goal_radius_m
         )
 
+    def backend_failures(self) -> int:
+        """Snippets at the end of the episode that a backend failed, in a row."""
+        n = 0
+        for r in reversed(self.snippet_results):
+            if r.backend_error is None:
+                break
+            n += 1
+        return n
+
     def history_text(self, last: int = 8) -> str:
         """The trajectory history H_i, summarised for the prompt."""
         if not self.history:

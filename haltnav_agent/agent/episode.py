@@ -23,6 +23,7 @@ EpisodeStatus = Literal[
     "no_finish",
     "malformed_calls",
     "llm_error",
+    "backend_error",
     "cancelled",
 ]
 EPISODE_STATUSES: tuple[str, ...] = EpisodeStatus.__args__  # type: ignore[attr-defined]
@@ -36,7 +37,9 @@ class Episode:
         status: How it ended. ``succeeded`` needs ``finish(success=true)`` at the goal;
             ``step_budget`` and ``token_budget`` mean the dispatcher ran out of iterations
             (the paper's I_max) or tokens; ``env_step_budget`` that the robot's step budget
-            ran out; ``no_finish`` that the model stopped calling tools.
+            ran out; ``no_finish`` that the model stopped calling tools; ``backend_error`` that
+            the robot, simulator or remote policy failed several snippets in a row (the message
+            names it).
         success: True only for ``succeeded``.
         goal: The goal as given.
         goal_area: The resolved goal area id, if resolved.

@@ -2,7 +2,9 @@
 
 Tool calls run sequentially in the order the model emitted them, and every call gets exactly one
 result (calls after an ending one are answered "not executed"). Budgets end the loop with a
-distinct status: iterations (I_max), tokens, malformed calls, idle turns.
+distinct status: iterations (I_max), tokens, malformed calls, idle turns, and snippets failed in a
+row by the same broken backend (``backend_error``, naming it: redispatching to a dead policy server
+only burns the iteration budget).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from haltnav_agent.agent.messages import (
 )
 from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.toolkit import ToolBox
-from haltnav_agent.errors import HaltnavError
+from haltnav_agent.errors import HaltnavError, UserError
 from haltnav_agent.osmag.text import render_subgraph
 from haltnav_agent.protocols import LLMBackend
 
@@ -38,6 +40,8 @@ class LoopConfig:
         max_iterations: Model calls allowed (the paper's I_max).
         max_tokens: Prompt plus completion tokens allowed.
         max_consecutive_errors: Error results in a row (malformed or invalid calls) allowed.
+        max_backend_failures: Snippets in a row that a backend or remote policy failed
+            (:attr:`SnippetResult.backend_error`) before the episode ends ``backend_error``.
         max_idle_turns: Turns in a row without a tool call allowed.
         window_messages: Recent transcript messages resent each turn; older ones are
             summarised through the history H_i in the task message.
@@ -50,11 +54,18 @@ class LoopConfig:
     max_iterations: int = 60
     max_tokens: int = 400_000
     max_consecutive_errors: int = 4
+    max_backend_failures: int = 3
     max_idle_turns: int = 2
     window_messages: int = 16
     subgraph_hops: int = 1
     settings: LLMSettings = field(default_factory=LLMSettings)
     guided: bool = False
+
+    def __post_init__(self) -> None:
+        if self.max_backend_failures < 1:
+            raise UserError(
+                f"max_backend_failures must be >= 1, got {self.max_backend_failures}"
+            )
 
 
 @dataclass(frozen=True)
@@ -195,7 +206,8 @@ def run_loop(
             continue
         idle = 0
         for i, call in enumerate(msg.tool_calls):
-            if ctx.finished is not None or ctx.cancel.is_set():
+            backend_down = ctx.backend_failures() >= config.max_backend_failures
+            if ctx.finished is not None or ctx.cancel.is_set() or backend_down:
                 transcript.extend(
                     toolbox.not_executed(msg.tool_calls[i:], "the episode already ended")
                 )
@@ -208,6 +220,14 @@ def run_loop(
             errors = errors + 1 if answer.is_error else 0
         if ctx.finished is not None:
             return result(ctx.finished, ctx.finish_message)
+        failures = ctx.backend_failures()
+        if failures >= config.max_backend_failures:
+            last = ctx.snippet_results[-1]
+            return result(
+                "backend_error",
+                f"the backend {last.backend_error} failed {failures} snippets in a row; "
+                f"the last error: {last.message}",
+            )
         if errors >= config.max_consecutive_errors:
             return result(
                 "malformed_calls",

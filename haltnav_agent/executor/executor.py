@@ -13,8 +13,9 @@ already stands still between discrete actions) and does not count as a step; a p
 exposes ``last_reason: str`` (the built-in one and the HTTP client do) has it appended to the
 message, so the dispatcher learns why (``the target passage is closed``). Any exception from the
 backend, the policy, the monitor or the ``on_step`` callback ends the snippet ``failed`` with its
-message; the executor never raises except for :class:`KeyboardInterrupt` and other
-``BaseException`` signals, which it re-raises.
+message (a :class:`~haltnav_agent.errors.BackendError` also sets
+:attr:`SnippetResult.backend_error` to the backend it names); the executor never raises except
+for :class:`KeyboardInterrupt` and other ``BaseException`` signals, which it re-raises.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from haltnav_agent.errors import ExecutorError, HaltnavError
+from haltnav_agent.errors import BackendError, ExecutorError, HaltnavError
 from haltnav_agent.executor.types import (
     Action,
     Observation,
@@ -139,6 +140,8 @@ class Executor:
         run = _Run(snippet=snippet, obs=obs, trajectory=[obs.pose])
         try:
             return self._loop(run, budget)
+        except BackendError as e:
+            return self._end(run, "failed", message=e.message, backend_error=e.backend or "backend")
         except HaltnavError as e:
             return self._end(run, "failed", message=e.message)
         except Exception as e:
@@ -243,6 +246,7 @@ class Executor:
         halt: Halt | None = None,
         message: str = "",
         stop_called: bool = False,
+        backend_error: str | None = None,
     ) -> SnippetResult:
         return SnippetResult(
             status=status,
@@ -254,4 +258,5 @@ class Executor:
             halt=halt,
             message=message,
             stop_called=stop_called,
+            backend_error=backend_error,
         )

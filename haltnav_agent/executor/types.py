@@ -186,6 +186,10 @@ class SnippetResult:
         halt: The monitor's halt, when ``status == "halted"``.
         message: A short account for people and LLMs.
         stop_called: True when the policy emitted STOP.
+        backend_error: For a ``failed`` snippet whose backend or remote policy raised
+            :class:`~haltnav_agent.errors.BackendError`: which backend (its URL or name, or
+            ``"backend"`` when it did not say); None otherwise. The dispatcher loop ends the
+            episode after a few of these in a row.
     """
 
     status: SnippetStatus
@@ -197,6 +201,7 @@ class SnippetResult:
     halt: Halt | None = None
     message: str = ""
     stop_called: bool = False
+    backend_error: str | None = None
 
     @property
     def path_length_m(self) -> float:
