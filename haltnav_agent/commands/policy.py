@@ -12,6 +12,25 @@ import click
 @click.option("--wrong-turn-p", type=float, default=0.0, show_default=True)
 @click.option("--drift-deg", type=float, default=0.0, show_default=True)
 @click.option("--early-stop-p", type=float, default=0.0, show_default=True)
+@click.option(
+    "--max-image-pixels",
+    type=int,
+    default=None,
+    help="Largest image (width x height, read from its header) decoded; larger ones get 413 "
+    "[default: 2048 x 2048].",
+)
+@click.option(
+    "--request-timeout",
+    type=float,
+    default=None,
+    help="Seconds a connection has to send a whole request, also the idle timeout [default: 10].",
+)
+@click.option(
+    "--max-connections",
+    type=int,
+    default=None,
+    help="Connections served at once; more get 503 with Retry-After [default: 32].",
+)
 def serve_policy_cmd(
     host: str,
     port: int,
@@ -19,15 +38,26 @@ def serve_policy_cmd(
     wrong_turn_p: float,
     drift_deg: float,
     early_stop_p: float,
+    max_image_pixels: int | None,
+    request_timeout: float | None,
+    max_connections: int | None,
 ) -> None:
     """Serve the built-in policy over POST /eval_vln until Ctrl-C."""
     from haltnav_agent.errors import HaltnavError
     from haltnav_agent.executor.policies.builtin import BuiltinPolicy, NoiseModel
-    from haltnav_agent.executor.policies.http_server import PolicyServer
+    from haltnav_agent.executor.policies.http_server import PolicyServer, ServerLimits
 
     try:
         noise = NoiseModel(wrong_turn_p, drift_deg, early_stop_p, seed)
-        server = PolicyServer(lambda: BuiltinPolicy(noise=noise, seed=seed), host=host, port=port)
+        given = {
+            "max_image_pixels": max_image_pixels,
+            "request_timeout_s": request_timeout,
+            "max_connections": max_connections,
+        }
+        limits = ServerLimits(**{k: v for k, v in given.items() if v is not None})
+        server = PolicyServer(
+            lambda: BuiltinPolicy(noise=noise, seed=seed), host=host, port=port, limits=limits
+        )
         server.bind()
     except HaltnavError as e:
         raise click.UsageError(e.message) from None
