@@ -202,3 +202,13 @@ def test_cli_serve_policy_serves_until_interrupted() -> None:
 def test_cli_serve_policy_rejects_bad_noise() -> None:
     res = CliRunner().invoke(cli, ["serve-policy", "--port", "0", "--wrong-turn-p", "2"])
     assert res.exit_code == 2 and "wrong_turn_p" in res.output
+
+
+def test_cli_serve_policy_rejects_bad_limits() -> None:
+    for flag, value, needle in [
+        ("--max-connections", "0", "max_connections must be >= 1"),
+        ("--request-timeout", "-1", "request_timeout_s must be a finite number > 0"),
+        ("--max-image-pixels", "0", "max_image_pixels must be >= 1"),
+    ]:
+        res = CliRunner().invoke(cli, ["serve-policy", "--port", "0", flag, value])
+        assert res.exit_code == 2 and needle in res.output
