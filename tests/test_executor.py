@@ -7,7 +7,7 @@ import threading
 
 import pytest
 
-from haltnav_agent.errors import ExecutorError
+from haltnav_agent.errors import BackendError, ExecutorError
 from haltnav_agent.executor.executor import Executor, arrived_at
 from haltnav_agent.executor.types import Action, Pose, Snippet, SnippetResult, StepEvent, Target
 from haltnav_agent.rvh.types import Continue, Halt
@@ -161,3 +161,15 @@ def test_run_without_observation_is_a_usage_error() -> None:
 def test_already_at_target_arrives_without_steps() -> None:
     r = _run(ScriptedPolicy(then=[F]), _snippet(0.1))
     assert r.status == "arrived" and r.steps == 0
+
+
+def test_a_backend_error_names_the_backend_or_policy() -> None:
+    ex = Executor(_backend(fail_at_step=1), ScriptedPolicy(then=[F]))
+    ex.reset(Pose(0.0, 0.0))
+    assert ex.run(_snippet(4.0)).backend_error == "GridWorldBackend"
+    r = _run(ScriptedPolicy(fail_with=BackendError("model server gone")))
+    assert r.status == "failed" and r.backend_error == "policy ScriptedPolicy"
+    named = _run(ScriptedPolicy(fail_with=BackendError("gone", backend="http://h:1/eval_vln")))
+    assert named.backend_error == "http://h:1/eval_vln"
+    # Other failures are not a backend's.
+    assert _run(ScriptedPolicy(fail_with=RuntimeError("bug"))).backend_error is None

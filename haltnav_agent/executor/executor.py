@@ -163,7 +163,13 @@ class Executor:
                 return self._end(run, "stopped", message="cancelled")
             if run.steps >= budget:
                 return self._end(run, "budget_exhausted", message=f"no arrival in {budget} steps")
-            actions = self._validated(self.policy.act(run.obs, snippet), allowed)
+            try:
+                proposed = self.policy.act(run.obs, snippet)
+            except BackendError as e:
+                name = getattr(self.policy, "name", None) or type(self.policy).__name__
+                e.backend = e.backend or f"policy {name}"
+                raise
+            actions = self._validated(proposed, allowed)
             for action in actions:
                 if action == Action.STOP:
                     return self._on_stop(run)
@@ -175,7 +181,11 @@ class Executor:
 
     def _step(self, run: _Run, action: int, budget: int) -> SnippetResult | None:
         """One backend step and the checks after it; a result when the snippet ended."""
-        obs = self.backend.step(action)
+        try:
+            obs = self.backend.step(action)
+        except BackendError as e:
+            e.backend = e.backend or type(self.backend).__name__
+            raise
         run.obs = obs
         self._last_obs = obs
         run.steps += 1
