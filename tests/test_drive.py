@@ -209,6 +209,7 @@ def test_cli_serve_policy_rejects_bad_limits() -> None:
         ("--max-connections", "0", "max_connections must be >= 1"),
         ("--request-timeout", "-1", "request_timeout_s must be a finite number > 0"),
         ("--max-image-pixels", "0", "max_image_pixels must be >= 1"),
+        ("--max-target-m", "0", "max_target_m must be a finite number > 0"),
     ]:
         res = CliRunner().invoke(cli, ["serve-policy", "--port", "0", flag, value])
         assert res.exit_code == 2 and needle in res.output

@@ -31,6 +31,13 @@ import click
     default=None,
     help="Connections served at once; more get 503 with Retry-After [default: 32].",
 )
+@click.option(
+    "--max-target-m",
+    type=float,
+    default=None,
+    help="Farthest snippet target from the robot accepted; the built-in policy's local grid "
+    "grows with it [default: 100].",
+)
 def serve_policy_cmd(
     host: str,
     port: int,
@@ -41,6 +48,7 @@ def serve_policy_cmd(
     max_image_pixels: int | None,
     request_timeout: float | None,
     max_connections: int | None,
+    max_target_m: float | None,
 ) -> None:
     """Serve the built-in policy over POST /eval_vln until Ctrl-C."""
     from haltnav_agent.errors import HaltnavError
@@ -53,6 +61,7 @@ def serve_policy_cmd(
             "max_image_pixels": max_image_pixels,
             "request_timeout_s": request_timeout,
             "max_connections": max_connections,
+            "max_target_m": max_target_m,
         }
         limits = ServerLimits(**{k: v for k, v in given.items() if v is not None})
         server = PolicyServer(
