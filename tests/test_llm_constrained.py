@@ -280,3 +280,46 @@ def test_vocab_index_masks_and_trie() -> None:
     with pytest.raises(ValueError, match="encodes to no tokens"):
         TokenTrie.build([("", [])])
     assert json.loads('"' + "x" + '"') == "x"
+
+
+def test_a_string_closes_with_a_token_that_ends_in_the_quote() -> None:
+    # BPE vocabularies merge the closing quote with what precedes it ('area."'): a model whose
+    # next token is '."' must be able to end the string there, not be forced to write on.
+    texts = [*TEXTS, '."']
+    by_text = {t: i for i, t in enumerate(texts) if i not in SPECIAL}
+
+    def enc(text: str) -> list[int]:
+        ids, i = [], 0
+        while i < len(text):
+            tok = max((t for t in by_text if text.startswith(t, i)), key=len)
+            ids.append(by_text[tok])
+            i += len(tok)
+        return ids
+
+    def dec(ids: Sequence[int]) -> str:
+        return "".join(texts[i] for i in ids)
+
+    vocab = VocabIndex(texts, enc, dec, special_ids=SPECIAL)
+    want = (
+        '<tool_call>\n{"name": "finish", "arguments": {"success": true, '
+        '"message": "the door."}}\n</tool_call>'
+    )
+    prompt = enc("<|im_start|>assistant\n")
+
+    class CanonicalLM:
+        """Scores only the next token of ``want``'s own tokenization (as a trained model does)."""
+
+        def __init__(self) -> None:
+            self.fed: list[int] = []
+
+        def feed(self, ids: Sequence[int]) -> npt.NDArray[np.float64]:
+            self.fed.extend(ids)
+            nxt = enc(want[len(dec(self.fed[len(prompt) :])) :])[0]
+            scores = np.full(len(texts), -5.0)
+            scores[nxt] = 10.0
+            return scores
+
+    call = SchemaDecoder(CanonicalLM(), vocab).tool_call(prompt, TOOLS, tool_choice="finish")
+    assert call.arguments == {"success": True, "message": "the door."}
+    assert call.text == want
+    check_valid(call)

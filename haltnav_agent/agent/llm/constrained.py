@@ -378,6 +378,8 @@ class SchemaDecoder:
             allowed = v.string_safe & (v.lengths <= room)
             if length >= min_len:
                 allowed = allowed | v.quote_start
+            text_len = v.lengths - 1  # a closing token's characters inside the string
+            allowed = allowed | (v.quote_end & (text_len <= room) & (length + text_len >= min_len))
             while True:
                 tok = self._pick(allowed)
                 # A tag inside a value would end the <tool_call> block early for every parser.
@@ -389,6 +391,8 @@ class SchemaDecoder:
                 break
             self._commit(tok)
             toks.append(tok)
+            if v.quote_end[tok]:  # the token wrote the closing quote itself
+                return v.decode(toks)[:-1]
             length += int(v.lengths[tok])
         self.force('"')
         return v.decode(toks)

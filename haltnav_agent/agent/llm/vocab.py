@@ -89,6 +89,11 @@ class VocabIndex:
         self.lengths = np.array([len(t) for t in self.texts], dtype=np.int64)
         self.string_safe: BoolMask = usable & np.array([_json_string_safe(t) for t in self.texts])
         self.quote_start: BoolMask = usable & np.array([t.startswith('"') for t in self.texts])
+        # Tokens that finish a string's text and close it (`."`): BPE vocabularies merge the
+        # closing quote with what precedes it, so this is how models end most strings.
+        self.quote_end: BoolMask = usable & np.array(
+            [len(t) > 1 and t.endswith('"') and _json_string_safe(t[:-1]) for t in self.texts]
+        )
         self.terminators: list[int] = [
             i for i, t in enumerate(self.texts) if usable[i] and _terminates_value(t)
         ]
