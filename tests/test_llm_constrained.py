@@ -282,10 +282,18 @@ def test_vocab_index_masks_and_trie() -> None:
     assert json.loads('"' + "x" + '"') == "x"
 
 
-def test_a_string_closes_with_a_token_that_ends_in_the_quote() -> None:
-    # BPE vocabularies merge the closing quote with what precedes it ('area."'): a model whose
-    # next token is '."' must be able to end the string there, not be forced to write on.
-    texts = [*TEXTS, '."']
+@pytest.mark.parametrize(
+    ("tool", "want_args"),
+    [
+        ("finish", '{"success": true, "message": "the door."}'),
+        ("dispatch_snippet", '{"instruction": "the door.", "target_passage": "p1"}'),
+    ],
+)
+def test_a_string_closes_with_a_token_that_holds_the_quote(tool: str, want_args: str) -> None:
+    # BPE vocabularies merge the closing quote with its neighbours ('area."', 'area.",'): a
+    # model whose next token is one of those must be able to end the string there, not be
+    # forced to write on to the length cap.
+    texts = [*TEXTS, '."', '.",']
     by_text = {t: i for i, t in enumerate(texts) if i not in SPECIAL}
 
     def enc(text: str) -> list[int]:
@@ -300,10 +308,7 @@ def test_a_string_closes_with_a_token_that_ends_in_the_quote() -> None:
         return "".join(texts[i] for i in ids)
 
     vocab = VocabIndex(texts, enc, dec, special_ids=SPECIAL)
-    want = (
-        '<tool_call>\n{"name": "finish", "arguments": {"success": true, '
-        '"message": "the door."}}\n</tool_call>'
-    )
+    want = f'<tool_call>\n{{"name": "{tool}", "arguments": {want_args}}}\n</tool_call>'
     prompt = enc("<|im_start|>assistant\n")
 
     class CanonicalLM:
@@ -319,7 +324,9 @@ def test_a_string_closes_with_a_token_that_ends_in_the_quote() -> None:
             scores[nxt] = 10.0
             return scores
 
-    call = SchemaDecoder(CanonicalLM(), vocab).tool_call(prompt, TOOLS, tool_choice="finish")
-    assert call.arguments == {"success": True, "message": "the door."}
+    call = SchemaDecoder(CanonicalLM(), vocab).tool_call(
+        prompt, TOOLS, allowed_values=ALLOWED, tool_choice=tool
+    )
+    assert call.arguments == json.loads(want_args)
     assert call.text == want
     check_valid(call)

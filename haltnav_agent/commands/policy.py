@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import click
 
 
@@ -57,7 +59,7 @@ def serve_policy_cmd(
 
     try:
         noise = NoiseModel(wrong_turn_p, drift_deg, early_stop_p, seed)
-        given = {
+        given: dict[str, Any] = {
             "max_image_pixels": max_image_pixels,
             "request_timeout_s": request_timeout,
             "max_connections": max_connections,

@@ -376,23 +376,23 @@ class SchemaDecoder:
             if room <= 0:
                 break
             allowed = v.string_safe & (v.lengths <= room)
-            if length >= min_len:
-                allowed = allowed | v.quote_start
-            text_len = v.lengths - 1  # a closing token's characters inside the string
-            allowed = allowed | (v.quote_end & (text_len <= room) & (length + text_len >= min_len))
+            n = v.close_len
+            allowed = allowed | (v.closing & (n <= room) & (length + n >= min_len))
             while True:
                 tok = self._pick(allowed)
+                head = v.texts[tok][: n[tok]] if v.closing[tok] else v.texts[tok]
                 # A tag inside a value would end the <tool_call> block early for every parser.
-                if v.quote_start[tok] or not _TAG.search(v.decode([*toks, tok])):
+                if not _TAG.search(v.decode(toks) + head):
                     break
                 allowed = allowed.copy()
                 allowed[tok] = False
-            if v.quote_start[tok]:
-                break
+            if v.closing[tok]:
+                # The model ends the string: keep the characters its token had before the
+                # quote ('."' -> '.'); what followed the quote is the schema's to write.
+                self.force(head + '"')
+                return v.decode(toks) + head
             self._commit(tok)
             toks.append(tok)
-            if v.quote_end[tok]:  # the token wrote the closing quote itself
-                return v.decode(toks)[:-1]
             length += int(v.lengths[tok])
         self.force('"')
         return v.decode(toks)

@@ -89,11 +89,14 @@ class VocabIndex:
         self.lengths = np.array([len(t) for t in self.texts], dtype=np.int64)
         self.string_safe: BoolMask = usable & np.array([_json_string_safe(t) for t in self.texts])
         self.quote_start: BoolMask = usable & np.array([t.startswith('"') for t in self.texts])
-        # Tokens that finish a string's text and close it (`."`): BPE vocabularies merge the
-        # closing quote with what precedes it, so this is how models end most strings.
-        self.quote_end: BoolMask = usable & np.array(
-            [len(t) > 1 and t.endswith('"') and _json_string_safe(t[:-1]) for t in self.texts]
+        # Tokens that end a string: the string's last characters (maybe none), the closing
+        # quote, then anything ('"', '."', '.",'). BPE vocabularies merge the quote with its
+        # neighbours, so this is how models end most strings; close_len is the part before it.
+        heads = [t.split('"', 1)[0] if '"' in t else None for t in self.texts]
+        self.closing: BoolMask = usable & np.array(
+            [h is not None and (h == "" or _json_string_safe(h)) for h in heads]
         )
+        self.close_len = np.array([len(h) if h else 0 for h in heads], dtype=np.int64)
         self.terminators: list[int] = [
             i for i, t in enumerate(self.texts) if usable[i] and _terminates_value(t)
         ]

@@ -491,16 +491,16 @@ class _Rejecter:
             if not self._until:
                 self._stop.wait(0.05)
             for key, _ in events:
-                s = key.fileobj
-                assert isinstance(s, socket.socket)
+                sock = key.fileobj
+                assert isinstance(sock, socket.socket)
                 try:
-                    data = s.recv(65536)
+                    data = sock.recv(65536)
                 except BlockingIOError:
                     continue
                 except OSError:
                     data = b""
                 if not data:
-                    self._close(s)
+                    self._close(sock)
             now = time.monotonic()
             for s in [s for s, t in self._until.items() if t <= now]:
                 self._close(s)
