@@ -6,9 +6,9 @@ import pytest
 
 from haltnav_agent.agent.demo import choose_blocked_door
 from haltnav_agent.agent.factory import build_sim_session, default_start
-from haltnav_agent.agent.messages import AssistantMessage, ToolResultMessage
 from haltnav_agent.agent.tools import NAV_TOOLS
 from haltnav_agent.errors import UserError
+from haltnav_agent.messages import AssistantMessage, ToolResultMessage
 from haltnav_agent.resources import bundled_maps
 
 MAPS = [p.stem for p in bundled_maps()]
@@ -95,3 +95,15 @@ def test_no_route_is_reported_cleanly() -> None:
     ep = s2.navigator.run(goal, start=start)
     assert ep.status == "no_route" and not ep.success
     assert door in ep.invalidated
+
+
+def test_navigator_and_a_hand_built_context_share_their_budgets() -> None:
+    import dataclasses
+
+    from haltnav_agent.agent.context import NavContext
+    from haltnav_agent.agent.navigator import NavigatorConfig
+
+    cfg = NavigatorConfig()
+    ctx = {f.name: f.default for f in dataclasses.fields(NavContext)}
+    for name in ("snippet_max_steps", "max_total_steps", "goal_radius_m"):
+        assert ctx[name] == getattr(cfg, name), name

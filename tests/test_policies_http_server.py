@@ -21,8 +21,8 @@ import haltnav_agent.executor.policies.wire as wire
 from haltnav_agent.errors import UserError
 from haltnav_agent.executor.policies.http_server import PolicyServer, ServerLimits
 from haltnav_agent.executor.policies.wire import encode_depth, image_header, request_body
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.testing import GridWorldBackend, two_rooms
+from haltnav_agent.types import Pose
 
 START = Pose(1.0, 1.0, None, 0.0)
 

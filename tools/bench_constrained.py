@@ -48,8 +48,8 @@ import haltnav_agent.agent.llm.transformers_llm as tllm
 from haltnav_agent.agent.codecs.common import with_allowed_values
 from haltnav_agent.agent.llm.constrained import CALL_SUFFIX, ConstrainedCall, SchemaDecoder
 from haltnav_agent.agent.llm.vocab import VocabIndex
-from haltnav_agent.agent.messages import LLMSettings, Message, ToolSpec
 from haltnav_agent.errors import LLMError
+from haltnav_agent.messages import LLMSettings, Message, ToolSpec
 
 # ---- an llguidance decoder with the SchemaDecoder interface ----------------------------------
 
@@ -424,7 +424,7 @@ def nav_tools_and_values(
 
 
 def calls(llm: Any, rec: Recorder, reps: int) -> list[dict[str, Any]]:
-    from haltnav_agent.agent.messages import SystemMessage, UserMessage
+    from haltnav_agent.messages import SystemMessage, UserMessage
 
     tools, values = nav_tools_and_values()
     msgs: list[Message] = [

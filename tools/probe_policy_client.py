@@ -29,8 +29,8 @@ from typing import Any
 from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.executor.executor import Executor
 from haltnav_agent.executor.policies.http_client import HttpPolicy
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.testing import GridWorldBackend, two_rooms
+from haltnav_agent.types import Pose
 
 
 def serve(handle: Callable[[socket.socket], None]) -> tuple[str, Callable[[], None]]:

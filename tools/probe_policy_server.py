@@ -36,8 +36,8 @@ from collections import Counter
 from typing import Any
 
 from haltnav_agent.executor.policies.wire import request_body
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.testing import GridWorldBackend, two_rooms
+from haltnav_agent.types import Pose
 
 
 def png_bomb(width: int, height: int) -> bytes:

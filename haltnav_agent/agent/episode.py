@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from haltnav_agent.agent.events import Event
-from haltnav_agent.agent.messages import Message
-from haltnav_agent.executor.types import Pose, SnippetResult
+from haltnav_agent.messages import Message
+from haltnav_agent.types import Pose, SnippetResult
 
 __all__ = ["EPISODE_STATUSES", "Episode", "EpisodeStatus"]
 
@@ -26,7 +26,7 @@ EpisodeStatus = Literal[
     "backend_error",
     "cancelled",
 ]
-EPISODE_STATUSES: tuple[str, ...] = EpisodeStatus.__args__  # type: ignore[attr-defined]
+EPISODE_STATUSES: tuple[str, ...] = get_args(EpisodeStatus)
 
 
 @dataclass(frozen=True)

@@ -1,10 +1,11 @@
 """The GGTD loop: the model calls tools, one turn at a time, until the episode ends.
 
 Tool calls run sequentially in the order the model emitted them, and every call gets exactly one
-result (calls after an ending one are answered "not executed"). Budgets end the loop with a
-distinct status: iterations (I_max), tokens, malformed calls, idle turns, and snippets failed in a
-row by the same broken backend (``backend_error``, naming it: redispatching to a dead policy server
-only burns the iteration budget).
+result (calls after an ending one are answered "not executed"). Call ids are unique in an episode:
+a backend sees only a window of the transcript and may repeat an earlier id, which the loop then
+replaces. Budgets end the loop with a distinct status: iterations (I_max), tokens, malformed
+calls, idle turns, and snippets failed in a row by a broken backend (``backend_error``, naming
+it: redispatching to a dead policy server only burns the iteration budget).
 """
 
 from __future__ import annotations
@@ -13,9 +14,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from haltnav_agent.agent.context import NavContext
+from haltnav_agent.agent.episode import EpisodeStatus
 from haltnav_agent.agent.events import LLMCalled, ToolExecuted
 from haltnav_agent.agent.gating import guide_turn, narrow_spec
-from haltnav_agent.agent.messages import (
+from haltnav_agent.agent.prompts import PromptSet
+from haltnav_agent.agent.toolkit import ToolBox
+from haltnav_agent.errors import HaltnavError, UserError
+from haltnav_agent.messages import (
     AssistantMessage,
     LLMSettings,
     Message,
@@ -23,13 +28,17 @@ from haltnav_agent.agent.messages import (
     ToolResultMessage,
     UserMessage,
 )
-from haltnav_agent.agent.prompts import PromptSet
-from haltnav_agent.agent.toolkit import ToolBox
-from haltnav_agent.errors import HaltnavError, UserError
 from haltnav_agent.osmag.text import render_subgraph
 from haltnav_agent.protocols import LLMBackend
 
-__all__ = ["LoopConfig", "LoopResult", "allowed_values", "run_loop", "task_message"]
+__all__ = [
+    "LoopConfig",
+    "LoopResult",
+    "allowed_values",
+    "run_loop",
+    "task_message",
+    "unique_call_ids",
+]
 
 
 @dataclass(frozen=True)
@@ -63,16 +72,14 @@ class LoopConfig:
 
     def __post_init__(self) -> None:
         if self.max_backend_failures < 1:
-            raise UserError(
-                f"max_backend_failures must be >= 1, got {self.max_backend_failures}"
-            )
+            raise UserError(f"max_backend_failures must be >= 1, got {self.max_backend_failures}")
 
 
 @dataclass(frozen=True)
 class LoopResult:
     """How the loop ended (the Navigator turns it into an Episode)."""
 
-    status: str
+    status: EpisodeStatus
     message: str
     llm_calls: int
     prompt_tokens: int
@@ -105,6 +112,26 @@ def _window(transcript: Sequence[Message], n: int) -> list[Message]:
     while tail and not isinstance(tail[0], AssistantMessage):
         tail.pop(0)
     return tail
+
+
+def unique_call_ids(message: AssistantMessage, used: set[str]) -> AssistantMessage:
+    """``message`` with every call id that is empty or already in ``used`` replaced.
+
+    New ids are ``call_<n>`` with the lowest free ``n`` above ``len(used)``; ``used`` gains every
+    id of the returned message.
+    """
+    calls, changed = [], False
+    for call in message.tool_calls:
+        cid = call.id
+        if not cid or cid in used:
+            n = len(used) + 1
+            while f"call_{n}" in used:
+                n += 1
+            cid, changed = f"call_{n}", True
+            call = call.model_copy(update={"id": cid})
+        used.add(cid)
+        calls.append(call)
+    return message.model_copy(update={"tool_calls": tuple(calls)}) if changed else message
 
 
 def task_message(ctx: NavContext, prompts: PromptSet, goal: str, hops: int) -> UserMessage:
@@ -148,9 +175,10 @@ def run_loop(
     transcript: list[Message] = []
     system = SystemMessage(content=prompts.system)
     calls = prompt_tokens = completion_tokens = errors = idle = 0
+    used_ids: set[str] = set()
     settings = config.settings.model_copy(update={"allowed_values": allowed_values(ctx)})
 
-    def result(status: str, message: str) -> LoopResult:
+    def result(status: EpisodeStatus, message: str) -> LoopResult:
         return LoopResult(
             status, message, calls, prompt_tokens, completion_tokens, tuple(transcript)
         )
@@ -180,7 +208,7 @@ def run_loop(
         calls += 1
         prompt_tokens += response.usage.prompt_tokens
         completion_tokens += response.usage.completion_tokens
-        msg = response.message
+        msg = unique_call_ids(response.message, used_ids)
         transcript.append(msg)
         ctx.events.emit(
             LLMCalled(

@@ -13,13 +13,15 @@ from pathlib import Path
 from typing import Any
 
 from haltnav_agent.agent.goals import resolve_goal
-from haltnav_agent.agent.placement import free_point
 from haltnav_agent.bench.instructions import instructions_for_route
 from haltnav_agent.bench.tasks import BenchTask, ObstacleSpec
 from haltnav_agent.errors import NoRoute
+from haltnav_agent.osmag.classify import is_door
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
+from haltnav_agent.osmag.placement import free_point
 from haltnav_agent.osmag.text import area_kind
+from haltnav_agent.planning.route import RoutePlanner, detour_exists
 from haltnav_agent.resources import bundled_map, bundled_maps
 
 __all__ = ["BUILTIN_SUITE_SIZES", "builtin_suite_path", "generate_suite", "generate_tasks"]
@@ -70,7 +72,7 @@ def _physically_passable(
 
 
 def _obstacle(
-    planner: object,
+    planner: RoutePlanner,
     m: OsmAGMap,
     start: str,
     goal: str,
@@ -79,18 +81,10 @@ def _obstacle(
     check: Callable[[ObstacleSpec], bool] | None = None,
 ) -> ObstacleSpec | None:
     # Doors (not wide openings) on the route, nearest the goal first, whose closing leaves a way.
-    doors = [p for p in passages if m.passage(p).width < 1.6]
+    doors = [p for p in passages if is_door(m.passage(p))]
     rng.shuffle(doors)
     for pid in doors:
-        planner.invalidate_passage(pid, "probe")  # type: ignore[attr-defined]
-        try:
-            planner.route(start, goal)  # type: ignore[attr-defined]
-            ok = True
-        except NoRoute:
-            ok = False
-        finally:
-            planner.restore_passage(pid)  # type: ignore[attr-defined]
-        if ok:
+        if detour_exists(planner, pid, start, goal):
             kind = rng.choice(OBSTACLE_KINDS)
             side = m.passage(pid).areas[0]
             spec = ObstacleSpec(kind=kind, passage=pid, area=None if kind == "door" else side)  # type: ignore[arg-type]
