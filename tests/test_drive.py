@@ -220,3 +220,14 @@ def test_drive_up_the_real_elevator_along_long_corridors() -> None:
     assert r.status == "arrived", r.summary(m)
     assert r.final_pose.level == "2" and r.collisions == 0
     assert max(s.snippet.max_steps for s in r.snippets) > 200
+
+
+def test_cli_serve_policy_rejects_bad_limits() -> None:
+    for flag, value, needle in [
+        ("--max-connections", "0", "max_connections must be >= 1"),
+        ("--request-timeout", "-1", "request_timeout_s must be a finite number > 0"),
+        ("--max-image-pixels", "0", "max_image_pixels must be >= 1"),
+        ("--max-target-m", "0", "max_target_m must be a finite number > 0"),
+    ]:
+        res = CliRunner().invoke(cli, ["serve-policy", "--port", "0", flag, value])
+        assert res.exit_code == 2 and needle in res.output
