@@ -329,4 +329,12 @@ def test_a_string_closes_with_a_token_that_holds_the_quote(tool: str, want_args:
     )
     assert call.arguments == json.loads(want_args)
     assert call.text == want
+
+
+def test_allowed_boolean_is_forced_as_a_boolean() -> None:
+    want = '<tool_call>\n{"name": "finish", "arguments": {"success": false}}\n</tool_call>'
+    call = SchemaDecoder(WantLM(want), VOCAB).tool_call(
+        PROMPT, TOOLS, tool_choice="finish", allowed_values={"success": ("true",)}
+    )
+    assert call.arguments["success"] is True
     check_valid(call)
