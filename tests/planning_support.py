@@ -114,3 +114,39 @@ def strip_map(*, closed: Sequence[str] = ()) -> OsmAGMap:
     mb.door("ad", "A", "D", (4, 3), (4, 4), closed="ad" in closed)
     mb.door("db", "D", "B", (8, 3), (8, 4), closed="db" in closed)
     return mb.build()
+
+
+def move_one_vertex(
+    src: Path, dst: Path, east: float = 700.0, north: float = 700.0
+) -> tuple[str, str]:
+    """Copy ``src`` to ``dst`` with one vertex of a room that has doors moved (about 1 km).
+
+    The vertex is one used by no other way, so only that room changes shape. Returns
+    ``(area_id, node_id)``.
+    """
+    from lxml import etree
+
+    from haltnav_agent.osmag.parse import load_map
+    from haltnav_agent.osmag.projection import LocalProjection
+
+    m = load_map(src)
+    tree = etree.parse(str(src))
+    uses: dict[str, int] = {}
+    for nd in tree.iter("nd"):
+        uses[nd.get("ref")] = uses.get(nd.get("ref"), 0) + 1
+    for aid in m.leaf_ids:
+        area = m.areas[aid]
+        if area.area_type != "room" or len(m.passages_of(aid)) < 2:
+            continue
+        nid = next((n for n in area.node_ids if uses.get(n) == 1), None)
+        if nid is not None:
+            break
+    else:
+        raise AssertionError(f"{src} has no room vertex used by one way only")
+    node = next(n for n in tree.iter("node") if n.get("id") == nid)
+    proj = LocalProjection(*m.origin)
+    lat, lon = proj.to_wgs84(m.nodes[nid].x + east, m.nodes[nid].y + north)
+    node.set("lat", repr(lat))
+    node.set("lon", repr(lon))
+    tree.write(str(dst), xml_declaration=True, encoding="UTF-8")
+    return aid, nid

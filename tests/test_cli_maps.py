@@ -123,3 +123,29 @@ def test_validate_and_render_bundled_map_by_name(runner: CliRunner, tmp_path: Pa
     out = tmp_path / "b.png"
     assert runner.invoke(cli, ["render", names[0], "-o", str(out)]).exit_code == 0
     assert cv2.imread(str(out)) is not None
+
+
+def test_validate_flags_a_moved_vertex(runner: CliRunner, tmp_path: Path) -> None:
+    from planning_support import move_one_vertex
+
+    moved = tmp_path / "moved.osm"
+    aid, nid = move_one_vertex(FIXID, moved)
+    res = runner.invoke(cli, ["validate", str(moved)])
+    assert res.exit_code == 0 and "implausible_extent [error]: 1" in res.output
+    assert f"{aid}:" in res.output and f"vertex {nid} looks misplaced" in res.output
+    res = runner.invoke(cli, ["validate", str(moved), "--strict"])
+    assert res.exit_code == 1
+    res = runner.invoke(cli, ["validate", str(FIXID), "--max-level-extent", "100", "--json"])
+    assert json.loads(res.output)["counts"]["implausible_extent"] >= 2
+
+
+def test_validate_element_budget(runner: CliRunner, monkeypatch: pytest.MonkeyPatch) -> None:
+    res = runner.invoke(cli, ["validate", str(FIXID), "--max-elements", "1000"])
+    assert res.exit_code == 2
+    assert "more than 1000 XML elements" in res.output and "HALTNAV_MAX_MAP_ELEMENTS" in res.output
+    monkeypatch.setenv("HALTNAV_MAX_MAP_ELEMENTS", "1000")
+    assert runner.invoke(cli, ["validate", str(FIXID)]).exit_code == 2
+    assert runner.invoke(cli, ["validate", str(FIXID), "--max-elements", "100000"]).exit_code == 0
+    monkeypatch.setenv("HALTNAV_MAX_MAP_ELEMENTS", "-3")
+    res = runner.invoke(cli, ["validate", str(FIXID)])
+    assert res.exit_code == 2 and "HALTNAV_MAX_MAP_ELEMENTS='-3'" in res.output

@@ -31,12 +31,41 @@ def register(cli: click.Group) -> None:
 @click.option("--strict", is_flag=True, help="Fail (exit 1) on any error-severity defect.")
 @click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
 @click.option("--max-per-kind", default=3, show_default=True, help="Diagnostics shown per kind.")
-def validate(map_ref: str, strict: bool, as_json: bool, max_per_kind: int) -> None:
+@click.option(
+    "--max-elements",
+    type=click.IntRange(min=1),
+    default=None,
+    help="XML element budget (default: $HALTNAV_MAX_MAP_ELEMENTS or 1,000,000).",
+)
+@click.option(
+    "--max-level-extent",
+    type=click.FloatRange(min=0, min_open=True),
+    default=1000.0,
+    show_default=True,
+    help="Flag a level whose bounding box is longer than this many metres.",
+)
+def validate(
+    map_ref: str,
+    strict: bool,
+    as_json: bool,
+    max_per_kind: int,
+    max_elements: int | None,
+    max_level_extent: float,
+) -> None:
     """Check an osmAG MAP (a file or a bundled map name) and summarise its defects.
+
+    Implausible geometry (an area far larger than the others of its level, a level beyond
+    --max-level-extent) is reported as an error. Limits: 64 MiB ($HALTNAV_MAX_MAP_BYTES) and
+    1,000,000 XML elements (--max-elements, $HALTNAV_MAX_MAP_ELEMENTS).
 
     Exit status: 0 usable, 1 errors (strict-mode errors, or no usable area), 2 unreadable.
     """
-    from haltnav_agent.osmag.validate import ValidationReport, format_report, validate_map
+    from haltnav_agent.osmag.validate import (
+        GeometryLimits,
+        ValidationReport,
+        format_report,
+        validate_map,
+    )
 
     path = _map_path(map_ref)
     if path is None:
@@ -44,7 +73,15 @@ def validate(map_ref: str, strict: bool, as_json: bool, max_per_kind: int) -> No
             "unreadable", map_ref, strict, message="no such file or bundled map"
         )
     else:
-        report = validate_map(path, strict=strict)
+        try:
+            report = validate_map(
+                path,
+                strict=strict,
+                max_elements=max_elements,
+                limits=GeometryLimits(max_level_extent_m=max_level_extent),
+            )
+        except HaltnavError as exc:  # a bad limit in the environment
+            raise click.UsageError(exc.message) from None
     if as_json:
         click.echo(json.dumps(report.to_json(), indent=2, ensure_ascii=False))
     else:

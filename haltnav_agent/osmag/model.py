@@ -411,13 +411,18 @@ class OsmAGMap:
     def content_hash(self) -> str:
         """A hash of the geometry and topology, for cache keys (tags other than type ignored)."""
         h = hashlib.sha256()
+
+        def q(v: float) -> str:
+            # Adding 0.0 turns -0.0 into 0.0: round-off either side of zero is the same map.
+            return f"{round(v, 4) + 0.0:.4f}"
+
         for a in self.areas.values():
             h.update(f"A{a.id}|{a.level}|{a.area_type}|{a.parent}|".encode())
             for x, y in a.polygon:
-                h.update(f"{x:.4f},{y:.4f};".encode())
+                h.update(f"{q(x)},{q(y)};".encode())
         for p in self.passages.values():
             (x0, y0), (x1, y1) = p.segment
-            h.update(f"P{p.id}|{p.areas}|{p.level}|{x0:.4f},{y0:.4f},{x1:.4f},{y1:.4f}".encode())
+            h.update(f"P{p.id}|{p.areas}|{p.level}|{q(x0)},{q(y0)},{q(x1)},{q(y1)}".encode())
         return h.hexdigest()[:32]
 
     def errors(self) -> list[Diagnostic]:

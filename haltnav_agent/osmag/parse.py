@@ -18,7 +18,7 @@ from haltnav_agent.osmag.model import Area, Node, OsmAGMap, Passage
 from haltnav_agent.osmag.passages import build_passages
 from haltnav_agent.osmag.projection import LocalProjection
 from haltnav_agent.osmag.resolve import AreaIndex, Probe
-from haltnav_agent.osmag.xmlload import DEFAULT_MAX_BYTES, RawNode, RawWay, load_xml
+from haltnav_agent.osmag.xmlload import DEFAULT_MAX_VALUE_CHARS, RawNode, RawWay, load_xml
 
 __all__ = ["load_map", "parse_osm"]
 
@@ -31,18 +31,23 @@ def load_map(
     path: str | Path,
     strict: bool = False,
     *,
-    max_bytes: int = DEFAULT_MAX_BYTES,
+    max_bytes: int | None = None,
+    max_elements: int | None = None,
     rules: ClassifyRules = DEFAULT_RULES,
 ) -> OsmAGMap:
     """Read an osmAG file from ``path`` (see :func:`parse_osm`); a ``str`` is always a path."""
-    return parse_osm(Path(path), strict=strict, max_bytes=max_bytes, rules=rules)
+    return parse_osm(
+        Path(path), strict=strict, max_bytes=max_bytes, max_elements=max_elements, rules=rules
+    )
 
 
 def parse_osm(
     source: str | Path | bytes,
     *,
     strict: bool = False,
-    max_bytes: int = DEFAULT_MAX_BYTES,
+    max_bytes: int | None = None,
+    max_elements: int | None = None,
+    max_value_chars: int = DEFAULT_MAX_VALUE_CHARS,
     rules: ClassifyRules = DEFAULT_RULES,
 ) -> OsmAGMap:
     """Parse an osmAG map.
@@ -50,21 +55,30 @@ def parse_osm(
     Args:
         source: A path, XML text (a ``str`` starting with ``<``), or bytes.
         strict: Raise at the first error-severity defect instead of reporting it.
-        max_bytes: Refuse inputs larger than this.
+        max_bytes: Refuse inputs larger than this (default ``$HALTNAV_MAX_MAP_BYTES`` or 64 MiB).
+        max_elements: Refuse documents with more XML elements, every start tag counted
+            (default ``$HALTNAV_MAX_MAP_ELEMENTS`` or 1,000,000); see :mod:`.xmlload`.
+        max_value_chars: Refuse attribute values longer than this.
         rules: Name patterns for typing areas and recognising placeholder references.
 
     Returns:
         The map, with :attr:`OsmAGMap.diagnostics` listing every defect found.
 
     Raises:
-        MapError: The input is unreadable, too large, not XML, declares a DTD or entities (XXE),
-            or (strict mode) has a defect that makes an element unusable.
+        MapError: The input is unreadable, over a size limit, not XML, declares a DTD or
+            entities (XXE), or (strict mode) has a defect that makes an element unusable.
     """
     path = None if isinstance(source, bytes) else str(source)
     if isinstance(source, str) and source.lstrip().startswith("<"):
         path = None
     report = Reporter(strict=strict, path=path)
-    doc = load_xml(source, max_bytes=max_bytes, report=report)
+    doc = load_xml(
+        source,
+        max_bytes=max_bytes,
+        max_elements=max_elements,
+        max_value_chars=max_value_chars,
+        report=report,
+    )
     origin, nodes = _build_nodes(doc.nodes, report)
     extra: list[ExtraWay] = []
     area_ways: list[RawWay] = []

@@ -1,7 +1,16 @@
-"""Checking a map file and summarising its diagnostics (library side of ``haltnav validate``)."""
+"""Checking a map file and summarising its diagnostics (library side of ``haltnav validate``).
+
+Besides the parser's diagnostics, validation looks for implausible geometry, which parses fine but
+makes planning grids explode (one vertex moved a kilometre asks the planner for gigabytes):
+``implausible_extent`` errors for an area far larger than the other areas of its level, and for
+a level whose bounding box is beyond :attr:`GeometryLimits.max_level_extent_m`. The reading limits
+(file size, element budget) are those of :mod:`haltnav_agent.osmag.xmlload`.
+"""
 
 from __future__ import annotations
 
+import math
+import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -9,10 +18,108 @@ from typing import Any, Literal
 
 from haltnav_agent.errors import MapError
 from haltnav_agent.osmag.diagnostics import count_by_kind
-from haltnav_agent.osmag.model import Diagnostic, OsmAGMap
+from haltnav_agent.osmag.model import Area, Diagnostic, OsmAGMap
 from haltnav_agent.osmag.parse import parse_osm
 
-__all__ = ["EXIT_CODES", "ValidationReport", "format_report", "validate_map"]
+__all__ = [
+    "EXIT_CODES",
+    "GeometryLimits",
+    "ValidationReport",
+    "format_report",
+    "geometry_diagnostics",
+    "validate_map",
+]
+
+
+@dataclass(frozen=True)
+class GeometryLimits:
+    """What counts as implausible geometry.
+
+    Attributes:
+        max_level_extent_m: A level whose bounding box is longer than this on either side is
+            flagged (the largest real level, fixid's level 1, is 161 m x 218 m).
+        max_sibling_ratio: An area whose extent (longer bounding-box side) is more than this
+            many times the median extent of the other areas of its kind on its level is flagged
+            (rooms and corridors are compared with each other, structures with structures; the
+            real maps reach 16).
+        min_extent_m: Areas smaller than this are never flagged as outliers.
+        min_siblings: Levels with fewer areas of a kind are not compared.
+    """
+
+    max_level_extent_m: float = 1000.0
+    max_sibling_ratio: float = 40.0
+    min_extent_m: float = 50.0
+    min_siblings: int = 3
+
+
+def _extent(a: Area) -> float:
+    x0, y0, x1, y1 = a.bounds
+    return max(x1 - x0, y1 - y0)
+
+
+def _far_vertex(a: Area) -> str:
+    """Id of the vertex farthest from the polygon's median vertex (the likely misplaced one)."""
+    mx = statistics.median(p[0] for p in a.polygon)
+    my = statistics.median(p[1] for p in a.polygon)
+    k = max(range(len(a.polygon)), key=lambda i: math.dist(a.polygon[i], (mx, my)))
+    return a.node_ids[k] if k < len(a.node_ids) else "?"
+
+
+def geometry_diagnostics(m: OsmAGMap, limits: GeometryLimits | None = None) -> list[Diagnostic]:
+    """``implausible_extent`` errors for outlying areas and oversized levels."""
+    limits = limits or GeometryLimits()
+    out: list[Diagnostic] = []
+    by_level: dict[str | None, list[Area]] = {}
+    for a in m.areas.values():
+        by_level.setdefault(a.level, []).append(a)
+    for level, areas in by_level.items():
+        for structure in (False, True):
+            group = [a for a in areas if (a.area_type == "structure") == structure]
+            if len(group) < limits.min_siblings:
+                continue
+            extents = [_extent(a) for a in group]
+            # One median for the group: an outlier moves it by one rank at most.
+            median = statistics.median(extents)
+            for a, e in zip(group, extents, strict=True):
+                if e < limits.min_extent_m or e <= limits.max_sibling_ratio * max(median, 1e-9):
+                    continue
+                x0, y0, x1, y1 = a.bounds
+                kind = "structures" if structure else "rooms and corridors"
+                out.append(
+                    Diagnostic(
+                        "implausible_extent",
+                        a.id,
+                        f"{a.area_type} {a.label!r} spans {x1 - x0:.0f} m x {y1 - y0:.0f} m, "
+                        f"{e / max(median, 1e-9):.0f} times the median extent of the "
+                        f"{len(group)} {kind} on level {level} ({median:.1f} m); vertex {_far_vertex(a)} looks "
+                        "misplaced (planning it would need a huge grid)",
+                        severity="error",
+                        line=a.line,
+                        value=f"{e:.1f}",
+                    )
+                )
+        x0 = min(a.bounds[0] for a in areas)
+        y0 = min(a.bounds[1] for a in areas)
+        x1 = max(a.bounds[2] for a in areas)
+        y1 = max(a.bounds[3] for a in areas)
+        if max(x1 - x0, y1 - y0) > limits.max_level_extent_m:
+            cx = statistics.median((a.bounds[0] + a.bounds[2]) / 2 for a in areas)
+            cy = statistics.median((a.bounds[1] + a.bounds[3]) / 2 for a in areas)
+            far = max(areas, key=lambda a: max(math.dist(p, (cx, cy)) for p in a.polygon))
+            out.append(
+                Diagnostic(
+                    "implausible_extent",
+                    far.id,
+                    f"level {level} spans {x1 - x0:.0f} m x {y1 - y0:.0f} m, beyond the "
+                    f"{limits.max_level_extent_m:.0f} m limit; its farthest area is "
+                    f"{far.label!r} (raise the limit with --max-level-extent if this is real)",
+                    severity="error",
+                    line=far.line,
+                    value=f"{max(x1 - x0, y1 - y0):.1f}",
+                )
+            )
+    return out
+
 
 EXIT_CODES = {"ok": 0, "errors": 1, "unreadable": 2}
 
@@ -81,18 +188,32 @@ class ValidationReport:
         }
 
 
-def validate_map(source: str | Path | bytes, *, strict: bool = False) -> ValidationReport:
-    """Parse ``source`` tolerantly and judge it.
+def validate_map(
+    source: str | Path | bytes,
+    *,
+    strict: bool = False,
+    max_bytes: int | None = None,
+    max_elements: int | None = None,
+    limits: GeometryLimits | None = None,
+) -> ValidationReport:
+    """Parse ``source`` tolerantly and judge it, implausible geometry included.
 
     Strict mode does not stop at the first defect here: it lists them all and fails if any is an
-    error (the same verdict as ``parse_osm(strict=True)``, with the full list).
+    error (the verdict of ``parse_osm(strict=True)`` plus the geometry checks, with the full list).
+
+    Args:
+        source: A path, XML text or bytes.
+        strict: Fail on any error-severity diagnostic.
+        max_bytes: File size limit (see :mod:`haltnav_agent.osmag.xmlload`).
+        max_elements: XML element budget (see :mod:`haltnav_agent.osmag.xmlload`).
+        limits: Thresholds of the geometry checks.
     """
     name = "<bytes>" if isinstance(source, bytes) else str(source)
     try:
-        m = parse_osm(source)
+        m = parse_osm(source, max_bytes=max_bytes, max_elements=max_elements)
     except MapError as exc:
         return ValidationReport("unreadable", name, strict, message=exc.message)
-    diags = m.diagnostics
+    diags = (*m.diagnostics, *geometry_diagnostics(m, limits))
     errors = [d for d in diags if d.severity == "error"]
     if not m.areas:
         return ValidationReport("errors", name, strict, m, "the map has no usable area", diags)
