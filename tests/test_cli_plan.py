@@ -88,3 +88,14 @@ def test_errors_and_exit_codes(run, args: list[str], code: int, text: str) -> No
 def test_unknown_map(run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     res = run(str(tmp_path / "missing.osm"), "--from", "a", "--to", "b")
     assert res.exit_code == 2 and "neither a file nor a bundled map" in res.stderr
+
+
+def test_an_area_over_the_grid_budget_is_a_clear_error(run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from planning_support import move_one_vertex
+
+    moved = tmp_path / "moved.osm"
+    aid, _ = move_one_vertex(MERGE_2, moved)
+    res = run(str(moved), "--from", FROM, "--to", TO, "--no-cache")
+    assert res.exit_code == 2
+    assert f"element {aid}" in res.stderr and "over the budget" in res.stderr
+    assert "Traceback" not in res.output

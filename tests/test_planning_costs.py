@@ -1,14 +1,38 @@
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import os
+import subprocess
+import sys
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
+import cv2
+import numpy as np
 import pytest
 from planning_support import MapBuilder, strip_map
 
-from haltnav_agent.planning.costs import build_costs, cache_key, compute_area_costs
+from haltnav_agent.errors import PlanningError
+from haltnav_agent.osmag.parse import load_map
+from haltnav_agent.planning import costs as costs_module
+from haltnav_agent.planning.costs import (
+    COST_DECIMALS,
+    AreaCosts,
+    PairPath,
+    build_costs,
+    cache_key,
+    compute_area_costs,
+    simplify_polyline,
+)
+from haltnav_agent.planning.graph import PassageGraph
 from haltnav_agent.planning.grid import GridParams
+from haltnav_agent.planning.planner import Planner
+from haltnav_agent.resources import bundled_map
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def _cache_file(tmp: Path) -> Path:
@@ -48,7 +72,7 @@ def test_fallback_where_the_grid_has_no_path() -> None:
     ac, _ = compute_area_costs(m, "E", GridParams(door_disc_m=0.1, robot_radius=0.3))
     p = ac.get("l", "r")
     assert p is not None and p.fallback
-    assert p.cost_m == pytest.approx(math.dist((0, 0.35), (0.3, 2.65)))
+    assert p.cost_m == pytest.approx(math.dist((0, 0.35), (0.3, 2.65)), abs=5e-4)  # whole mm
 
 
 def test_vertical_pairs_use_the_level_gap() -> None:
@@ -62,7 +86,8 @@ def test_vertical_pairs_use_the_level_gap() -> None:
     ac, _ = compute_area_costs(m, "S1", GridParams())
     p = ac.get("d1", "d2")
     assert p is not None and p.fallback
-    assert p.cost_m == pytest.approx(math.hypot(0.1, 3.0))  # one storey of the default 3 m
+    # One storey of the default 3 m; costs are in whole millimetres.
+    assert p.cost_m == pytest.approx(math.hypot(0.1, 3.0), abs=5e-4)
 
 
 def test_far_passage_gets_no_pairs() -> None:
@@ -129,3 +154,223 @@ def test_no_cache_writes_nothing_and_env_sets_the_folder(
     monkeypatch.setenv("HALTNAV_CACHE", str(tmp_path / "env"))
     t = build_costs(m)
     assert t.cache_path is not None and Path(t.cache_path).parent == tmp_path / "env"
+
+
+# ---- a cache that cannot be trusted ----------------------------------------------------------
+
+
+def _poison(path: Path, change: Any, *, checksum: bool = True) -> None:
+    """Rewrite the cache at ``path`` after ``change(doc)``; re-sign it unless told not to.
+
+    Re-signing proves the value checks on their own: a matching checksum does not make a
+    nonsensical value acceptable.
+    """
+    doc = json.loads(path.read_text())
+    change(doc)
+    if checksum:
+        blob = json.dumps(doc["areas"], separators=(",", ":"))
+        doc["checksum"] = hashlib.sha256(blob.encode()).hexdigest()
+    path.write_text(json.dumps(doc))
+
+
+def _pair(doc: dict[str, Any], area: str = "C", k: int = 0) -> list[Any]:
+    pair: list[Any] = doc["areas"][area]["pairs"][k]
+    return pair
+
+
+def _set_cost(value: float) -> Any:
+    return lambda doc: _pair(doc).__setitem__(2, value)
+
+
+POISONS: dict[str, tuple[Any, bool, str]] = {
+    # name: (change, re-sign, reason the warning gives)
+    "negative_cost": (_set_cost(-5.0), True, "below the"),
+    "zero_cost": (_set_cost(0.0), True, "below the"),
+    "inflated_cost": (lambda doc: _pair(doc).__setitem__(2, _pair(doc)[2] * 10), False, "checksum"),
+    "nan_cost": (_set_cost(math.nan), False, "not finite"),
+    "infinite_cost": (_set_cost(math.inf), False, "not finite"),
+    "string_cost": (lambda doc: _pair(doc).__setitem__(2, "3.0"), True, "not a number"),
+    "bool_index": (lambda doc: _pair(doc).__setitem__(0, False), True, "not a passage index"),
+    "unknown_passage": (
+        lambda doc: doc["areas"]["C"]["passages"].__setitem__(0, "nope"),
+        True,
+        "are not the map's",
+    ),
+    "unknown_area": (lambda doc: doc["areas"].update(Z=doc["areas"]["C"]), True, "unknown ['Z']"),
+    "missing_pair": (lambda doc: doc["areas"]["C"]["pairs"].pop(), True, "missing or extra"),
+    "index_out_of_range": (lambda doc: _pair(doc).__setitem__(1, 99), True, "index below"),
+    "polyline_elsewhere": (
+        lambda doc: _pair(doc).__setitem__(4, [50.0, 50.0, 51.0, 51.0]),
+        True,
+        "does not run between",
+    ),
+    "wrong_shape": (lambda doc: doc["areas"].__setitem__("C", [1, 2]), True, "not a costs entry"),
+    "unhashable_unattached": (
+        lambda doc: doc["areas"]["C"].__setitem__("unattached", [[1]]),
+        True,
+        "unattached passages",
+    ),
+}
+
+
+def _detour(doc: dict[str, Any]) -> None:
+    # The right ends, but a 100 m excursion in the middle: longer than the cost says.
+    flat = _pair(doc)[4]
+    _pair(doc)[4] = [*flat[:2], 100.0, 100.0, *flat[-2:]]
+
+
+POISONS["polyline_longer_than_cost"] = (_detour, True, "longer than its cost")
+
+
+@pytest.mark.parametrize("name", list(POISONS))
+def test_poisoned_cache_is_rebuilt_with_a_warning_naming_the_file(
+    tmp_path: Path, name: str
+) -> None:
+    change, sign, reason = POISONS[name]
+    m = strip_map()
+    good = build_costs(m, cache_dir=tmp_path)
+    path = _cache_file(tmp_path)
+    _poison(path, change, checksum=sign)
+    with pytest.warns(RuntimeWarning) as caught:
+        again = build_costs(m, cache_dir=tmp_path)
+    text = str(caught[0].message)
+    assert str(path) in text and reason in text, text
+    assert again.status == "built"
+    assert {a: dict(ac.pairs) for a, ac in again.areas.items()} == {
+        a: dict(ac.pairs) for a, ac in good.areas.items()
+    }
+    assert build_costs(m, cache_dir=tmp_path).status == "cached"  # rewritten, and valid
+
+
+def test_deeply_nested_cache_is_rebuilt(tmp_path: Path) -> None:
+    m = strip_map()
+    build_costs(m, cache_dir=tmp_path)
+    path = _cache_file(tmp_path)
+    path.write_text('{"format": "haltnav-planner-costs", "x": ' + "[" * 100_000 + "]" * 100_000)
+    with pytest.warns(RuntimeWarning, match="nested 100001 deep"):
+        assert build_costs(m, cache_dir=tmp_path).status == "built"
+
+
+def test_nesting_is_measured_outside_strings_only(tmp_path: Path) -> None:
+    # Brackets inside ids do not count towards the nesting bound.
+    mb = MapBuilder().area("[[[[[[[[[[[[[[[[[[[[A", [(0, 0), (4, 0), (4, 4), (0, 4)])
+    mb.area('B"]]]]', [(4, 0), (8, 0), (8, 4), (4, 4)])
+    m = mb.door("{{{{{{{{{{{{{{{{{{{{d", "[[[[[[[[[[[[[[[[[[[[A", 'B"]]]]', (4, 1), (4, 2)).build()
+    m = mb.door("e", "[[[[[[[[[[[[[[[[[[[[A", 'B"]]]]', (4, 2.5), (4, 3.5)).build()
+    build_costs(m, cache_dir=tmp_path)
+    assert build_costs(m, cache_dir=tmp_path).status == "cached"
+
+
+def test_negative_costs_in_the_cache_do_not_hang_haltnav_plan(tmp_path: Path) -> None:
+    env = {**os.environ, "HALTNAV_CACHE": str(tmp_path), "PYTHONPATH": str(REPO)}
+    cmd = [
+        sys.executable, "-m", "haltnav_agent", "plan", "home_apartment",
+        "--from", "living_room", "--to", "master_bedroom", "--json",
+    ]  # fmt: skip
+    first = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300, check=False)
+    assert first.returncode == 0, first.stderr
+    path = _cache_file(tmp_path)
+
+    def negative(doc: dict[str, Any]) -> None:
+        # -5 m everywhere: negative cycles, on which the old search relaxed forever.
+        for entry in doc["areas"].values():
+            for pair in entry["pairs"]:
+                pair[2] = -5.0
+
+    _poison(path, negative)
+    try:
+        again = subprocess.run(
+            cmd, env=env, capture_output=True, text=True, timeout=120, check=False
+        )
+    except subprocess.TimeoutExpired:
+        pytest.fail("haltnav plan hung on a cache with negative costs")
+    assert again.returncode == 0, again.stderr
+    assert str(path) in again.stderr and "rebuilding" in again.stderr
+    assert json.loads(again.stdout) == json.loads(first.stdout)
+
+
+# ---- reproducible costs ----------------------------------------------------------------------
+
+
+def test_built_and_cached_costs_are_identical_whole_millimetres(tmp_path: Path) -> None:
+    m = load_map(bundled_map("home_apartment"))
+    cold = Planner(m, cache_dir=tmp_path)
+    warm = Planner(m, cache_dir=tmp_path)
+    assert (cold.costs.status, warm.costs.status) == ("built", "cached")
+    for aid, ac in cold.costs.areas.items():
+        assert dict(warm.costs.areas[aid].pairs) == dict(ac.pairs)
+        for p in ac.pairs.values():
+            assert p.cost_m * 1000 == pytest.approx(round(p.cost_m * 1000), abs=1e-6)
+    a = cold.route("living_room", "master_bedroom")
+    b = warm.route("living_room", "master_bedroom")
+    assert a.cost_m == b.cost_m and a.polyline == b.polyline
+    assert a.cost_m == round(a.cost_m, COST_DECIMALS)
+    assert all(leg.cost_m == round(leg.cost_m, COST_DECIMALS) for leg in a.legs)
+
+
+def test_a_cache_written_by_other_planner_code_is_not_used(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    m = strip_map()
+    first = build_costs(m, cache_dir=tmp_path)
+    assert build_costs(m, cache_dir=tmp_path).status == "cached"
+    # Another rasteriser or search (a different fingerprint) must not read this table.
+    monkeypatch.setattr(costs_module, "code_fingerprint", lambda: "other-code")
+    other = build_costs(m, cache_dir=tmp_path)
+    assert other.status == "built" and other.key != first.key
+
+
+def test_code_fingerprint_covers_the_sources_and_cv2() -> None:
+    fp = costs_module.code_fingerprint()
+    h = hashlib.sha256(f"cv2 {cv2.__version__};".encode())
+    here = Path(costs_module.__file__).parent
+    for name in ("costs.py", "grid.py", "astar.py"):
+        h.update((here / name).read_bytes())
+    assert fp == h.hexdigest()[:16]
+
+
+def test_max_cells_is_not_part_of_the_cache_key() -> None:
+    m = strip_map()
+    assert cache_key(m, GridParams(max_cells=10)) == cache_key(m, GridParams())
+
+
+def test_graph_refuses_costs_that_would_break_the_search() -> None:
+    m = strip_map()
+    table = build_costs(m, use_cache=False)
+    for bad in (-1.0, math.nan, math.inf):
+        ac = table.areas["C"]
+        k = next(iter(ac.pairs))
+        pairs = dict(ac.pairs)
+        pairs[k] = PairPath(bad, pairs[k].polyline)
+        areas = dict(table.areas)
+        areas["C"] = AreaCosts(ac.area_id, ac.passages, pairs, ac.unattached)
+        with pytest.raises(PlanningError, match="costs must be finite and >= 0"):
+            PassageGraph(m, replace(table, areas=areas))
+
+
+# ---- polyline simplification -----------------------------------------------------------------
+
+
+def test_simplify_keeps_ends_drops_collinear_and_stays_within_tolerance() -> None:
+    line = np.array([[0, 0], [1, 0], [2, 0], [3, 0.04], [4, 0], [4, 1], [4, 2], [4, 3]], float)
+    out = simplify_polyline(line, 0.05)
+    assert out.tolist() == [[0, 0], [4, 0], [4, 3]]
+    out = simplify_polyline(line, 0.01)
+    assert out.tolist() == [[0, 0], [2, 0], [3, 0.04], [4, 0], [4, 3]]
+    rng = np.random.default_rng(0)
+    walk = np.cumsum(rng.normal(size=(200, 2)), axis=0)
+    kept = simplify_polyline(walk, 0.5)
+    assert kept[0].tolist() == walk[0].tolist() and kept[-1].tolist() == walk[-1].tolist()
+    # Every dropped vertex is within the tolerance of the simplified line.
+    seg = [(kept[i], kept[i + 1]) for i in range(len(kept) - 1)]
+    for p in walk:
+        d = min(_point_segment(p, a, b) for a, b in seg)
+        assert d <= 0.5 + 1e-12
+    assert simplify_polyline(walk[:2], 1.0).tolist() == walk[:2].tolist()
+
+
+def _point_segment(p: Any, a: Any, b: Any) -> float:
+    d = b - a
+    n2 = float(d @ d)
+    t = 0.0 if n2 == 0 else min(1.0, max(0.0, float((p - a) @ d) / n2))
+    return float(np.hypot(*(p - (a + t * d))))

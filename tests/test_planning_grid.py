@@ -1,14 +1,18 @@
 from __future__ import annotations
 
 import math
+import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pytest
-from planning_support import MapBuilder, strip_map
+from planning_support import MERGE_2, MapBuilder, move_one_vertex, strip_map
 
-from haltnav_agent.errors import UserError
+from haltnav_agent.errors import MapError, UserError
+from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.planning.astar import octile_fields
 from haltnav_agent.planning.grid import GridParams, rasterise_area
+from haltnav_agent.planning.levelgrid import rasterise_level
 
 ROOM = [(0.0, 0.0), (4.0, 0.0), (4.0, 1.0), (4.0, 1.3), (4.0, 3.0), (0.0, 3.0)]
 
@@ -82,7 +86,69 @@ def test_resolution_and_radius_are_parameters() -> None:
         assert all(np.isfinite(fields[0][c]) for c in cells)  # every door reachable
 
 
-@pytest.mark.parametrize("kw", [{"resolution": 0.0}, {"robot_radius": -1.0}])
+@pytest.mark.parametrize(
+    "kw", [{"resolution": 0.0}, {"robot_radius": -1.0}, {"max_cells": 0}, {"max_cells": 1.5}]
+)
 def test_bad_parameters(kw: dict[str, float]) -> None:
     with pytest.raises(UserError):
         GridParams(**kw)
+
+
+def test_grid_is_the_same_for_coordinates_that_differ_below_a_tenth_of_a_millimetre() -> None:
+    # Projected coordinates carry ~1e-7 m of round-off (4.99999993 for a wall drawn at 5.0): the
+    # grid must not depend on which side of a cell edge that round-off falls.
+    def build(noise: float):  # type: ignore[no-untyped-def]
+        room = [(0.0, 0.0), (5.0, 0.0), (5.0, 1.0), (5.0, 2.0), (5.0, 3.0), (0.0, 3.0)]
+        side = [(5.0, 0.0), (8.0, 0.0), (8.0, 3.0), (5.0, 3.0), (5.0, 2.0), (5.0, 1.0)]
+        mb = MapBuilder()
+        mb.area("R", [(x + noise, y - noise) for x, y in room])
+        mb.area("S", [(x + noise, y - noise) for x, y in side])
+        m = mb.door("d", "R", "S", (5.0 + noise, 1.0 - noise), (5.0 + noise, 2.0 - noise)).build()
+        return rasterise_area(m.areas["R"], m.passages_of("R"))
+
+    clean = build(0.0)
+    for noise in (-7e-8, 2e-7, -4e-7):
+        g = build(noise)
+        assert g.origin == clean.origin and g.doors == clean.doors
+        assert np.array_equal(g.free, clean.free) and np.array_equal(g.inside, clean.inside)
+
+
+def test_a_grid_over_the_cell_budget_is_refused_before_allocating(tmp_path: Path) -> None:
+    moved = tmp_path / "moved.osm"
+    aid, _ = move_one_vertex(MERGE_2, moved)
+    m = load_map(moved)
+    tracemalloc.start()
+    try:
+        with pytest.raises(MapError) as info:
+            rasterise_area(m.areas[aid], m.passages_of(aid))
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 5_000_000  # numpy's allocations are traced; the grid would be ~50 MB each
+    err = info.value
+    assert err.element_id == aid and err.line == m.areas[aid].line
+    assert m.areas[aid].label in err.message and "over the budget of 4,000,000" in err.message
+    assert "HALTNAV_MAX_GRID_CELLS" in err.message
+
+
+def test_cell_budget_is_configurable(monkeypatch: pytest.MonkeyPatch) -> None:
+    m = strip_map()
+    g = rasterise_area(m.areas["C"], m.passages_of("C"))
+    budget = g.free.size
+    assert rasterise_area(m.areas["C"], m.passages_of("C"), GridParams(max_cells=budget))
+    with pytest.raises(MapError, match=f"over the budget of {budget - 1:,}"):
+        rasterise_area(m.areas["C"], m.passages_of("C"), GridParams(max_cells=budget - 1))
+    monkeypatch.setenv("HALTNAV_MAX_GRID_CELLS", str(budget - 1))
+    with pytest.raises(MapError, match="over the budget"):
+        rasterise_area(m.areas["C"], m.passages_of("C"))
+    monkeypatch.setenv("HALTNAV_MAX_GRID_CELLS", "lots")
+    with pytest.raises(UserError, match="HALTNAV_MAX_GRID_CELLS"):
+        GridParams()
+
+
+def test_level_grid_has_a_budget_too() -> None:
+    m = strip_map()
+    lg = rasterise_level(m, "1")
+    assert rasterise_level(m, "1", max_cells=lg.free.size).free.shape == lg.free.shape
+    with pytest.raises(MapError, match="level 1 spans"):
+        rasterise_level(m, "1", max_cells=lg.free.size - 1)

@@ -175,3 +175,48 @@ def test_closed_in_file_starts_closed(tmp_path: Path) -> None:
     assert pl.route("C", "A").passages == ("ac",)
     pl.reset_belief()
     assert set(pl.belief.closed) == {"ac", "ad"}
+
+
+def _shifted(m: OsmAGMap, d: float) -> OsmAGMap:
+    """``m`` with every coordinate moved by ``d`` metres in x and y (projection round-off)."""
+    from dataclasses import replace
+
+    areas = {
+        aid: replace(a, polygon=tuple((x + d, y + d) for x, y in a.polygon))
+        for aid, a in m.areas.items()
+    }
+    passages = {
+        pid: replace(p, segment=tuple((x + d, y + d) for x, y in p.segment))  # type: ignore[arg-type]
+        for pid, p in m.passages.items()
+    }
+    return replace(m, areas=areas, passages=passages)
+
+
+@pytest.mark.parametrize("d", [-3e-7, 2e-7, 4e-7])
+def test_routes_do_not_depend_on_sub_millimetre_coordinate_noise(d: float) -> None:
+    # The bundled maps are drawn on a 0.1 m raster, so their walls and doors lie on cell edges,
+    # where float round-off decides the side. The cassette episode's first route, for one.
+    from haltnav_agent.resources import bundled_map
+
+    m = load_map(bundled_map("home_apartment"))
+    noisy = _shifted(m, d)
+    assert noisy.content_hash == m.content_hash  # the cost cache would not tell them apart
+    a = Planner(m, use_cache=False).route("living_room", "master_bedroom")
+    b = Planner(noisy, use_cache=False).route("living_room", "master_bedroom")
+    assert (a.cost_m, a.passages, a.polyline) == (b.cost_m, b.passages, b.polyline)
+    assert [leg.cost_m for leg in a.legs] == [leg.cost_m for leg in b.legs]
+
+
+def test_planner_refuses_an_area_over_the_grid_budget(tmp_path: Path) -> None:
+    from planning_support import move_one_vertex
+
+    from haltnav_agent.errors import MapError
+
+    moved = tmp_path / "moved.osm"
+    aid, _ = move_one_vertex(MERGE_2, moved)
+    with pytest.raises(MapError) as info:
+        Planner(load_map(moved), use_cache=False)
+    assert info.value.element_id == aid
+    # A raised budget is honoured (checked on a small map so the test stays small).
+    with pytest.raises(MapError, match="over the budget of 1,000"):
+        Planner(strip_map(), use_cache=False, max_grid_cells=1000)

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 from haltnav_agent.osmag.model import Point
-from haltnav_agent.planning.costs import PairPath, passage_level_in
+from haltnav_agent.planning.costs import PairPath, passage_level_in, quantise_cost
 from haltnav_agent.planning.place import Place
 from haltnav_agent.planning.route import Leg, Route, RoutePoint
 from haltnav_agent.planning.search import End, SearchResult
@@ -92,7 +92,7 @@ def assemble_route(
         goal=gp,
         areas=tuple(leg.area for leg in legs),
         passages=tuple(leg.exit_passage for leg in legs if leg.exit_passage is not None),
-        cost_m=sum(leg.cost_m for leg in legs),
+        cost_m=quantise_cost(sum(leg.cost_m for leg in legs)),
         polyline=tuple(poly),
         legs=tuple(legs),
         fallback_edges=sum(leg.fallback for leg in legs),

@@ -2,7 +2,9 @@
 
 Grids are rasterised once per area and kept in memory; each attached point gets one distance
 field (from the point to the whole area), which gives its cost to every passage of the area and
-to any other point in the same area. Recent attachments are kept in a small LRU cache.
+to any other point in the same area. Recent attachments are kept in a small LRU cache. Points are
+snapped to 0.1 mm and costs quantised to 1 mm, as everywhere in the planner (see ``grid.py`` and
+``costs.py``): a start drawn on a cell corner lands in the same cell on every install.
 """
 
 from __future__ import annotations
@@ -22,8 +24,9 @@ from haltnav_agent.planning.costs import (
     cells_to_polyline,
     level_gap_m,
     passage_level_in,
+    quantise_cost,
 )
-from haltnav_agent.planning.grid import AreaGrid, GridParams, rasterise_area
+from haltnav_agent.planning.grid import AreaGrid, GridParams, rasterise_area, snap_point
 
 __all__ = ["Attacher", "Attachment"]
 
@@ -53,16 +56,22 @@ class Attachment:
     def path_to(self, other: Point) -> PairPath:
         """The path from this point to another point of the same area."""
         g = self.grid
+        other = snap_point(other)
         target = g.nearest_free(*other)
+        straight = PairPath(
+            quantise_cost(math.dist(self.point, other)), (self.point, other), fallback=True
+        )
         if self.cell is None or target is None or self.field is None:
-            return PairPath(math.dist(self.point, other), (self.point, other), fallback=True)
+            return straight
         d = float(self.field[target])
         if not math.isfinite(d):
-            return PairPath(math.dist(self.point, other), (self.point, other), fallback=True)
+            return straight
         cells = descend(self.field, g.free, target)
         cells.reverse()
         snap = math.dist(self.point, g.centre(self.cell)) + math.dist(other, g.centre(target))
-        return PairPath(d * g.resolution + snap, cells_to_polyline(g, cells, self.point, other))
+        return PairPath(
+            quantise_cost(d * g.resolution + snap), cells_to_polyline(g, cells, self.point, other)
+        )
 
 
 class Attacher:
@@ -90,20 +99,21 @@ class Attacher:
         pt = self._rep.get(area_id)
         if pt is None:
             area = self.map.area(area_id)
-            cx, cy = area.centroid
+            cx, cy = snap_point(area.centroid)
             g = self.grid(area_id)
             cell = g.cell_of(cx, cy)
             if area.contains(cx, cy) and g.in_grid(cell) and g.free[cell]:
                 pt = (cx, cy)
             else:
                 near = g.nearest_free(cx, cy)
-                pt = g.centre(near) if near is not None else (cx, cy)
+                pt = snap_point(g.centre(near)) if near is not None else (cx, cy)
             self._rep[area_id] = pt
         return pt
 
     def attach(self, area_id: str, point: Point, level: str | None) -> Attachment:
         """Costs from ``point`` (in ``area_id``) to each of the area's passages."""
-        key = (area_id, round(point[0], 4), round(point[1], 4))
+        point = snap_point(point)
+        key = (area_id, point[0], point[1])
         hit = self._cache.get(key)
         if hit is not None:
             self._cache.move_to_end(key)
@@ -129,12 +139,15 @@ class Attacher:
                 cells.reverse()
                 snap = math.dist(point, g.centre(cell)) + math.dist(door.point, g.centre(door.cell))
                 links[pid] = PairPath(
-                    d * g.resolution + snap, cells_to_polyline(g, cells, point, door.point)
+                    quantise_cost(d * g.resolution + snap),
+                    cells_to_polyline(g, cells, point, door.point),
                 )
             else:
                 dz = level_gap_m(self.map, level, plevel, area)
                 dxy = math.dist(point, door.point)
-                links[pid] = PairPath(math.hypot(dxy, dz), (point, door.point), fallback=True)
+                links[pid] = PairPath(
+                    quantise_cost(math.hypot(dxy, dz)), (point, door.point), fallback=True
+                )
         att = Attachment(area_id, point, level, links, g, cell, fieldv)
         self._cache[key] = att
         while len(self._cache) > self.max_cached:

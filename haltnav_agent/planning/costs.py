@@ -4,17 +4,35 @@ For each leaf area, one distance field per passage gives the grid cost to every 
 the area (parallel doors joining the same two areas included, unlike upstream). Where the grid has
 no path (a tiny elevator, a passage far off its polygon) or the two passages lie on different
 levels, the cost is the straight-line distance in metres (3-D for level changes) and the pair is
-flagged ``fallback``. The table is cached as JSON, keyed by the map's content hash and the
-parameters; a corrupt or stale cache file is ignored with a warning and rebuilt.
+flagged ``fallback``.
+
+Reproducibility: costs are quantised to whole millimetres (:data:`COST_DECIMALS`) when they are
+computed, so a freshly built table and one read back from the cache are identical, and float noise
+below half a millimetre never changes a reported figure. Polylines are simplified by this module's
+own Douglas-Peucker (plain numpy, no GEOS), so they do not depend on shapely's version either.
+
+The cache: one JSON file per key, under ``$HALTNAV_CACHE`` (default ``~/.cache/haltnav``). The key
+covers the map's content hash, the parameters, :data:`COSTS_VERSION` and a fingerprint of the code
+that computes costs (the source of this module, ``grid.py`` and ``astar.py``, and cv2's version),
+so a cache written by another version of the planner is never read: that is how the prompt
+cassette came to hold a route cost of 10.87 m where a fresh install computes 10.82 m (issue 11).
+Nothing read from the file is trusted: the payload's SHA-256 must match, the areas and passage
+ids must be exactly the map's, every pair of attached passages must be there once, every cost must
+be finite and at least the straight-line distance between the two passages (the search's heuristic
+relies on it), every polyline must run from one passage to the other and be no longer than its
+cost, and JSON nesting is bounded. A file that fails any check is ignored with a warning naming it
+and the reason, and rebuilt.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import math
 import os
+import re
 import tempfile
 import time
 import warnings
@@ -23,30 +41,61 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+import cv2
 import numpy as np
-import shapely
+import numpy.typing as npt
 
 from haltnav_agent.osmag.model import Area, OsmAGMap, Passage, Point
 from haltnav_agent.planning.astar import descend, octile_fields
-from haltnav_agent.planning.grid import AreaGrid, GridParams, rasterise_area
+from haltnav_agent.planning.grid import AreaGrid, GridParams, rasterise_area, snap_point
 
 __all__ = [
     "COSTS_VERSION",
+    "COST_DECIMALS",
     "AreaCosts",
     "CostTable",
     "PairPath",
     "build_costs",
     "cache_key",
     "cells_to_polyline",
+    "code_fingerprint",
     "compute_area_costs",
     "default_cache_dir",
     "level_gap_m",
     "passage_level_in",
+    "quantise_cost",
+    "simplify_polyline",
 ]
 
-COSTS_VERSION = 2
+COSTS_VERSION = 3
+COST_DECIMALS = 3
 DEFAULT_STOREY_M = 3.0
 _FORMAT = "haltnav-planner-costs"
+# Slack for checks against geometry: costs are rounded to 1 mm and use midpoints snapped to 0.1 mm.
+_EPS_M = 2e-3
+_MAX_JSON_DEPTH = 16
+# Field arrays (sources x cells float64) are computed in chunks no bigger than this many values.
+_FIELD_BUDGET = 1 << 25
+_CODE_FILES = ("costs.py", "grid.py", "astar.py")
+
+
+def quantise_cost(metres: float) -> float:
+    """``metres`` rounded to whole millimetres, the resolution every planner cost is given at."""
+    return round(metres, COST_DECIMALS)
+
+
+@functools.cache
+def code_fingerprint() -> str:
+    """Hash of the code that computes costs: these modules' source and cv2's version."""
+    h = hashlib.sha256(f"cv2 {cv2.__version__};".encode())
+    here = Path(__file__).resolve().parent
+    for name in _CODE_FILES:
+        try:
+            h.update((here / name).read_bytes())
+        except OSError:
+            # Without readable sources (a frozen app) the version constant has to do.
+            h.update(f"{name} unreadable, version {COSTS_VERSION}".encode())
+    return h.hexdigest()[:16]
 
 
 @dataclass(frozen=True)
@@ -135,10 +184,21 @@ def default_cache_dir() -> Path:
     return Path(env).expanduser() if env else Path.home() / ".cache" / "haltnav"
 
 
+def _key_params(params: GridParams) -> dict[str, Any]:
+    out = asdict(params)
+    del out["max_cells"]  # a refusal threshold, not an input of any cost
+    return out
+
+
 def cache_key(m: OsmAGMap, params: GridParams) -> str:
-    """Key of a map's cost table: its content hash, the parameters and the format version."""
+    """Key of a map's cost table: content hash, parameters, version and code fingerprint."""
     blob = json.dumps(
-        {"map": m.content_hash, "params": asdict(params), "version": COSTS_VERSION},
+        {
+            "map": m.content_hash,
+            "params": _key_params(params),
+            "version": COSTS_VERSION,
+            "code": code_fingerprint(),
+        },
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:24]
@@ -158,10 +218,48 @@ def level_gap_m(m: OsmAGMap, a: str | None, b: str | None, area: Area | None = N
     return abs(levels.index(a) - levels.index(b)) * storey
 
 
+def simplify_polyline(xy: npt.NDArray[np.float64], tolerance: float) -> npt.NDArray[np.float64]:
+    """Douglas-Peucker: the vertices of ``xy`` (``(n, 2)``) needed to stay within ``tolerance``.
+
+    Ends are kept; a section is split at its farthest vertex (the first of equals) while that is
+    farther than ``tolerance`` from the chord. Squared distances from IEEE basic operations only,
+    so the result is the same on every numpy and platform.
+    """
+    n = len(xy)
+    if n <= 2:
+        return xy.copy()
+    keep = np.zeros(n, dtype=bool)
+    keep[0] = keep[-1] = True
+    tol2 = tolerance * tolerance
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        a, b = xy[i], xy[j]
+        d = b - a
+        pts = xy[i + 1 : j] - a
+        n2 = d[0] * d[0] + d[1] * d[1]
+        if n2 > 0:
+            t = np.clip((pts[:, 0] * d[0] + pts[:, 1] * d[1]) / n2, 0.0, 1.0)
+        else:
+            t = np.zeros(len(pts))
+        ex = pts[:, 0] - t * d[0]
+        ey = pts[:, 1] - t * d[1]
+        dist2 = ex * ex + ey * ey
+        k = int(np.argmax(dist2))
+        if dist2[k] > tol2:
+            mid = i + 1 + k
+            keep[mid] = True
+            stack.append((mid, j))
+            stack.append((i, mid))
+    return xy[keep]
+
+
 def cells_to_polyline(
     grid: AreaGrid, cells: list[tuple[int, int]], start: Point, end: Point
 ) -> tuple[Point, ...]:
-    """Metric polyline ``start -> cell centres -> end``, simplified to within one cell."""
+    """Metric polyline ``start -> cell centres -> end``, simplified to within half a cell."""
     pts: list[Point] = [start, end]
     if cells:
         arr = np.asarray(cells, dtype=np.float64)
@@ -170,8 +268,8 @@ def cells_to_polyline(
         xy[0], xy[-1] = start, end
         xy[1:-1, 0] = ox + (arr[:, 1] + 0.5) * grid.resolution
         xy[1:-1, 1] = oy + (arr[:, 0] + 0.5) * grid.resolution
-        line = shapely.simplify(shapely.linestrings(xy), grid.resolution * 0.5)
-        pts = [(float(x), float(y)) for x, y in shapely.get_coordinates(line).tolist()]
+        line = simplify_polyline(xy, grid.resolution * 0.5)
+        pts = [(float(x), float(y)) for x, y in line.tolist()]
     out: list[Point] = []
     for x, y in pts:
         p = (round(float(x), 4), round(float(y), 4))
@@ -184,7 +282,8 @@ def cells_to_polyline(
 
 def _straight(a: Point, b: Point, dz: float = 0.0) -> PairPath:
     d = math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + dz * dz)
-    return PairPath(d, (a, b), fallback=True)
+    ends = (round(a[0], 4), round(a[1], 4)), (round(b[0], 4), round(b[1], 4))
+    return PairPath(quantise_cost(d), ends, fallback=True)
 
 
 def passage_level_in(m: OsmAGMap, p: Passage, area: Area) -> str | None:
@@ -223,45 +322,49 @@ def compute_area_costs(
     area = m.area(area_id)
     ps = [p for p in m.passages_of(area_id) if p.areas[0] != p.areas[1]]
     grid = grid or rasterise_area(area, ps, params)
+    # The snapped midpoints the grid was built from (see grid.py), not the raw ones.
+    mids = [grid.doors[p.id].point for p in ps]
     anchored = [i for i, p in enumerate(ps) if grid.doors[p.id].cell is not None]
     # The last anchored passage needs no field of its own: symmetry covers its pairs.
     src_idx = anchored[:-1]
-    cells = [grid.doors[ps[i].id].cell for i in src_idx]
-    fields = octile_fields(grid.free, [c for c in cells if c is not None]) if src_idx else None
+    chunk = max(1, _FIELD_BUDGET // max(grid.free.size, 1))
     res = grid.resolution
     pairs: dict[tuple[int, int], PairPath] = {}
-    for k, i in enumerate(src_idx):
-        assert fields is not None
-        pi = ps[i]
-        ci = grid.doors[pi.id].cell
-        assert ci is not None
-        for j in anchored:
-            if j <= i:
-                continue
-            pj = ps[j]
-            li, lj = passage_level_in(m, pi, area), passage_level_in(m, pj, area)
-            if li != lj:
-                continue
-            cj = grid.doors[pj.id].cell
-            assert cj is not None
-            dist = float(fields[k][cj])
-            if not math.isfinite(dist):
-                continue
-            cells_ji = descend(fields[k], grid.free, cj)
-            cells_ji.reverse()
-            snap = math.dist(pi.midpoint, grid.centre(ci)) + math.dist(pj.midpoint, grid.centre(cj))
-            pairs[(i, j)] = PairPath(
-                dist * res + snap, cells_to_polyline(grid, cells_ji, pi.midpoint, pj.midpoint)
-            )
+    for start in range(0, len(src_idx), chunk):
+        part = src_idx[start : start + chunk]
+        sources = [grid.doors[ps[i].id].cell for i in part]
+        fields = octile_fields(grid.free, [c for c in sources if c is not None])
+        for k, i in enumerate(part):
+            pi = ps[i]
+            ci = grid.doors[pi.id].cell
+            assert ci is not None
+            for j in anchored:
+                if j <= i:
+                    continue
+                pj = ps[j]
+                li, lj = passage_level_in(m, pi, area), passage_level_in(m, pj, area)
+                if li != lj:
+                    continue
+                cj = grid.doors[pj.id].cell
+                assert cj is not None
+                dist = float(fields[k][cj])
+                if not math.isfinite(dist):
+                    continue
+                cells_ji = descend(fields[k], grid.free, cj)
+                cells_ji.reverse()
+                snap = math.dist(mids[i], grid.centre(ci)) + math.dist(mids[j], grid.centre(cj))
+                pairs[(i, j)] = PairPath(
+                    quantise_cost(dist * res + snap),
+                    cells_to_polyline(grid, cells_ji, mids[i], mids[j]),
+                )
+        del fields
     # A passage too far from the polygon to attach gets no pairs here: a straight line from it
     # would cross walls (real files have door segments drawn metres away from one of their rooms).
     for i in anchored:
         for j in anchored:
             if j > i and (i, j) not in pairs:
                 li, lj = passage_level_in(m, ps[i], area), passage_level_in(m, ps[j], area)
-                pairs[(i, j)] = _straight(
-                    ps[i].midpoint, ps[j].midpoint, level_gap_m(m, li, lj, area)
-                )
+                pairs[(i, j)] = _straight(mids[i], mids[j], level_gap_m(m, li, lj, area))
     unattached = tuple(p.id for i, p in enumerate(ps) if i not in set(anchored))
     return AreaCosts(area_id, tuple(p.id for p in ps), pairs, unattached), grid
 
@@ -269,46 +372,160 @@ def compute_area_costs(
 # ---- cache ----------------------------------------------------------------------------------
 
 
-def _to_json(
-    table_areas: Mapping[str, AreaCosts], key: str, m: OsmAGMap, params: GridParams
-) -> dict[str, Any]:
+def _areas_json(table_areas: Mapping[str, AreaCosts]) -> dict[str, Any]:
     areas: dict[str, Any] = {}
     for aid, ac in table_areas.items():
         areas[aid] = {
             "passages": list(ac.passages),
             "unattached": list(ac.unattached),
             "pairs": [
-                [i, j, round(pp.cost_m, 6), int(pp.fallback), [c for pt in pp.polyline for c in pt]]
+                [i, j, pp.cost_m, int(pp.fallback), [c for pt in pp.polyline for c in pt]]
                 for (i, j), pp in sorted(ac.pairs.items())
             ],
         }
+    return areas
+
+
+def _checksum(areas: Any) -> str:
+    blob = json.dumps(areas, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def _to_json(
+    table_areas: Mapping[str, AreaCosts], key: str, m: OsmAGMap, params: GridParams
+) -> dict[str, Any]:
+    areas = _areas_json(table_areas)
     return {
         "format": _FORMAT,
         "version": COSTS_VERSION,
         "key": key,
         "map_hash": m.content_hash,
-        "params": asdict(params),
+        "params": _key_params(params),
+        "checksum": _checksum(areas),
         "areas": areas,
     }
 
 
-def _from_json(doc: Any, key: str) -> dict[str, AreaCosts]:
+class _Invalid(ValueError):
+    """A cache file that must not be used; the message says why."""
+
+
+_STRINGS = re.compile(rb'"(?:[^"\\]|\\.)*"')
+
+
+def _json_depth(data: bytes) -> int:
+    """Deepest ``[``/``{`` nesting of a JSON text, strings ignored (checked before parsing)."""
+    body = np.frombuffer(_STRINGS.sub(b'""', data), dtype=np.uint8)
+    step = np.zeros(len(body), dtype=np.int64)
+    step[(body == ord("[")) | (body == ord("{"))] = 1
+    step[(body == ord("]")) | (body == ord("}"))] = -1
+    return int(np.cumsum(step).max(initial=0))
+
+
+def _number(v: Any, what: str) -> float:
+    # bool is an int to Python, but never a cost or a coordinate.
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise _Invalid(f"{what} is not a number")
+    f = float(v)
+    if not math.isfinite(f):
+        raise _Invalid(f"{what} is not finite")
+    return f
+
+
+def _index(v: Any, n: int, what: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < n:
+        raise _Invalid(f"{what} is not a passage index below {n}")
+    return v
+
+
+def _area_from_json(aid: str, entry: Any, expected: list[Passage]) -> AreaCosts:
+    if not isinstance(entry, dict) or set(entry) != {"passages", "unattached", "pairs"}:
+        raise _Invalid(f"area {aid}: not a costs entry")
+    ids = [p.id for p in expected]
+    if entry["passages"] != ids:
+        raise _Invalid(f"area {aid}: passages {entry['passages']!r} are not the map's {ids!r}")
+    passages = tuple(ids)
+    un = entry["unattached"]
+    if (
+        not isinstance(un, list)
+        or not all(isinstance(p, str) for p in un)
+        or not set(un) <= set(ids)
+        or len(set(un)) != len(un)
+    ):
+        raise _Invalid(f"area {aid}: unattached passages are not passages of the area")
+    unattached = tuple(str(p) for p in un)
+    raw_pairs = entry["pairs"]
+    if not isinstance(raw_pairs, list):
+        raise _Invalid(f"area {aid}: pairs is not a list")
+    n = len(passages)
+    mids = [snap_point(p.midpoint) for p in expected]
+    pairs: dict[tuple[int, int], PairPath] = {}
+    for item in raw_pairs:
+        if not isinstance(item, list) or len(item) != 5:
+            raise _Invalid(f"area {aid}: a pair is not [i, j, cost, fallback, polyline]")
+        i = _index(item[0], n, f"area {aid}: pair index")
+        j = _index(item[1], n, f"area {aid}: pair index")
+        where = f"area {aid}, pair {ids[i]}-{ids[j]}"
+        if i >= j or (i, j) in pairs:
+            raise _Invalid(f"{where}: indices out of order or repeated")
+        cost = _number(item[2], f"{where}: cost")
+        straight = math.dist(mids[i], mids[j])
+        if cost < straight - _EPS_M:
+            raise _Invalid(
+                f"{where}: cost {cost} m is below the {straight:.3f} m straight line between them"
+            )
+        if item[3] not in (0, 1) or isinstance(item[3], float):
+            raise _Invalid(f"{where}: fallback flag is not 0 or 1")
+        flat = item[4]
+        if not isinstance(flat, list) or len(flat) < 4 or len(flat) % 2:
+            raise _Invalid(f"{where}: polyline is not a list of x, y pairs")
+        xy = [_number(c, f"{where}: polyline coordinate") for c in flat]
+        pts = tuple((xy[k], xy[k + 1]) for k in range(0, len(xy), 2))
+        if math.dist(pts[0], mids[i]) > _EPS_M or math.dist(pts[-1], mids[j]) > _EPS_M:
+            raise _Invalid(f"{where}: polyline does not run between the two passages")
+        length = sum(math.dist(p, q) for p, q in zip(pts, pts[1:], strict=False))
+        # The polyline keeps a subset of the path's vertices (rounded to 0.1 mm), so it is never
+        # longer than the path.
+        if length > cost + _EPS_M + 2e-4 * len(pts):
+            raise _Invalid(f"{where}: polyline of {length:.3f} m is longer than its cost {cost} m")
+        pairs[(i, j)] = PairPath(cost, pts, bool(item[3]))
+    attached = [k for k, p in enumerate(passages) if p not in set(unattached)]
+    want = {(a, b) for a in attached for b in attached if a < b}
+    if set(pairs) != want:
+        raise _Invalid(f"area {aid}: {len(want ^ set(pairs))} passage pair(s) missing or extra")
+    return AreaCosts(aid, passages, pairs, unattached)
+
+
+def _from_json(data: bytes, key: str, m: OsmAGMap) -> dict[str, AreaCosts]:
+    depth = _json_depth(data)
+    if depth > _MAX_JSON_DEPTH:
+        raise _Invalid(f"JSON nested {depth} deep (a cost cache is {_MAX_JSON_DEPTH} at most)")
+    try:
+        doc = json.loads(data)
+    except (ValueError, RecursionError) as exc:
+        raise _Invalid(f"not JSON: {exc}") from None
     if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
-        raise ValueError("not a haltnav cost cache")
+        raise _Invalid("not a haltnav cost cache")
     if doc.get("version") != COSTS_VERSION or doc.get("key") != key:
-        raise ValueError("cache was written for another version, map or parameters")
-    out: dict[str, AreaCosts] = {}
-    for aid, entry in doc["areas"].items():
-        passages = tuple(str(p) for p in entry["passages"])
-        pairs: dict[tuple[int, int], PairPath] = {}
-        for i, j, cost, fb, flat in entry["pairs"]:
-            if not (0 <= i < j < len(passages)) or len(flat) < 4 or len(flat) % 2:
-                raise ValueError(f"bad pair entry in area {aid}")
-            pts = tuple((float(flat[k]), float(flat[k + 1])) for k in range(0, len(flat), 2))
-            pairs[(int(i), int(j))] = PairPath(float(cost), pts, bool(fb))
-        unattached = tuple(str(p) for p in entry.get("unattached", []))
-        out[str(aid)] = AreaCosts(str(aid), passages, pairs, unattached)
+        raise _Invalid("cache was written for another version, map or parameters")
+    areas = doc.get("areas")
+    if not isinstance(areas, dict):
+        raise _Invalid("no areas")
+    expected = {aid: _area_passages(m, aid) for aid in m.leaf_ids if m.passages_of(aid)}
+    if set(areas) != set(expected):
+        extra = sorted(set(areas) - set(expected))[:3]
+        missing = sorted(set(expected) - set(areas))[:3]
+        raise _Invalid(f"areas do not match the map (unknown {extra}, missing {missing})")
+    out = {aid: _area_from_json(aid, areas[aid], expected[aid]) for aid in expected}
+    # Last, so that the message names a bad value where there is one; what it adds is catching
+    # plausible but edited values (a cost raised tenfold).
+    if doc.get("checksum") != _checksum(areas):
+        raise _Invalid("checksum mismatch: the file was changed after it was written")
     return out
+
+
+def _area_passages(m: OsmAGMap, aid: str) -> list[Passage]:
+    return [p for p in m.passages_of(aid) if p.areas[0] != p.areas[1]]
 
 
 def _write_atomic(path: Path, doc: dict[str, Any]) -> None:
@@ -350,12 +567,12 @@ def build_costs(
     path = path / f"costs-{key}.json"
     if use_cache and path.is_file():
         try:
-            with path.open("r", encoding="utf-8") as fh:
-                areas = _from_json(json.load(fh), key)
+            areas = _from_json(path.read_bytes(), key, m)
             return CostTable("cached", key, params, areas, time.perf_counter() - t0, str(path))
-        except (OSError, ValueError, KeyError, TypeError, IndexError) as exc:
+        # _Invalid says what is wrong; the others are a last line for shapes no check foresaw.
+        except (OSError, ValueError, TypeError, KeyError, IndexError, RecursionError) as exc:
             warnings.warn(
-                f"ignoring unreadable planner cache {path} ({exc}); recomputing",
+                f"ignoring unreadable planner cache {path} ({exc}); rebuilding it",
                 RuntimeWarning,
                 stacklevel=2,
             )

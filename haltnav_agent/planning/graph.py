@@ -12,9 +12,10 @@ lists; a search reaches such an area only as its goal, through :attr:`PassageGra
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-from haltnav_agent.errors import UnknownPassage
+from haltnav_agent.errors import PlanningError, UnknownPassage
 from haltnav_agent.osmag.model import OsmAGMap, Point
 from haltnav_agent.planning.belief import PairKey, pair_key
 from haltnav_agent.planning.costs import CostTable, PairPath
@@ -43,6 +44,9 @@ class PassageGraph:
         cost_to: Per state, exit passage index to ``(cost_m, pair_id)`` (dead ends included).
         exit_state: ``(area_index, passage_index)`` to the state that leaves the area that way.
         area_passages: Per area index, the passage indices that have costs there.
+
+    Raises:
+        PlanningError: A pair cost is negative, NaN or infinite.
     """
 
     def __init__(self, m: OsmAGMap, costs: CostTable) -> None:
@@ -86,6 +90,12 @@ class PassageGraph:
             ac = costs.areas[aid]
             ai = self.aindex[aid]
             cost = ac.pairs[(i, j)].cost_m
+            if not (0.0 <= cost < math.inf):
+                # A negative cost loops the search forever and NaN hides every route.
+                raise PlanningError(
+                    f"cost table gives {cost} m between passages {ac.passages[i]} and "
+                    f"{ac.passages[j]} in area {aid}; costs must be finite and >= 0"
+                )
             pi, pj = self.pindex[ac.passages[i]], self.pindex[ac.passages[j]]
             for src, dst in ((pi, pj), (pj, pi)):
                 enter = self.exit_state.get((ai, src))

@@ -8,24 +8,67 @@ nodes that lie off the polygon or on non-adjacent vertices (osmag.md §9).
 
 Cell ``(row, col)`` covers ``x in [ox + col*res, ox + (col+1)*res)`` and the same for ``y`` with
 ``row``; rows grow northwards (no image flip).
+
+Reproducibility: map coordinates are snapped to 0.1 mm (:data:`COORD_DECIMALS`, the resolution of
+:attr:`OsmAGMap.content_hash`, which keys the cost cache) before anything is rasterised. Projected
+coordinates carry about 1e-7 m of round-off, and a vertex drawn on a cell edge (4.99999993 for 5.0)
+would otherwise land in one cell or the other depending on it; snapped, the grid is a function of
+exactly the geometry the cache key covers. Rasterising uses cv2 and numpy only (no shapely).
+
+Size: a grid over :attr:`GridParams.max_cells` cells is refused with a :class:`MapError` naming
+the area before anything is allocated (a vertex moved a kilometre away would otherwise ask for
+gigabytes).
 """
 
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
 import numpy.typing as npt
 
-from haltnav_agent.errors import UserError
+from haltnav_agent.errors import MapError, UserError
 from haltnav_agent.osmag.model import Area, Passage, Point
 
-__all__ = ["AreaGrid", "DoorAnchor", "GridParams", "cell_floor", "rasterise_area"]
+__all__ = [
+    "COORD_DECIMALS",
+    "DEFAULT_MAX_GRID_CELLS",
+    "AreaGrid",
+    "DoorAnchor",
+    "GridParams",
+    "cell_floor",
+    "grid_extent",
+    "rasterise_area",
+    "snap_point",
+]
 
 Cell = tuple[int, int]
+
+COORD_DECIMALS = 4
+DEFAULT_MAX_GRID_CELLS = 4_000_000
+ENV_MAX_GRID_CELLS = "HALTNAV_MAX_GRID_CELLS"
+
+
+def snap_point(p: Point) -> Point:
+    """``p`` rounded to 0.1 mm, the resolution the planner works at (see the module docstring)."""
+    return (round(p[0], COORD_DECIMALS) + 0.0, round(p[1], COORD_DECIMALS) + 0.0)
+
+
+def _default_max_cells() -> int:
+    raw = os.environ.get(ENV_MAX_GRID_CELLS, "").strip()
+    if not raw:
+        return DEFAULT_MAX_GRID_CELLS
+    try:
+        value = int(raw.replace("_", ""))
+    except ValueError:
+        value = 0
+    if value <= 0:
+        raise UserError(f"{ENV_MAX_GRID_CELLS}={raw!r} is not a positive integer")
+    return value
 
 
 def cell_floor(v: float) -> int:
@@ -49,6 +92,9 @@ class GridParams:
         match_angle_deg: ... and only when it runs within this angle of the passage.
         max_snap_m: Passages farther than this from the polygon are left unmatched.
         margin_cells: Cells of border around the polygon's bounding box.
+        max_cells: Refuse to rasterise an area whose grid would have more cells (default
+            ``$HALTNAV_MAX_GRID_CELLS`` or 4,000,000, 200 m x 200 m at 0.1 m; the largest area of
+            the real maps needs 640,000). Not part of the cost cache key: it changes no result.
     """
 
     resolution: float = 0.1
@@ -58,6 +104,7 @@ class GridParams:
     match_angle_deg: float = 30.0
     max_snap_m: float = 1.0
     margin_cells: int = 4
+    max_cells: int = field(default_factory=_default_max_cells)
 
     def __post_init__(self) -> None:
         if not (self.resolution > 0 and math.isfinite(self.resolution)):
@@ -66,6 +113,8 @@ class GridParams:
             )
         if not (self.robot_radius >= 0 and math.isfinite(self.robot_radius)):
             raise UserError(f"robot_radius must be >= 0 metres, not {self.robot_radius}")
+        if not (isinstance(self.max_cells, int) and self.max_cells > 0):
+            raise UserError(f"max_cells must be a positive integer, not {self.max_cells!r}")
 
 
 @dataclass(frozen=True)
@@ -303,6 +352,19 @@ def _snap_target(
     return best, math.dist(best, mid)
 
 
+def grid_extent(
+    xs: Sequence[float], ys: Sequence[float], params: GridParams
+) -> tuple[Point, tuple[int, int]]:
+    """Origin and ``(rows, cols)`` of the grid covering points ``xs, ys`` with its margin."""
+    res = params.resolution
+    margin = params.margin_cells + math.ceil(max(params.robot_radius, params.door_disc_m) / res)
+    ox = math.floor(min(xs) / res) * res - margin * res
+    oy = math.floor(min(ys) / res) * res - margin * res
+    cols = int(math.ceil((max(xs) - ox) / res)) + margin + 1
+    rows = int(math.ceil((max(ys) - oy) / res)) + margin + 1
+    return (ox, oy), (rows, cols)
+
+
 def rasterise_area(
     area: Area, passages: Sequence[Passage], params: GridParams | None = None
 ) -> AreaGrid:
@@ -315,9 +377,17 @@ def rasterise_area(
 
     Returns:
         The area's grid; a passage too far from the polygon gets ``DoorAnchor.cell = None``.
+        Door points are the passages' midpoints after snapping (:func:`snap_point`).
+
+    Raises:
+        MapError: The grid would have more than ``params.max_cells`` cells.
     """
     params = params or GridParams()
     res = params.resolution
+    area = replace(area, polygon=tuple(snap_point(p) for p in area.polygon))
+    passages = [
+        replace(p, segment=(snap_point(p.segment[0]), snap_point(p.segment[1]))) for p in passages
+    ]
     edges = _edges(area)
 
     intervals: dict[int, list[tuple[float, float]]] = {}
@@ -342,11 +412,16 @@ def rasterise_area(
             xs += [p.segment[0][0], p.segment[1][0]]
             ys += [p.segment[0][1], p.segment[1][1]]
 
-    margin = params.margin_cells + math.ceil(max(params.robot_radius, params.door_disc_m) / res)
-    ox = math.floor(min(xs) / res) * res - margin * res
-    oy = math.floor(min(ys) / res) * res - margin * res
-    cols = int(math.ceil((max(xs) - ox) / res)) + margin + 1
-    rows = int(math.ceil((max(ys) - oy) / res)) + margin + 1
+    (ox, oy), (rows, cols) = grid_extent(xs, ys, params)
+    if rows * cols > params.max_cells:
+        raise MapError(
+            f"area {area.label!r} spans {max(xs) - min(xs):.0f} m x {max(ys) - min(ys):.0f} m: "
+            f"its planning grid would have {rows * cols:,} cells at {res} m, over the budget of "
+            f"{params.max_cells:,}. Check its vertices (haltnav validate flags implausible "
+            f"extents), or raise GridParams.max_cells / ${ENV_MAX_GRID_CELLS}",
+            element_id=area.id,
+            line=area.line,
+        )
     cv = _Canvas((ox, oy), res, (rows, cols))
 
     inside = cv.blank()

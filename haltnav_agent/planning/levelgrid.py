@@ -1,7 +1,8 @@
 """One occupancy grid for a whole level: the union of its leaf areas' grids.
 
 The passage planner never needs it; it is the baseline the planner benchmark compares against
-(grid A* over a floor, as upstream's ``PlanInGridMap``), and a handy picture of free space.
+(grid A* over a floor, as upstream's ``PlanInGridMap``), and a handy picture of free space. Like
+each area's grid it has a cell budget, checked before the level array is allocated.
 """
 
 from __future__ import annotations
@@ -12,10 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from haltnav_agent.errors import MapError
 from haltnav_agent.osmag.model import OsmAGMap, Point
 from haltnav_agent.planning.grid import AreaGrid, GridParams, cell_floor, rasterise_area
 
-__all__ = ["LevelGrid", "rasterise_level"]
+__all__ = ["DEFAULT_MAX_LEVEL_CELLS", "LevelGrid", "rasterise_level"]
+
+# 64 MB of booleans; the largest real level (fixid, level 2) needs 3.5 million cells.
+DEFAULT_MAX_LEVEL_CELLS = 64_000_000
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,6 +55,7 @@ def rasterise_level(
     level: str | None,
     params: GridParams | None = None,
     grids: Mapping[str, AreaGrid] | None = None,
+    max_cells: int = DEFAULT_MAX_LEVEL_CELLS,
 ) -> LevelGrid:
     """Paste the leaf areas of ``level`` that have passages into one grid.
 
@@ -60,6 +66,10 @@ def rasterise_level(
         level: The level to rasterise.
         params: Grid parameters (must match ``grids`` if given).
         grids: Already rasterised area grids to reuse.
+        max_cells: Refuse a level grid with more cells than this.
+
+    Raises:
+        MapError: An area's grid, or the level's, is over its cell budget.
     """
     params = params or GridParams()
     res = params.resolution
@@ -83,6 +93,12 @@ def rasterise_level(
     offs = [(round((g.origin[1] - oy) / res), round((g.origin[0] - ox) / res)) for g in parts]
     rows = max(r + g.shape[0] for (r, _), g in zip(offs, parts, strict=True))
     cols = max(c + g.shape[1] for (_, c), g in zip(offs, parts, strict=True))
+    if rows * cols > max_cells:
+        raise MapError(
+            f"level {level} spans {cols * res:.0f} m x {rows * res:.0f} m: its grid would have "
+            f"{rows * cols:,} cells at {res} m, over the budget of {max_cells:,} (check the "
+            "level's areas with haltnav validate, or pass max_cells)"
+        )
     free = np.zeros((rows, cols), dtype=bool)
     for (r, c), g in zip(offs, parts, strict=True):
         h, w = g.shape

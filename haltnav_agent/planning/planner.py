@@ -38,6 +38,11 @@ class Planner:
         robot_radius: Inflation radius in metres.
         cache_dir: Where the cost cache lives (default ``$HALTNAV_CACHE`` or ``~/.cache/haltnav``).
         use_cache: Read/write the cost cache.
+        max_grid_cells: Refuse areas whose grid would have more cells (default
+            ``$HALTNAV_MAX_GRID_CELLS`` or 4,000,000); see :class:`GridParams`.
+
+    Raises:
+        MapError: An area's grid would be over the cell budget.
 
     Attributes:
         map: The map.
@@ -54,9 +59,11 @@ class Planner:
         robot_radius: float = 0.2,
         cache_dir: str | Path | None = None,
         use_cache: bool = True,
+        max_grid_cells: int | None = None,
     ) -> None:
         self.map = map
-        self.params = GridParams(resolution=resolution, robot_radius=robot_radius)
+        extra = {} if max_grid_cells is None else {"max_cells": max_grid_cells}
+        self.params = GridParams(resolution=resolution, robot_radius=robot_radius, **extra)
         self._attacher = Attacher(map, self.params)
         self.costs: CostTable = build_costs(
             map, self.params, cache_dir=cache_dir, use_cache=use_cache, grids=self._attacher.grids

@@ -6,6 +6,7 @@ import heapq
 import math
 from collections.abc import Sequence
 
+from haltnav_agent.planning.costs import quantise_cost
 from haltnav_agent.planning.graph import PassageGraph
 from haltnav_agent.planning.search import End
 
@@ -50,4 +51,4 @@ def passage_costs(
             if nd < dist[t] and not enter_blocked[t] and not pair_blocked[pair]:
                 dist[t] = nd
                 heapq.heappush(heap, (nd, t))
-    return {g.pids[q]: c for q, c in best.items()}
+    return {g.pids[q]: quantise_cost(c) for q, c in best.items()}
