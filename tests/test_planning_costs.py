@@ -36,7 +36,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _cache_file(tmp: Path) -> Path:
-    files = list(tmp.glob("costs-*.json"))
+    files = list(tmp.glob("costs-*.jsonl"))
     assert len(files) == 1
     return files[0]
 
@@ -119,8 +119,9 @@ def test_cache_hit_and_key(tmp_path: Path) -> None:
     other = build_costs(m, GridParams(robot_radius=0.25), cache_dir=tmp_path)
     assert other.status == "built" and other.key != first.key
     assert cache_key(m, GridParams()) == first.key
-    assert len(list(tmp_path.glob("costs-*.json"))) == 2
-    assert json.loads(Path(first.cache_path).read_text())["format"] == "haltnav-planner-costs"
+    assert len(list(tmp_path.glob("costs-*.jsonl"))) == 2
+    header = Path(first.cache_path).read_text().splitlines()[0]
+    assert json.loads(header)["format"] == "haltnav-planner-costs"
 
 
 @pytest.mark.parametrize(
@@ -162,15 +163,17 @@ def test_no_cache_writes_nothing_and_env_sets_the_folder(
 def _poison(path: Path, change: Any, *, checksum: bool = True) -> None:
     """Rewrite the cache at ``path`` after ``change(doc)``; re-sign it unless told not to.
 
-    Re-signing proves the value checks on their own: a matching checksum does not make a
-    nonsensical value acceptable.
+    ``doc`` is ``{"areas": payload}``. Re-signing proves the value checks on their own: a
+    matching checksum does not make a nonsensical value acceptable.
     """
-    doc = json.loads(path.read_text())
+    head, body = path.read_text().splitlines()
+    header = json.loads(head)
+    doc = {"areas": json.loads(body)}
     change(doc)
+    blob = json.dumps(doc["areas"], separators=(",", ":"))
     if checksum:
-        blob = json.dumps(doc["areas"], separators=(",", ":"))
-        doc["checksum"] = hashlib.sha256(blob.encode()).hexdigest()
-    path.write_text(json.dumps(doc))
+        header["payload_sha256"] = hashlib.sha256(blob.encode()).hexdigest()
+    path.write_text(json.dumps(header) + "\n" + blob + "\n")
 
 
 def _pair(doc: dict[str, Any], area: str = "C", k: int = 0) -> list[Any]:
@@ -187,10 +190,11 @@ POISONS: dict[str, tuple[Any, bool, str]] = {
     "negative_cost": (_set_cost(-5.0), True, "below the"),
     "zero_cost": (_set_cost(0.0), True, "below the"),
     "inflated_cost": (lambda doc: _pair(doc).__setitem__(2, _pair(doc)[2] * 10), False, "checksum"),
-    "nan_cost": (_set_cost(math.nan), False, "not finite"),
-    "infinite_cost": (_set_cost(math.inf), False, "not finite"),
+    "nan_cost": (_set_cost(math.nan), True, "not finite"),
+    "infinite_cost": (_set_cost(math.inf), True, "not finite"),
+    "nan_unsigned": (_set_cost(math.nan), False, "checksum"),
     "string_cost": (lambda doc: _pair(doc).__setitem__(2, "3.0"), True, "not a number"),
-    "bool_index": (lambda doc: _pair(doc).__setitem__(0, False), True, "not a passage index"),
+    "bool_index": (lambda doc: _pair(doc).__setitem__(0, False), True, "not passage indices"),
     "unknown_passage": (
         lambda doc: doc["areas"]["C"]["passages"].__setitem__(0, "nope"),
         True,
@@ -198,12 +202,14 @@ POISONS: dict[str, tuple[Any, bool, str]] = {
     ),
     "unknown_area": (lambda doc: doc["areas"].update(Z=doc["areas"]["C"]), True, "unknown ['Z']"),
     "missing_pair": (lambda doc: doc["areas"]["C"]["pairs"].pop(), True, "missing or extra"),
-    "index_out_of_range": (lambda doc: _pair(doc).__setitem__(1, 99), True, "index below"),
+    "index_out_of_range": (lambda doc: _pair(doc).__setitem__(1, 99), True, "not passage indices"),
     "polyline_elsewhere": (
         lambda doc: _pair(doc).__setitem__(4, [50.0, 50.0, 51.0, 51.0]),
         True,
         "does not run between",
     ),
+    "string_coordinate": (lambda doc: _pair(doc)[4].__setitem__(1, "2"), True, "not a number"),
+    "nan_coordinate": (lambda doc: _pair(doc)[4].__setitem__(1, math.nan), True, "not finite"),
     "wrong_shape": (lambda doc: doc["areas"].__setitem__("C", [1, 2]), True, "not a costs entry"),
     "unhashable_unattached": (
         lambda doc: doc["areas"]["C"].__setitem__("unattached", [[1]]),

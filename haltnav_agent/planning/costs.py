@@ -8,20 +8,23 @@ flagged ``fallback``.
 
 Reproducibility: costs are quantised to whole millimetres (:data:`COST_DECIMALS`) when they are
 computed, so a freshly built table and one read back from the cache are identical, and float noise
-below half a millimetre never changes a reported figure. Polylines are simplified by this module's
-own Douglas-Peucker (plain numpy, no GEOS), so they do not depend on shapely's version either.
+far below a millimetre can change a figure only where it straddles a half-millimetre boundary.
+Polylines are simplified by this module's own Douglas-Peucker (plain numpy, no GEOS), so they do
+not depend on shapely's version either.
 
-The cache: one JSON file per key, under ``$HALTNAV_CACHE`` (default ``~/.cache/haltnav``). The key
+The cache: one file per key, ``costs-<key>.jsonl`` under ``$HALTNAV_CACHE`` (default
+``~/.cache/haltnav``), a JSON header line then a JSON payload line. The key
 covers the map's content hash, the parameters, :data:`COSTS_VERSION` and a fingerprint of the code
 that computes costs (the source of this module, ``grid.py`` and ``astar.py``, and cv2's version),
-so a cache written by another version of the planner is never read: that is how the prompt
-cassette came to hold a route cost of 10.87 m where a fresh install computes 10.82 m (issue 11).
-Nothing read from the file is trusted: the payload's SHA-256 must match, the areas and passage
-ids must be exactly the map's, every pair of attached passages must be there once, every cost must
-be finite and at least the straight-line distance between the two passages (the search's heuristic
-relies on it), every polyline must run from one passage to the other and be no longer than its
-cost, and JSON nesting is bounded. A file that fails any check is ignored with a warning naming it
-and the reason, and rebuilt.
+so a cache written by another version of the planner is never read. (A stale cache of that kind,
+built before door carving changed, is the likely source of the prompt cassette's 10.87 m route
+where a fresh install computed 10.82 m, issue 11: such a cache replays the old cassette exactly.)
+Nothing read from the file is trusted: the payload's SHA-256 must match the header's, the
+areas and passage ids must be exactly the map's, every pair of attached passages must be there
+once, every cost must be finite and at least the straight-line distance between the two passages
+(the search's heuristic relies on it), every polyline must run from one passage to the other and
+be no longer than its cost, and JSON nesting is bounded. A file that fails any check is ignored
+with a warning naming it and the reason, and rebuilt.
 """
 
 from __future__ import annotations
@@ -386,24 +389,20 @@ def _areas_json(table_areas: Mapping[str, AreaCosts]) -> dict[str, Any]:
     return areas
 
 
-def _checksum(areas: Any) -> str:
-    blob = json.dumps(areas, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(blob.encode()).hexdigest()
-
-
-def _to_json(
+def _encode(
     table_areas: Mapping[str, AreaCosts], key: str, m: OsmAGMap, params: GridParams
-) -> dict[str, Any]:
-    areas = _areas_json(table_areas)
-    return {
+) -> bytes:
+    """Two JSON lines: a header (with the payload's SHA-256), then the payload (the areas)."""
+    body = json.dumps(_areas_json(table_areas), separators=(",", ":"), allow_nan=False).encode()
+    header = {
         "format": _FORMAT,
         "version": COSTS_VERSION,
         "key": key,
         "map_hash": m.content_hash,
         "params": _key_params(params),
-        "checksum": _checksum(areas),
-        "areas": areas,
+        "payload_sha256": hashlib.sha256(body).hexdigest(),
     }
+    return json.dumps(header, separators=(",", ":")).encode() + b"\n" + body + b"\n"
 
 
 class _Invalid(ValueError):
@@ -420,22 +419,6 @@ def _json_depth(data: bytes) -> int:
     step[(body == ord("[")) | (body == ord("{"))] = 1
     step[(body == ord("]")) | (body == ord("}"))] = -1
     return int(np.cumsum(step).max(initial=0))
-
-
-def _number(v: Any, what: str) -> float:
-    # bool is an int to Python, but never a cost or a coordinate.
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise _Invalid(f"{what} is not a number")
-    f = float(v)
-    if not math.isfinite(f):
-        raise _Invalid(f"{what} is not finite")
-    return f
-
-
-def _index(v: Any, n: int, what: str) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < n:
-        raise _Invalid(f"{what} is not a passage index below {n}")
-    return v
 
 
 def _area_from_json(aid: str, entry: Any, expected: list[Passage]) -> AreaCosts:
@@ -461,34 +444,43 @@ def _area_from_json(aid: str, entry: Any, expected: list[Passage]) -> AreaCosts:
     mids = [snap_point(p.midpoint) for p in expected]
     pairs: dict[tuple[int, int], PairPath] = {}
     for item in raw_pairs:
-        if not isinstance(item, list) or len(item) != 5:
+        if type(item) is not list or len(item) != 5:
             raise _Invalid(f"area {aid}: a pair is not [i, j, cost, fallback, polyline]")
-        i = _index(item[0], n, f"area {aid}: pair index")
-        j = _index(item[1], n, f"area {aid}: pair index")
+        i, j, cost, fallback, flat = item
+        # type() rather than isinstance(): True is an int to isinstance, never an index or a cost.
+        if type(i) is not int or type(j) is not int or not 0 <= i < j < n or (i, j) in pairs:
+            raise _Invalid(f"area {aid}: pair indices {i!r}, {j!r} are not passage indices i < j")
         where = f"area {aid}, pair {ids[i]}-{ids[j]}"
-        if i >= j or (i, j) in pairs:
-            raise _Invalid(f"{where}: indices out of order or repeated")
-        cost = _number(item[2], f"{where}: cost")
+        if type(cost) is not float and type(cost) is not int:
+            raise _Invalid(f"{where}: cost is not a number")
+        if not math.isfinite(cost):
+            raise _Invalid(f"{where}: cost is not finite")
         straight = math.dist(mids[i], mids[j])
         if cost < straight - _EPS_M:
             raise _Invalid(
                 f"{where}: cost {cost} m is below the {straight:.3f} m straight line between them"
             )
-        if item[3] not in (0, 1) or isinstance(item[3], float):
+        if type(fallback) is not int or fallback not in (0, 1):
             raise _Invalid(f"{where}: fallback flag is not 0 or 1")
-        flat = item[4]
-        if not isinstance(flat, list) or len(flat) < 4 or len(flat) % 2:
+        if type(flat) is not list or len(flat) < 4 or len(flat) % 2:
             raise _Invalid(f"{where}: polyline is not a list of x, y pairs")
-        xy = [_number(c, f"{where}: polyline coordinate") for c in flat]
-        pts = tuple((xy[k], xy[k + 1]) for k in range(0, len(xy), 2))
+        # Plain Python, for ten-odd points several times faster than numpy: sum() refuses
+        # anything but numbers, and is finite only if every coordinate is.
+        try:
+            total = sum(flat)
+        except TypeError:
+            raise _Invalid(f"{where}: polyline coordinate is not a number") from None
+        if not math.isfinite(total):
+            raise _Invalid(f"{where}: polyline coordinate is not finite")
+        pts = tuple(zip(flat[0::2], flat[1::2], strict=True))
         if math.dist(pts[0], mids[i]) > _EPS_M or math.dist(pts[-1], mids[j]) > _EPS_M:
             raise _Invalid(f"{where}: polyline does not run between the two passages")
-        length = sum(math.dist(p, q) for p, q in zip(pts, pts[1:], strict=False))
+        length = sum(map(math.dist, pts[:-1], pts[1:]))
         # The polyline keeps a subset of the path's vertices (rounded to 0.1 mm), so it is never
         # longer than the path.
         if length > cost + _EPS_M + 2e-4 * len(pts):
             raise _Invalid(f"{where}: polyline of {length:.3f} m is longer than its cost {cost} m")
-        pairs[(i, j)] = PairPath(cost, pts, bool(item[3]))
+        pairs[(i, j)] = PairPath(float(cost), pts, bool(fallback))
     attached = [k for k, p in enumerate(passages) if p not in set(unattached)]
     want = {(a, b) for a in attached for b in attached if a < b}
     if set(pairs) != want:
@@ -496,19 +488,29 @@ def _area_from_json(aid: str, entry: Any, expected: list[Passage]) -> AreaCosts:
     return AreaCosts(aid, passages, pairs, unattached)
 
 
-def _from_json(data: bytes, key: str, m: OsmAGMap) -> dict[str, AreaCosts]:
+def _load_json(data: bytes, what: str) -> Any:
     depth = _json_depth(data)
     if depth > _MAX_JSON_DEPTH:
-        raise _Invalid(f"JSON nested {depth} deep (a cost cache is {_MAX_JSON_DEPTH} at most)")
+        raise _Invalid(f"{what} nested {depth} deep (a cost cache is {_MAX_JSON_DEPTH} at most)")
     try:
-        doc = json.loads(data)
+        return json.loads(data)
     except (ValueError, RecursionError) as exc:
-        raise _Invalid(f"not JSON: {exc}") from None
+        raise _Invalid(f"{what} is not JSON: {exc}") from None
+
+
+def _decode(data: bytes, key: str, m: OsmAGMap) -> dict[str, AreaCosts]:
+    head, _, body = data.partition(b"\n")
+    doc = _load_json(head, "header")
     if not isinstance(doc, dict) or doc.get("format") != _FORMAT:
         raise _Invalid("not a haltnav cost cache")
     if doc.get("version") != COSTS_VERSION or doc.get("key") != key:
         raise _Invalid("cache was written for another version, map or parameters")
-    areas = doc.get("areas")
+    body = body.removesuffix(b"\n")
+    # The hash catches plausible but edited values (a cost raised tenfold) that no check below
+    # could; the checks catch what a matching hash would not excuse.
+    if doc.get("payload_sha256") != hashlib.sha256(body).hexdigest():
+        raise _Invalid("checksum mismatch: the file was changed after it was written")
+    areas = _load_json(body, "payload")
     if not isinstance(areas, dict):
         raise _Invalid("no areas")
     expected = {aid: _area_passages(m, aid) for aid in m.leaf_ids if m.passages_of(aid)}
@@ -516,24 +518,19 @@ def _from_json(data: bytes, key: str, m: OsmAGMap) -> dict[str, AreaCosts]:
         extra = sorted(set(areas) - set(expected))[:3]
         missing = sorted(set(expected) - set(areas))[:3]
         raise _Invalid(f"areas do not match the map (unknown {extra}, missing {missing})")
-    out = {aid: _area_from_json(aid, areas[aid], expected[aid]) for aid in expected}
-    # Last, so that the message names a bad value where there is one; what it adds is catching
-    # plausible but edited values (a cost raised tenfold).
-    if doc.get("checksum") != _checksum(areas):
-        raise _Invalid("checksum mismatch: the file was changed after it was written")
-    return out
+    return {aid: _area_from_json(aid, areas[aid], expected[aid]) for aid in expected}
 
 
 def _area_passages(m: OsmAGMap, aid: str) -> list[Passage]:
     return [p for p in m.passages_of(aid) if p.areas[0] != p.areas[1]]
 
 
-def _write_atomic(path: Path, doc: dict[str, Any]) -> None:
+def _write_atomic(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name, suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(doc, fh, separators=(",", ":"))
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -564,10 +561,10 @@ def build_costs(
     t0 = time.perf_counter()
     key = cache_key(m, params)
     path = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
-    path = path / f"costs-{key}.json"
+    path = path / f"costs-{key}.jsonl"
     if use_cache and path.is_file():
         try:
-            areas = _from_json(path.read_bytes(), key, m)
+            areas = _decode(path.read_bytes(), key, m)
             return CostTable("cached", key, params, areas, time.perf_counter() - t0, str(path))
         # _Invalid says what is wrong; the others are a last line for shapes no check foresaw.
         except (OSError, ValueError, TypeError, KeyError, IndexError, RecursionError) as exc:
@@ -587,7 +584,7 @@ def build_costs(
     written = None
     if use_cache:
         try:
-            _write_atomic(path, _to_json(built, key, m, params))
+            _write_atomic(path, _encode(built, key, m, params))
             written = str(path)
         except OSError as exc:
             warnings.warn(
