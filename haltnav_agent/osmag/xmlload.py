@@ -8,23 +8,21 @@ or ``<!ENTITY`` is refused: a byte scan catches it early in UTF-8/16/32, and the
 document's ``docinfo`` catches it in any other encoding, before the root element is read.
 Only regular files are read (a FIFO or device would block).
 
-Size is not cost, so three limits bound the work and memory, each raised with an argument or an
-environment variable:
+Size is not cost, so three limits bound the work and the memory:
 
-========================  ===========  ==============================  =======================
-limit                     default      argument                        environment variable
-========================  ===========  ==============================  =======================
-file size                 64 MiB       ``max_bytes``                   ``HALTNAV_MAX_MAP_BYTES``
-XML elements (every tag)  1,000,000    ``max_elements``                ``HALTNAV_MAX_MAP_ELEMENTS``
-one attribute value       65,536 chars ``max_value_chars``             (argument only)
-========================  ===========  ==============================  =======================
+- file size: 64 MiB (argument ``max_bytes``, environment ``HALTNAV_MAX_MAP_BYTES``);
+- XML elements, every start tag counted (nodes, ways, ``tag``, ``nd`` ...): 1,000,000
+  (``max_elements``, ``HALTNAV_MAX_MAP_ELEMENTS``, ``haltnav validate --max-elements``);
+- one attribute value: 65,536 characters (``max_value_chars``).
 
-The element budget is checked while parsing (the document is streamed and each top-level element
-is dropped once read), so a hostile or huge file fails at the first element over the budget.
-libxml2's own depth and text-size limits stay on (``huge_tree=False``). Measured with
-``tools/bench_map_limits.py``: validating a map costs about 0.1 ms and 1 KB per element on a
-idle core, so the default budget is roughly 1.2 GB and 90 s at most; the largest real
-osmAG file we have has 18,000 elements. Every failure becomes a :class:`MapError`.
+The element budget is checked while parsing: the document is streamed and each top-level element
+is dropped once read, so a file over the budget fails at its first element past it, and memory
+follows the map, not the XML tree. libxml2's own depth and text-size limits stay on
+(``huge_tree=False``). Measured with ``tools/bench_map_limits.py`` (validate, synthetic rooms):
+about 13 us of CPU and 0.3 KB of peak memory per element, so a map at the default budget costs
+about 15 s and 300 MB; a 64 MB file of 2 million elements is refused after 8 s and 260 MB (it
+would take 29 s and 580 MB). The largest real osmAG file here has 18,000 elements. Every failure
+becomes a :class:`MapError` that names the limit and how to raise it.
 """
 
 from __future__ import annotations
