@@ -357,22 +357,38 @@ def test_graph_refuses_costs_that_would_break_the_search() -> None:
 # ---- polyline simplification -----------------------------------------------------------------
 
 
-def test_simplify_keeps_ends_drops_collinear_and_stays_within_tolerance() -> None:
-    line = np.array([[0, 0], [1, 0], [2, 0], [3, 0.04], [4, 0], [4, 1], [4, 2], [4, 3]], float)
-    out = simplify_polyline(line, 0.05)
-    assert out.tolist() == [[0, 0], [4, 0], [4, 3]]
-    out = simplify_polyline(line, 0.01)
-    assert out.tolist() == [[0, 0], [2, 0], [3, 0.04], [4, 0], [4, 3]]
+def test_simplify_keeps_ends_drops_collinear_and_stays_within_tolerance(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    line = [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (3.0, 0.04), (4.0, 0.0), (4.0, 1.0), (4.0, 3.0)]
+    assert simplify_polyline(line, 0.05) == [(0.0, 0.0), (4.0, 0.0), (4.0, 3.0)]
+    assert simplify_polyline(line, 0.01) == [
+        (0.0, 0.0), (2.0, 0.0), (3.0, 0.04), (4.0, 0.0), (4.0, 3.0)
+    ]  # fmt: skip
     rng = np.random.default_rng(0)
-    walk = np.cumsum(rng.normal(size=(200, 2)), axis=0)
+    walk = [tuple(p) for p in np.cumsum(rng.normal(size=(200, 2)), axis=0).tolist()]
     kept = simplify_polyline(walk, 0.5)
-    assert kept[0].tolist() == walk[0].tolist() and kept[-1].tolist() == walk[-1].tolist()
-    # Every dropped vertex is within the tolerance of the simplified line.
-    seg = [(kept[i], kept[i + 1]) for i in range(len(kept) - 1)]
+    assert kept[0] == walk[0] and kept[-1] == walk[-1] and set(kept) <= set(walk)
+    # Every dropped point is within the tolerance of the simplified line.
+    seg = [(np.array(kept[i]), np.array(kept[i + 1])) for i in range(len(kept) - 1)]
     for p in walk:
-        d = min(_point_segment(p, a, b) for a, b in seg)
-        assert d <= 0.5 + 1e-12
-    assert simplify_polyline(walk[:2], 1.0).tolist() == walk[:2].tolist()
+        assert min(_point_segment(np.array(p), a, b) for a, b in seg) <= 0.5 + 1e-12
+    assert simplify_polyline(walk[:2], 1.0) == walk[:2]
+    # Long sections go through numpy: the same choice as the loop, point for point.
+    monkeypatch.setattr(costs_module, "_DP_NUMPY", 10**9)
+    assert simplify_polyline(walk, 0.5) == kept
+
+
+def test_grid_polylines_keep_only_turns_and_stay_near_the_path() -> None:
+    m = strip_map()
+    ac, grid = compute_area_costs(m, "C", GridParams())
+    for (i, j), p in ac.pairs.items():
+        if p.fallback:
+            continue
+        # Turns only: far fewer points than the cells walked (at least cost / (0.1 m * sqrt 2)).
+        assert len(p.polyline) < p.cost_m / 0.1 / 2
+        assert p.polyline[0] == grid.doors[ac.passages[i]].point
+        assert p.polyline[-1] == grid.doors[ac.passages[j]].point
 
 
 def _point_segment(p: Any, a: Any, b: Any) -> float:

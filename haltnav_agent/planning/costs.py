@@ -39,14 +39,13 @@ import re
 import tempfile
 import time
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
 import cv2
 import numpy as np
-import numpy.typing as npt
 
 from haltnav_agent.osmag.model import Area, OsmAGMap, Passage, Point
 from haltnav_agent.planning.astar import descend, octile_fields
@@ -80,6 +79,8 @@ _MAX_JSON_DEPTH = 16
 # Field arrays (sources x cells float64) are computed in chunks no bigger than this many values.
 _FIELD_BUDGET = 1 << 25
 _CODE_FILES = ("costs.py", "grid.py", "astar.py")
+# Douglas-Peucker sections longer than this are measured with numpy, shorter ones in a loop.
+_DP_NUMPY = 48
 
 
 def quantise_cost(metres: float) -> float:
@@ -221,42 +222,53 @@ def level_gap_m(m: OsmAGMap, a: str | None, b: str | None, area: Area | None = N
     return abs(levels.index(a) - levels.index(b)) * storey
 
 
-def simplify_polyline(xy: npt.NDArray[np.float64], tolerance: float) -> npt.NDArray[np.float64]:
-    """Douglas-Peucker: the vertices of ``xy`` (``(n, 2)``) needed to stay within ``tolerance``.
+def simplify_polyline(pts: Sequence[Point], tolerance: float) -> list[Point]:
+    """Douglas-Peucker: the points of ``pts`` needed to stay within ``tolerance`` of them all.
 
-    Ends are kept; a section is split at its farthest vertex (the first of equals) while that is
+    Ends are kept; a section is split at its farthest point (the first of equals) while that is
     farther than ``tolerance`` from the chord. Squared distances from IEEE basic operations only,
-    so the result is the same on every numpy and platform.
+    so the result is the same on every platform and library version.
     """
-    n = len(xy)
+    n = len(pts)
     if n <= 2:
-        return xy.copy()
-    keep = np.zeros(n, dtype=bool)
+        return list(pts)
+    keep = [False] * n
     keep[0] = keep[-1] = True
     tol2 = tolerance * tolerance
+    xy = np.asarray(pts, dtype=np.float64) if n > _DP_NUMPY else None
     stack = [(0, n - 1)]
     while stack:
         i, j = stack.pop()
         if j - i < 2:
             continue
-        a, b = xy[i], xy[j]
-        d = b - a
-        pts = xy[i + 1 : j] - a
-        n2 = d[0] * d[0] + d[1] * d[1]
-        if n2 > 0:
-            t = np.clip((pts[:, 0] * d[0] + pts[:, 1] * d[1]) / n2, 0.0, 1.0)
+        ax, ay = pts[i]
+        dx, dy = pts[j][0] - ax, pts[j][1] - ay
+        n2 = dx * dx + dy * dy
+        if xy is not None and j - i > _DP_NUMPY:
+            # The same operations in the same order as the loop below, elementwise.
+            px, py = xy[i + 1 : j, 0] - ax, xy[i + 1 : j, 1] - ay
+            if n2 == 0:
+                t = np.zeros(j - i - 1)
+            else:
+                t = np.minimum(1.0, np.maximum(0.0, (px * dx + py * dy) / n2))
+            ex, ey = px - t * dx, py - t * dy
+            d2s = ex * ex + ey * ey
+            k = int(np.argmax(d2s))  # the first of equals, as the loop's strict ">"
+            best, arg = float(d2s[k]), i + 1 + k
         else:
-            t = np.zeros(len(pts))
-        ex = pts[:, 0] - t * d[0]
-        ey = pts[:, 1] - t * d[1]
-        dist2 = ex * ex + ey * ey
-        k = int(np.argmax(dist2))
-        if dist2[k] > tol2:
-            mid = i + 1 + k
-            keep[mid] = True
-            stack.append((mid, j))
-            stack.append((i, mid))
-    return xy[keep]
+            best, arg = -1.0, i
+            for k in range(i + 1, j):
+                qx, qy = pts[k][0] - ax, pts[k][1] - ay
+                u = 0.0 if n2 == 0 else min(1.0, max(0.0, (qx * dx + qy * dy) / n2))
+                fx, fy = qx - u * dx, qy - u * dy
+                d2 = fx * fx + fy * fy
+                if d2 > best:
+                    best, arg = d2, k
+        if best > tol2:
+            keep[arg] = True
+            stack.append((arg, j))
+            stack.append((i, arg))
+    return [p for p, k in zip(pts, keep, strict=True) if k]
 
 
 def cells_to_polyline(
@@ -265,14 +277,16 @@ def cells_to_polyline(
     """Metric polyline ``start -> cell centres -> end``, simplified to within half a cell."""
     pts: list[Point] = [start, end]
     if cells:
-        arr = np.asarray(cells, dtype=np.float64)
+        arr = np.asarray(cells, dtype=np.int64)
+        # Only the cells where the path turns can survive the simplification (a point inside a
+        # straight run is never farther from a chord than the run's ends), so drop the rest first.
+        step = np.diff(arr, axis=0)
+        turns = np.flatnonzero((step[1:] != step[:-1]).any(axis=1)) + 1
+        kept = arr[np.unique(np.concatenate(([0], turns, [len(arr) - 1])))]
         ox, oy = grid.origin
-        xy = np.empty((len(cells) + 2, 2))
-        xy[0], xy[-1] = start, end
-        xy[1:-1, 0] = ox + (arr[:, 1] + 0.5) * grid.resolution
-        xy[1:-1, 1] = oy + (arr[:, 0] + 0.5) * grid.resolution
-        line = simplify_polyline(xy, grid.resolution * 0.5)
-        pts = [(float(x), float(y)) for x, y in line.tolist()]
+        res = grid.resolution
+        centres = [(ox + (c + 0.5) * res, oy + (r + 0.5) * res) for r, c in kept.tolist()]
+        pts = simplify_polyline([start, *centres, end], res * 0.5)
     out: list[Point] = []
     for x, y in pts:
         p = (round(float(x), 4), round(float(y), 4))
