@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import re
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -17,6 +17,7 @@ from haltnav_agent.agent.report import LiveReporter
 from haltnav_agent.grounding import Place, ground
 from haltnav_agent.messages import LLMSettings
 from haltnav_agent.outputs import WriteOutcome, write_each
+from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.protocols import LLMBackend
 
 __all__ = [
@@ -185,6 +186,14 @@ def make_dispatcher(
     return Dispatcher(backend, {}, config, on, resolved)
 
 
+def _with_budget(
+    config: NavigatorConfig | None, budget: StepBudget | None
+) -> NavigatorConfig | None:
+    if budget is None:
+        return config
+    return replace(config or NavigatorConfig(), snippet_budget=budget)
+
+
 def resolve_start(session_map: Any, start: str) -> Place:
     """A start given as text (an area, an object or ``x,y[,level]``), grounded once.
 
@@ -208,6 +217,7 @@ def run_episode(
     seed: int = 0,
     echo: Callable[[str], None] | None = None,
     write_map: str | Path | None = None,
+    snippet_budget: StepBudget | None = None,
     guided: Switch = "auto",
     enums: Switch = "auto",
     timeout_s: float | None = None,
@@ -229,6 +239,7 @@ def run_episode(
         echo: Receives the live account, line by line.
         write_map: Write the map with the episode's belief (closed passages and why) here,
             after the episode; a failed write is reported in the result, the episode is kept.
+        snippet_budget: How many steps each snippet gets (default: scaled with its leg).
         guided: Guided turns (see :func:`make_dispatcher`).
         enums: Id enums in tool schemas (see :func:`make_dispatcher`).
         timeout_s: Seconds per model reply (``openai``).
@@ -240,7 +251,7 @@ def run_episode(
     )  # fmt: skip
     session = build_sim_session(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
-        policy=policy, seed=seed, config=d.config,
+        policy=policy, seed=seed, config=_with_budget(d.config, snippet_budget),
     )  # fmt: skip
     if echo is not None:
         session.navigator.subscribe(LiveReporter(session.map, echo))

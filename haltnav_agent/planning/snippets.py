@@ -16,12 +16,12 @@ from typing import Literal
 
 from haltnav_agent.osmag.model import Area, OsmAGMap, Passage, Point
 from haltnav_agent.osmag.phrasing import area_phrase, phrase_leg
+from haltnav_agent.planning.budget import StepBudget, polyline_length
 from haltnav_agent.planning.costs import passage_level_in
 from haltnav_agent.planning.place import Place
 from haltnav_agent.planning.route import Route
 from haltnav_agent.types import (
     PASSAGE_ARRIVE_RADIUS_M,
-    SNIPPET_MAX_STEPS,
     THROUGH_MARGIN_M,
     Snippet,
     Target,
@@ -129,7 +129,9 @@ def snippets_from_route(
     phrase: Phrase = default_phrase,
     through_margin_m: float = THROUGH_MARGIN_M,
     arrive_radius: float = PASSAGE_ARRIVE_RADIUS_M,
-    max_steps: int = SNIPPET_MAX_STEPS,
+    max_steps: int | None = None,
+    budget: StepBudget | None = None,
+    forward_m: float = 0.25,
 ) -> list[Snippet]:
     """One snippet per passage of ``route``, plus one to the goal point.
 
@@ -140,8 +142,12 @@ def snippets_from_route(
         through_margin_m: How far past each door the snippet's target lies.
         arrive_radius: Arrival radius written into each snippet, the last one included (the
             dispatcher's own goal leg uses :data:`~haltnav_agent.types.GOAL_ARRIVE_RADIUS_M`).
-        max_steps: Step budget written into each snippet.
+        max_steps: One step budget for every snippet (overrides ``budget``).
+        budget: Scales each snippet's budget with its leg's planned length (default
+            :class:`StepBudget`: at least :data:`~haltnav_agent.types.SNIPPET_MAX_STEPS`).
+        forward_m: The robot's FORWARD step, which the budget counts legs in.
     """
+    rule = StepBudget(fixed=max_steps) if max_steps is not None else budget or StepBudget()
     out: list[Snippet] = []
     legs = route.legs
     for k, leg in enumerate(legs[:-1]):
@@ -162,7 +168,7 @@ def snippets_from_route(
                 from_area=src.id,
                 to_area=dst.id,
                 arrive_radius=arrive_radius,
-                max_steps=max_steps,
+                max_steps=rule.steps(polyline_length(leg.polyline) + through_margin_m, forward_m),
                 index=k,
             )
         )
@@ -177,7 +183,7 @@ def snippets_from_route(
             from_area=area.id,
             to_area=area.id,
             arrive_radius=arrive_radius,
-            max_steps=max_steps,
+            max_steps=rule.steps(polyline_length(last_leg.polyline), forward_m),
             index=len(out),
         )
     )

@@ -60,7 +60,6 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
         raise ToolRetry(f"the episode's step budget ({ctx.max_total_steps}) is spent; call finish")
     area = ctx.robot_area()
     index = len(ctx.snippet_results)
-    budget = min(ctx.snippet_max_steps, ctx.max_total_steps - ctx.total_steps)
     if args.target_passage is not None:
         passage = ctx.map.passage(args.target_passage)
         if area not in passage.areas:
@@ -71,6 +70,7 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
             )
         if passage.id in ctx.planner.belief.closed:
             raise ToolRetry(f"passage {passage.id} is invalidated in the map; replan first")
+        budget = ctx.snippet_steps(passage.id, passage.midpoint)
         snippet = snippet_through(
             ctx.map, passage, area or passage.areas[0], args.instruction, index, budget
         )
@@ -85,6 +85,7 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
             if res.place is None:
                 raise ToolRetry(f"goal {goal_text!r}: {res.message}")
             target, to_area = place_point(ctx, res.place), res.place.area_id
+        budget = ctx.snippet_steps(None, (target[0], target[1]))
         snippet = snippet_to_point(target, area, args.instruction, index, budget, to_area=to_area)
 
     ctx.events.emit(
