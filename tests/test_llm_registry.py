@@ -43,7 +43,7 @@ def test_route_entry_point_resolves_when_present() -> None:
 
 
 def test_unknown_name_lists_the_choices() -> None:
-    with pytest.raises(UserError, match="unknown LLM backend 'gpt5'; choose one of: openai, route"):
+    with pytest.raises(UserError, match="unknown LLM backend .gpt5.; choose one of route, openai"):
         make_llm("gpt5")
 
 

@@ -15,7 +15,7 @@ from haltnav_agent.rvh.people_scorer import PeopleClutterScorer
 
 
 def test_names_build_scorers() -> None:
-    assert set(SCORERS) == {"depth", "people", "vlm", "openai", "halting_head"}
+    assert set(SCORERS) == {"depth", "people", "vlm", "openai", "halting_head", "lora_vlm"}
     assert isinstance(make_scorer("depth", robot_width_m=0.7), DepthGeometryScorer)
     assert isinstance(make_scorer("people", detector=None), PeopleClutterScorer)
     s = make_scorer("openai", model="m", base_url="http://127.0.0.1:1/v1")

@@ -17,12 +17,13 @@ import logging
 import math
 import time
 from collections import deque
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.protocols import Monitor, Scorer
+from haltnav_agent.registry import MONITORS
 from haltnav_agent.rvh.depth_scorer import DepthGeometryScorer
 from haltnav_agent.rvh.geometry import passage_view
 from haltnav_agent.types import Continue, Decision, Halt, Observation, Snippet, TraversabilityScore
@@ -34,6 +35,7 @@ __all__ = [
     "MonitorStats",
     "NullMonitor",
     "ScorerStats",
+    "full_monitor",
     "make_monitor",
 ]
 
@@ -335,7 +337,8 @@ class NullMonitor:
         return MonitorStats(checks=self._checks)
 
 
-def _full(**kwargs: Any) -> Monitor:
+def full_monitor(**kwargs: Any) -> Monitor:
+    """The full RVH monitor; ``scorer=`` may also be names, comma-separated (``"depth,people"``)."""
     scorer = kwargs.pop("scorer", _DEFAULT_SCORER)
     if isinstance(scorer, str):  # names from the CLI: "depth" or "depth,people"
         from haltnav_agent.rvh.scorers import make_scorers
@@ -344,31 +347,24 @@ def _full(**kwargs: Any) -> Monitor:
     return HaltingMonitor(scorer, **kwargs)
 
 
-MONITOR_KINDS: Mapping[str, Callable[..., Monitor]] = {
-    "full": _full,
-    "collision": CollisionOnlyMonitor,
-    "none": NullMonitor,
-}
+MONITOR_KINDS = MONITORS
+"""Monitor presets by name (the registry's ``full``, ``collision``, ``none`` and plugins)."""
 
 
 def make_monitor(kind: str = "full", **kwargs: Any) -> Monitor:
-    """Build a monitor by the CLI's name: ``full``, ``collision`` or ``none``.
+    """Build a monitor by the CLI's name: ``full``, ``collision``, ``none`` or a plugin's.
 
     Args:
         kind: Which ablation.
         **kwargs: :class:`HaltingMonitor` options; ``scorer=`` (only for ``full``) may also be
-            scorer names, comma-separated (``"depth,people"``; see ``rvh.scorers.SCORERS``).
+            scorer names, comma-separated (``"depth,people"``; see ``registry.SCORERS``).
 
     Raises:
         UserError: Unknown kind or bad option.
     """
+    factory = MONITORS.load(kind)
     try:
-        factory = MONITOR_KINDS[kind]
-    except KeyError:
-        raise UserError(
-            f"unknown monitor {kind!r}; choose one of {', '.join(MONITOR_KINDS)}"
-        ) from None
-    try:
-        return factory(**kwargs)
+        monitor: Monitor = factory(**kwargs)
     except TypeError as exc:
         raise UserError(f"bad option for monitor {kind!r}: {exc}") from None
+    return monitor

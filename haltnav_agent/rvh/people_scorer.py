@@ -170,10 +170,10 @@ class PeopleClutterScorer:
                 )
         if pixel_step < 1 or robot_width_m <= 0 or hfov_deg <= 0:
             raise UserError("PeopleClutterScorer: pixel_step >= 1, robot_width_m, hfov_deg > 0")
-        if detector == "hog":
-            detector = hog_people_detector()
-        elif isinstance(detector, str):
-            raise UserError(f"PeopleClutterScorer: unknown detector {detector!r} (use 'hog')")
+        if isinstance(detector, str):
+            from haltnav_agent.registry import DETECTORS
+
+            detector = DETECTORS.build(detector)
         self.detector: Detector | None = detector
         self.name = name
         self.needed_width_m = robot_width_m + margin_m

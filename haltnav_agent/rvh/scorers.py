@@ -1,48 +1,32 @@
-"""Traversability scorers by name, as ``"module:attr"`` entry points imported on first use.
+"""Traversability scorers by name, through :data:`haltnav_agent.registry.SCORERS`.
 
 The heavy ones (``vlm`` needs torch and transformers) cost nothing until they are asked for.
 """
 
 from __future__ import annotations
 
-import importlib
-from collections.abc import Mapping
 from typing import Any
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.protocols import Scorer
+from haltnav_agent.registry import SCORERS
 
 __all__ = ["SCORERS", "make_scorer", "make_scorers"]
 
-SCORERS: Mapping[str, str] = {
-    "depth": "haltnav_agent.rvh.depth_scorer:DepthGeometryScorer",
-    "people": "haltnav_agent.rvh.people_scorer:PeopleClutterScorer",
-    "vlm": "haltnav_agent.rvh.vlm_scorer:VLMScorer",
-    "openai": "haltnav_agent.rvh.http_scorer:OpenAIVisionScorer",
-    "halting_head": "haltnav_agent.synth.head:HaltingHeadScorer",
-}
-
 
 def make_scorer(name: str, **kwargs: Any) -> Scorer:
-    """Build a scorer by name (``depth``, ``people``, ``vlm``, ``openai``).
+    """Build a scorer by name (``depth``, ``people``, ``vlm``, ``openai``, ``halting_head`` ...).
 
     Args:
-        name: A key of :data:`SCORERS`.
+        name: A name in :data:`SCORERS` or a ``module:attr`` of your own.
         **kwargs: The scorer's constructor arguments (``vlm`` needs ``model_path``, ``openai``
-            needs ``model`` and ``base_url``, ``halting_head`` needs ``weights``).
+            needs ``model`` and ``base_url``, ``halting_head`` needs ``weights``, ``lora_vlm``
+            needs ``adapter_dir``).
 
     Raises:
         UserError: Unknown name or bad arguments.
     """
-    target = SCORERS.get(name)
-    if target is None:
-        raise UserError(f"unknown scorer {name!r}; choose one of {', '.join(SCORERS)}")
-    module, attr = target.split(":")
-    cls = getattr(importlib.import_module(module), attr)
-    try:
-        scorer: Scorer = cls(**kwargs)
-    except TypeError as exc:
-        raise UserError(f"bad arguments for scorer {name!r}: {exc}") from None
+    scorer: Scorer = SCORERS.build(name, **kwargs)
     return scorer
 
 

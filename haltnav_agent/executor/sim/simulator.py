@@ -7,7 +7,6 @@ distances from :class:`GeodesicGrid`. Obstacles injected here exist only in the 
 
 from __future__ import annotations
 
-import importlib
 import math
 import operator
 from collections.abc import Mapping
@@ -18,26 +17,16 @@ from haltnav_agent.executor.sim.geodesic import GeodesicGrid, PointLike
 from haltnav_agent.executor.sim.obstacles import ObstacleSpec
 from haltnav_agent.executor.sim.world import World
 from haltnav_agent.osmag.model import OsmAGMap, level_sort_key
+from haltnav_agent.registry import RENDERERS
 from haltnav_agent.types import Action, ActionSpace, Observation, Pose
 
 __all__ = ["RENDERERS", "Simulator"]
-
-# Renderers by name, as "module:attr" (imported only when chosen).
-RENDERERS: dict[str, str] = {
-    "numpy": "haltnav_agent.executor.sim.raycast:Raycaster",
-    "pybullet": "haltnav_agent.executor.sim.pybullet_backend:PybulletRenderer",
-}
 
 _SUPPORTED = (Action.STOP, Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT)
 
 
 def _load_renderer(name: str, world: World, camera: Camera) -> Renderer:
-    target = RENDERERS.get(name)
-    if target is None:
-        raise UserError(f"unknown renderer {name!r}; choose one of {', '.join(RENDERERS)}")
-    module, attr = target.split(":")
-    cls = getattr(importlib.import_module(module), attr)
-    renderer: Renderer = cls(world, camera)
+    renderer: Renderer = RENDERERS.build(name, world, camera)
     return renderer
 
 
