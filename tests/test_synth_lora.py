@@ -29,11 +29,12 @@ def setup(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
 
 
 def test_answer_tokens_only_are_supervised(setup: tuple[Path, Path]) -> None:
-    from haltnav_agent.synth.lora import _Encoder, _load_base, _pil
+    from haltnav_agent.rvh.lora_scorer import AnswerEncoder, load_base_model
+    from haltnav_agent.synth.lora import _pil
 
     data, model = setup
-    processor, _ = _load_base(model)
-    enc = _Encoder(processor)
+    processor, _ = load_base_model(model)
+    enc = AnswerEncoder(processor)
     recs = load_split(data, "train")[:2]
     batch = enc.batch(
         [_pil(r.image) for r in recs], [r.prompt for r in recs], [r.answer for r in recs]
@@ -47,7 +48,8 @@ def test_answer_tokens_only_are_supervised(setup: tuple[Path, Path]) -> None:
 
 
 def test_train_save_load_score(setup: tuple[Path, Path], tmp_path: Path) -> None:
-    from haltnav_agent.synth.lora import load_adapter, train_lora
+    from haltnav_agent.rvh.lora_scorer import load_adapter
+    from haltnav_agent.synth.lora import train_lora
 
     data, model = setup
     steps: list[int] = []
@@ -77,10 +79,20 @@ def test_train_save_load_score(setup: tuple[Path, Path], tmp_path: Path) -> None
     assert pose is not None
     s = halting.score(rec.rgb(), rec.depth_m(), rec.snippet(), pose)
     assert s.score == pytest.approx(1.0 - p, abs=1e-4)
+    # The scorer lives in rvh and is built by name like every other (old import kept).
+    from haltnav_agent.rvh.lora_scorer import LoraHaltingModel
+    from haltnav_agent.rvh.scorers import make_scorer
+    from haltnav_agent.synth.lora import LoraHaltingModel as OldHome
+
+    by_name = make_scorer("lora_vlm", adapter_dir=str(out))
+    assert OldHome is LoraHaltingModel and isinstance(by_name, LoraHaltingModel)
+    again = by_name.score(rec.rgb(), rec.depth_m(), rec.snippet(), pose)
+    assert again.score == pytest.approx(s.score, abs=1e-4)
 
 
 def test_bad_paths_and_targets(setup: tuple[Path, Path], tmp_path: Path) -> None:
-    from haltnav_agent.synth.lora import load_adapter, train_lora
+    from haltnav_agent.rvh.lora_scorer import load_adapter
+    from haltnav_agent.synth.lora import train_lora
 
     data, model = setup
     with pytest.raises(UserError, match="no config.json"):

@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
 
-    from haltnav_agent.synth.head import HaltingHeadScorer
+    from haltnav_agent.rvh.head_scorer import HaltingHeadScorer
 
     tasks = [t for t in load_tasks(args.suite) if t.obstacle is not None][: args.tasks]
     variants: dict[str, Scorer | None] = {

@@ -27,7 +27,7 @@ from haltnav_agent.synth.pipeline import build_physics_dataset
 
 
 def _head_latency(data: Path, weights: Path, n: int = 200) -> dict[str, float]:
-    from haltnav_agent.synth.head import HaltingHeadScorer
+    from haltnav_agent.rvh.head_scorer import HaltingHeadScorer
     from haltnav_agent.synth.records import load_split
 
     recs = load_split(data, "test")[:n]

@@ -22,6 +22,7 @@ from haltnav_agent.types import Pose, Snippet
 __all__ = [
     "CameraModel",
     "PassageView",
+    "passage_geometry",
     "passage_view",
     "wrap_angle",
 ]
@@ -156,3 +157,20 @@ def passage_view(snippet: Snippet, pose: Pose) -> PassageView:
         end_a=end_a,
         end_b=end_b,
     )
+
+
+def passage_geometry(
+    pose: Pose | None, segment: tuple[tuple[float, float], tuple[float, float]] | None
+) -> tuple[float | None, float | None]:
+    """Distance (m) and bearing (rad, + = left) of a passage's midpoint seen from ``pose``.
+
+    Returns ``(None, None)`` when either is unknown.
+    """
+    if pose is None or segment is None:
+        return (None, None)
+    (x0, y0), (x1, y1) = segment
+    mx, my = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+    dist = math.hypot(mx - pose.x, my - pose.y)
+    bearing = math.atan2(my - pose.y, mx - pose.x) - pose.yaw
+    bearing = math.atan2(math.sin(bearing), math.cos(bearing))
+    return (dist, bearing)

@@ -1,6 +1,7 @@
 """The halting head network (torch): a compact CNN over RGB-D plus the target passage's geometry.
 
-Imported only by :mod:`haltnav_agent.synth.head`, after torch has been checked for.
+Imported only by :mod:`haltnav_agent.rvh.head_scorer` and :mod:`haltnav_agent.synth.head`, after
+torch has been checked for.
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ class HeadConfig:
         height: Input height.
         depth_max_m: Depth is clipped to this and scaled to [0, 1].
         channels: Feature channels of the four conv stages.
-        extras: Number of geometry inputs (see :func:`haltnav_agent.synth.head.geometry_features`).
+        extras: Number of geometry inputs (see
+            :func:`haltnav_agent.rvh.head_scorer.geometry_features`).
     """
 
     width: int = 128

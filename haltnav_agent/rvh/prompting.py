@@ -1,9 +1,14 @@
-"""The traversability question asked of vision-language scorers (local and HTTP)."""
+"""The questions asked of vision-language scorers.
+
+The traversability question of the local and HTTP VLM scorers, and the halting question a
+fine-tuned halting model is trained on (``haltnav synth``) and scored with (``lora_vlm``).
+"""
 
 from __future__ import annotations
 
 import math
 import string
+from collections.abc import Sequence
 from pathlib import Path
 
 from haltnav_agent.errors import UserError
@@ -11,9 +16,12 @@ from haltnav_agent.resources import prompt_path
 from haltnav_agent.rvh.geometry import passage_view
 from haltnav_agent.types import Pose, Snippet
 
-__all__ = ["DEFAULT_PROMPT", "load_prompt", "render_question"]
+__all__ = ["ANSWERS", "DEFAULT_PROMPT", "halting_question", "load_prompt", "render_question"]
 
 DEFAULT_PROMPT = "vlm_traversability.txt"
+
+# The assistant's answer for each label of the halting question; it asks for exactly these.
+ANSWERS: dict[str, str] = {"halt": "halt", "no_halt": "continue"}
 
 
 def load_prompt(prompt_file: str | Path = DEFAULT_PROMPT) -> string.Template:
@@ -58,3 +66,42 @@ def render_question(tpl: string.Template, snippet: Snippet, pose: Pose) -> str:
         distance=f"{view.distance_m:.1f}",
         direction=_direction(view.bearing),
     )
+
+
+def halting_question(
+    *,
+    route_areas: Sequence[str] = (),
+    instruction: str = "",
+    target_passage: str | None = None,
+    from_area: str | None = None,
+    to_area: str | None = None,
+    distance_m: float | None = None,
+    bearing_rad: float | None = None,
+) -> str:
+    """The halting model's user turn: plan context, then the question answered halt/continue.
+
+    Training data (``haltnav synth``) and the fine-tuned scorer build it here, so they agree.
+    """
+    lines = ["You are the visual halting monitor of an indoor robot."]
+    if route_areas:
+        lines.append("Route: " + " -> ".join(route_areas) + ".")
+    if instruction:
+        lines.append(f"Current leg: {instruction}")
+    pid = target_passage
+    if pid is None:
+        lines.append("Is the way straight ahead traversable? Answer halt or continue.")
+        return "\n".join(lines)
+    where = f"Target passage: {pid}"
+    if from_area and to_area:
+        where += f" (from {from_area} to {to_area})"
+    if distance_m is not None and bearing_rad is not None:
+        deg = math.degrees(bearing_rad)
+        side = (
+            "straight ahead"
+            if abs(deg) < 5
+            else f"{abs(deg):.0f} deg {'left' if deg > 0 else 'right'}"
+        )
+        where += f", {distance_m:.1f} m away, {side}"
+    lines.append(where + ".")
+    lines.append(f"Is the way to passage {pid} traversable? Answer halt or continue.")
+    return "\n".join(lines)

@@ -38,6 +38,7 @@ from types import TracebackType
 from typing import Any, Literal
 
 from haltnav_agent.errors import UserError
+from haltnav_agent.rvh.prompting import halting_question
 from haltnav_agent.synth.card import render_card
 from haltnav_agent.synth.imageio import write_depth_png, write_rgb
 from haltnav_agent.synth.types import ANSWERS, LabelledFrame, PlanContext
@@ -57,29 +58,15 @@ SPLITS: tuple[Split, ...] = ("train", "val", "test")
 
 def build_prompt(context: PlanContext, distance_m: float | None, bearing_rad: float | None) -> str:
     """The user turn: plan context, then the question the model answers with halt/continue."""
-    lines = ["You are the visual halting monitor of an indoor robot."]
-    if context.route_areas:
-        lines.append("Route: " + " -> ".join(context.route_areas) + ".")
-    if context.instruction:
-        lines.append(f"Current leg: {context.instruction}")
-    pid = context.target_passage
-    if pid is None:
-        lines.append("Is the way straight ahead traversable? Answer halt or continue.")
-        return "\n".join(lines)
-    where = f"Target passage: {pid}"
-    if context.from_area and context.to_area:
-        where += f" (from {context.from_area} to {context.to_area})"
-    if distance_m is not None and bearing_rad is not None:
-        deg = math.degrees(bearing_rad)
-        side = (
-            "straight ahead"
-            if abs(deg) < 5
-            else f"{abs(deg):.0f} deg {'left' if deg > 0 else 'right'}"
-        )
-        where += f", {distance_m:.1f} m away, {side}"
-    lines.append(where + ".")
-    lines.append(f"Is the way to passage {pid} traversable? Answer halt or continue.")
-    return "\n".join(lines)
+    return halting_question(
+        route_areas=context.route_areas,
+        instruction=context.instruction,
+        target_passage=context.target_passage,
+        from_area=context.from_area,
+        to_area=context.to_area,
+        distance_m=distance_m,
+        bearing_rad=bearing_rad,
+    )
 
 
 def record_meta(frame: LabelledFrame, depth_path: str | None) -> dict[str, Any]:

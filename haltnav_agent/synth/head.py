@@ -1,10 +1,8 @@
-"""The halting head: a small RGB-D CNN trained on a synthesized dataset, usable as an RVH scorer.
+"""Training the halting head (a small RGB-D CNN) on a synthesized dataset.
 
-Inputs are the frame resized to 128x96 (RGB plus depth clipped to 8 m) and five geometry
-numbers: whether a target passage is known, the sine and cosine of its bearing, its distance
-(clipped to 8 m, scaled) and whether depth is present. Weights are saved as safetensors (or a
-torch ``state_dict`` with ``weights_only`` loading); pickled objects are never loaded.
-Training and inference need torch (extra ``[train]``).
+The head's inputs, its loading and its use as an RVH scorer live in
+:mod:`haltnav_agent.rvh.head_scorer` (re-exported here for old imports). Weights are saved as
+safetensors (or a torch ``state_dict``); training needs torch (extra ``[train]``).
 """
 
 from __future__ import annotations
@@ -16,16 +14,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 
-from haltnav_agent.errors import DependencyMissing, UserError
-from haltnav_agent.synth.types import passage_geometry
-from haltnav_agent.types import Pose, Snippet, TraversabilityScore
+from haltnav_agent.errors import UserError
+from haltnav_agent.rvh.geometry import passage_geometry
+from haltnav_agent.rvh.head_scorer import (
+    HEAD_FORMAT,
+    HaltingHeadScorer,
+    geometry_features,
+    head_torch,
+    load_head,
+    prepare_image,
+)
 
 if TYPE_CHECKING:
-    from haltnav_agent.synth.head_net import HaltingHeadNet, HeadConfig
+    from haltnav_agent.rvh.head_net import HaltingHeadNet, HeadConfig
     from haltnav_agent.synth.records import DatasetRecord
 
 __all__ = [
@@ -38,62 +42,14 @@ __all__ = [
     "train_head",
 ]
 
-_FORMAT = "haltnav-halting-head"
-
-
-def _torch() -> Any:
-    try:
-        import torch
-    except ImportError:
-        raise DependencyMissing("torch", "train", "The halting head") from None
-    return torch
-
-
-def geometry_features(
-    distance_m: float | None, bearing_rad: float | None, has_depth: bool
-) -> npt.NDArray[np.float32]:
-    """The five extra inputs; zeros (and flag 0) where the passage is unknown."""
-    if distance_m is None or bearing_rad is None:
-        return np.array([0.0, 0.0, 0.0, 0.0, float(has_depth)], np.float32)
-    return np.array(
-        [
-            1.0,
-            math.sin(bearing_rad),
-            math.cos(bearing_rad),
-            min(distance_m, 8.0) / 8.0,
-            float(has_depth),
-        ],
-        np.float32,
-    )
-
-
-def prepare_image(
-    rgb: npt.NDArray[np.uint8],
-    depth: npt.NDArray[np.float32] | None,
-    width: int,
-    height: int,
-    depth_max_m: float,
-) -> npt.NDArray[np.uint8]:
-    """``uint8`` ``(4, height, width)``: RGB, then depth scaled so 255 = ``depth_max_m``."""
-    small = cv2.resize(rgb, (width, height), interpolation=cv2.INTER_AREA)
-    out = np.empty((4, height, width), np.uint8)
-    out[:3] = np.moveaxis(small, 2, 0)
-    if depth is None:
-        out[3] = 0
-    else:
-        # Nearest keeps the no-return zeros from smearing into nearby valid depth.
-        d = cv2.resize(depth, (width, height), interpolation=cv2.INTER_NEAREST)
-        out[3] = np.clip(np.nan_to_num(d) / depth_max_m * 255.0, 0, 255).astype(np.uint8)
-    return out
-
 
 def save_head(net: HaltingHeadNet, cfg: HeadConfig, path: str | Path) -> Path:
     """Save weights: safetensors by default, a torch ``state_dict`` for ``.pt``/``.pth``."""
-    torch = _torch()
+    torch = head_torch()
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
-    meta = {"format": _FORMAT, **cfg.to_dict()}
+    meta = {"format": HEAD_FORMAT, **cfg.to_dict()}
     if p.suffix in (".pt", ".pth"):
         torch.save({"state_dict": state, "config": meta}, p)
     else:
@@ -101,43 +57,6 @@ def save_head(net: HaltingHeadNet, cfg: HeadConfig, path: str | Path) -> Path:
 
         save_file(state, str(p), metadata=meta)
     return p
-
-
-def load_head(path: str | Path) -> tuple[HaltingHeadNet, HeadConfig]:
-    """Load a head saved by :func:`save_head`, in eval mode.
-
-    Raises:
-        UserError: Missing file, not a halting head, or weights that do not fit.
-    """
-    torch = _torch()
-    from haltnav_agent.synth.head_net import HaltingHeadNet, HeadConfig
-
-    p = Path(path)
-    if not p.is_file():
-        raise UserError(f"halting head weights {str(p)!r} do not exist")
-    try:
-        if p.suffix in (".pt", ".pth"):
-            blob = torch.load(p, map_location="cpu", weights_only=True)
-            state, meta = blob["state_dict"], blob["config"]
-        else:
-            from safetensors import safe_open
-            from safetensors.torch import load_file
-
-            with safe_open(str(p), framework="pt") as fh:
-                meta = fh.metadata() or {}
-            state = load_file(str(p))
-    except Exception as exc:  # noqa: BLE001 - any decoder failure means "not our file"
-        raise UserError(f"{p} is not a readable weights file: {exc}") from None
-    if meta.get("format") != _FORMAT:
-        raise UserError(f"{p} is not a halting head (format {meta.get('format')!r})")
-    try:
-        cfg = HeadConfig.from_dict(dict(meta))
-        net = HaltingHeadNet(cfg)
-        net.load_state_dict(state)
-    except (RuntimeError, ValueError) as exc:
-        raise UserError(f"{p}: weights do not fit the halting head: {exc}") from None
-    net.eval()
-    return net, cfg
 
 
 @dataclass(frozen=True)
@@ -206,8 +125,8 @@ def train_head(
         UserError: The dataset is missing or its train split is empty or one-class.
         DependencyMissing: torch is not installed.
     """
-    torch = _torch()
-    from haltnav_agent.synth.head_net import HaltingHeadNet, HeadConfig
+    torch = head_torch()
+    from haltnav_agent.rvh.head_net import HaltingHeadNet, HeadConfig
     from haltnav_agent.synth.records import load_split
 
     t0 = time.perf_counter()
@@ -285,7 +204,7 @@ def train_head(
 def _predict(
     net: HaltingHeadNet, imgs: npt.NDArray[np.uint8], extras: npt.NDArray[np.float32]
 ) -> npt.NDArray[np.float32]:
-    torch = _torch()
+    torch = head_torch()
     net.eval()
     out = []
     with torch.inference_mode():
@@ -293,78 +212,3 @@ def _predict(
             img = torch.from_numpy(imgs[s : s + 256].astype(np.float32) / 255.0)
             out.append(net(img, torch.from_numpy(extras[s : s + 256])).numpy())
     return np.concatenate(out).astype(np.float32) if out else np.zeros(0, np.float32)
-
-
-class HaltingHeadScorer:
-    """The trained head as an RVH :class:`~haltnav_agent.protocols.Scorer` (score = 1 - P(halt)).
-
-    Args:
-        weights: A file saved by :func:`save_head` / ``haltnav train head``.
-        name: The scorer's name in scores and monitor statistics.
-        threads: Torch threads per call (restored afterwards); None leaves torch's setting.
-
-    Raises:
-        UserError: The weights file is missing or not a halting head.
-        DependencyMissing: torch is not installed.
-    """
-
-    def __init__(
-        self, weights: str | Path, *, name: str = "halting_head", threads: int | None = 1
-    ) -> None:
-        self.name = name
-        self.threads = threads
-        self.weights = Path(weights)
-        self._net, self._cfg = load_head(self.weights)
-        self._torch = _torch()
-
-    def p_halt(
-        self,
-        rgb: npt.NDArray[np.uint8],
-        depth: npt.NDArray[np.float32] | None,
-        distance_m: float | None,
-        bearing_rad: float | None,
-    ) -> float:
-        """P(halt) for one frame and the passage's distance and bearing (None if unknown)."""
-        cfg = self._cfg
-        img = prepare_image(rgb, depth, cfg.width, cfg.height, cfg.depth_max_m)
-        ext = geometry_features(distance_m, bearing_rad, depth is not None)
-        torch = self._torch
-        # One frame through a ~100k-parameter net gains nothing from intra-op threads, and
-        # loses a lot (5 ms -> 70 ms measured) when the simulator or planner share the cores.
-        old = torch.get_num_threads()
-        if self.threads is not None:
-            torch.set_num_threads(self.threads)
-        try:
-            with torch.inference_mode():
-                x = torch.from_numpy(img[None].astype(np.float32) / 255.0)
-                logit = self._net(x, torch.from_numpy(ext[None]))
-        finally:
-            if self.threads is not None:
-                torch.set_num_threads(old)
-        return float(torch.sigmoid(logit)[0])
-
-    def score(
-        self,
-        rgb: npt.NDArray[np.uint8],
-        depth: npt.NDArray[np.float32] | None,
-        snippet: Snippet,
-        pose: Pose,
-    ) -> TraversabilityScore:
-        """Score the way to ``snippet``'s target passage as seen from ``pose``."""
-        seg = snippet.passage_segment
-        if seg is None:
-            seg = ((snippet.target.x, snippet.target.y), (snippet.target.x, snippet.target.y))
-        dist, bearing = passage_geometry(pose, seg)
-        p = self.p_halt(rgb, depth, dist, bearing)
-        where = snippet.target_passage or "the target"
-        verdict = "looks blocked" if p >= 0.5 else "looks free"
-        return TraversabilityScore(
-            score=1.0 - p,
-            explanation=f"the way to {where} {verdict} (P(halt) {p:.2f})",
-            scorer=self.name,
-            evidence={
-                "p_halt": round(p, 4),
-                "distance_m": None if dist is None else round(dist, 3),
-                "bearing_deg": None if bearing is None else round(math.degrees(bearing), 1),
-            },
-        )

@@ -6,13 +6,14 @@ floor and is re-exported here.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 
+from haltnav_agent.rvh.geometry import passage_geometry
+from haltnav_agent.rvh.prompting import ANSWERS
 from haltnav_agent.types import PerturbResult, Pose, Snippet, Target
 
 __all__ = [
@@ -27,9 +28,6 @@ __all__ = [
 
 Label = Literal["halt", "no_halt"]
 FrameSource = Literal["physics", "perturb"]
-
-# The assistant's answer for each label; prompts ask for exactly these words.
-ANSWERS: dict[str, str] = {"halt": "halt", "no_halt": "continue"}
 
 
 @dataclass(frozen=True)
@@ -68,23 +66,6 @@ class PlanContext:
             from_area=self.from_area,
             to_area=self.to_area,
         )
-
-
-def passage_geometry(
-    pose: Pose | None, segment: tuple[tuple[float, float], tuple[float, float]] | None
-) -> tuple[float | None, float | None]:
-    """Distance (m) and bearing (rad, + = left) of a passage's midpoint seen from ``pose``.
-
-    Returns ``(None, None)`` when either is unknown.
-    """
-    if pose is None or segment is None:
-        return (None, None)
-    (x0, y0), (x1, y1) = segment
-    mx, my = (x0 + x1) / 2.0, (y0 + y1) / 2.0
-    dist = math.hypot(mx - pose.x, my - pose.y)
-    bearing = math.atan2(my - pose.y, mx - pose.x) - pose.yaw
-    bearing = math.atan2(math.sin(bearing), math.cos(bearing))
-    return (dist, bearing)
 
 
 @dataclass(frozen=True, eq=False)
