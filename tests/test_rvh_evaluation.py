@@ -66,9 +66,40 @@ def test_scores_that_are_not_ok_predict_clear() -> None:
     assert (r.tp, r.fn, r.tn, r.not_ok) == (0, 1, 1, 2)
 
 
-def test_empty_predictions_have_defined_rates() -> None:
+def test_empty_denominators_give_zero_as_sklearn_zero_division_0() -> None:
+    # The one documented rule (before, rvh said 1.0 and synth 0.0 for the same scorer).
     r = evaluate_scorer(ScriptedScorer([1.0]), frames([False, False]), warmup=0)
-    assert r.precision == 1.0 and r.recall == 1.0 and r.fp == 0
+    assert r.precision == 0.0 and r.recall == 0.0 and r.f1 == 0.0 and r.fp == 0
+    assert r.accuracy == 1.0 and r.status == "evaluated"
+    never = evaluate_scorer(ScriptedScorer([1.0]), frames([True, False]), warmup=0)
+    assert never.precision == 0.0 and never.recall == 0.0
+    empty = evaluate_scorer(ScriptedScorer([1.0]), [], warmup=0)
+    assert empty.status == "empty" and empty.n == 0 and empty.accuracy == 0.0
+
+
+def test_dataset_records_are_evaluated_as_the_same_frames(tmp_path: Path) -> None:
+    from synth_support import toy_frames
+
+    from haltnav_agent.synth.dataset import DatasetWriter
+    from haltnav_agent.synth.evaluate import evaluate_scorer as evaluate_records
+    from haltnav_agent.synth.records import load_split, split_frames
+
+    with DatasetWriter(tmp_path, seed=0) as w:
+        for f in toy_frames(n_scenes=4, per_scene=2):
+            w.add(f)
+    recs = load_split(tmp_path, "train")
+    for r in recs:
+        fr = r.frame()
+        # The scorer is asked about exactly what the record holds.
+        assert fr.label.snippet == r.snippet() and fr.label.robot_pose == r.pose()
+        assert fr.label.blocked == r.is_halt and fr.depth is not None
+    assert next(split_frames(recs, use_depth=False)).depth is None
+    scores = [0.2, 0.9, 0.4, 0.7, 0.6, 0.1]
+    a = evaluate_records(ScriptedScorer(scores), recs)
+    b = evaluate_scorer(ScriptedScorer(scores), split_frames(recs), warmup=0)
+    assert a.as_dict() | {"mean_ms": 0, "max_ms": 0} == b.as_dict() | {"mean_ms": 0, "max_ms": 0}
+    assert a.n == len(recs) and a.tp + a.fn == sum(r.is_halt for r in recs)
+    assert set(a.by_kind) == {f"{r.obstacle_kind} ({r.label})" for r in recs}
 
 
 def test_load_frames_names_what_is_wrong(tmp_path: Path) -> None:

@@ -10,9 +10,10 @@ from synth_support import corridor, toy_frames
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.protocols import Scorer
+from haltnav_agent.rvh.head_scorer import HaltingHeadScorer
 from haltnav_agent.synth.dataset import DatasetWriter
 from haltnav_agent.synth.evaluate import evaluate_scorer, format_reports
-from haltnav_agent.synth.head import HaltingHeadScorer, train_head
+from haltnav_agent.synth.head import train_head
 from haltnav_agent.synth.records import load_split
 from haltnav_agent.types import Pose, Snippet, Target, TraversabilityScore
 
@@ -56,7 +57,8 @@ def test_scorer_conforms(trained: tuple[Path, Path]) -> None:
 
 
 def test_weights_round_trip_as_state_dict(trained: tuple[Path, Path], tmp_path: Path) -> None:
-    from haltnav_agent.synth.head import load_head, save_head
+    from haltnav_agent.rvh.head_scorer import load_head
+    from haltnav_agent.synth.head import save_head
 
     net, cfg = load_head(trained[1])
     pt = save_head(net, cfg, tmp_path / "head.pt")
@@ -95,8 +97,11 @@ def test_head_drives_the_rvh_monitor(trained: tuple[Path, Path]) -> None:
     from haltnav_agent.types import Observation
 
     root, weights = trained
+    from haltnav_agent.synth.head import HaltingHeadScorer as OldHome
+
     head = make_scorer("halting_head", weights=str(weights))
-    assert isinstance(head, HaltingHeadScorer)
+    assert isinstance(head, HaltingHeadScorer) and OldHome is HaltingHeadScorer
+    assert type(head).__module__ == "haltnav_agent.rvh.head_scorer"
     monitor = HaltingMonitor(head)
     rec = load_split(root, "test")[0]
     pose = rec.pose()

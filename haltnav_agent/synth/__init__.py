@@ -7,8 +7,11 @@
 - :mod:`~haltnav_agent.synth.dataset`: the scene-split JSON Lines writer and ``CARD.md``;
   :mod:`~haltnav_agent.synth.records` reads a dataset back.
 - :mod:`~haltnav_agent.synth.lora`: LoRA SFT of a VLM (``[train]``);
-  :mod:`~haltnav_agent.synth.head`: the small RGB-D halting head, an RVH scorer;
-  :mod:`~haltnav_agent.synth.evaluate`: precision and recall of scorers on a split.
+  :mod:`~haltnav_agent.synth.head`: training the small RGB-D halting head;
+  :mod:`~haltnav_agent.synth.evaluate`: the head next to the depth scorer on a split.
+
+The scorers these train (``halting_head``, ``lora_vlm``) and the one scorer evaluation live in
+:mod:`haltnav_agent.rvh`: synth makes data and trains.
 
 Nothing heavy is imported here: torch, transformers, peft and diffusers load only inside the
 functions that need them.

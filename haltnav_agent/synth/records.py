@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -12,11 +12,12 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import UserError
+from haltnav_agent.rvh.evaluation import FrameLabel, LabelledFrame
 from haltnav_agent.synth.imageio import read_depth, read_rgb
 from haltnav_agent.synth.types import PlanContext
 from haltnav_agent.types import Pose, Snippet
 
-__all__ = ["DatasetRecord", "load_split"]
+__all__ = ["DatasetRecord", "load_split", "split_frames"]
 
 _SPLITS = ("train", "val", "test")
 
@@ -89,6 +90,29 @@ class DatasetRecord:
         pose = self.pose()
         return self.context().snippet(None if pose is None else pose.level)
 
+    def frame(self, *, use_depth: bool = True) -> LabelledFrame:
+        """The example as a labelled frame for scorer evaluation (images loaded now).
+
+        Its category is ``"<obstacle_kind> (<label>)"``; ``use_depth=False`` withholds the
+        depth (an RGB-only camera).
+        """
+        ctx, pose = self.context(), self.pose()
+        level = None if pose is None else pose.level
+        label = FrameLabel(
+            id=self.id,
+            blocked=self.is_halt,
+            category=f"{self.obstacle_kind} ({self.label})",
+            map=self.scene.partition(":")[0],
+            passage=ctx.target_passage,
+            passage_segment=ctx.passage_segment,
+            target=None if ctx.target is None else (ctx.target[0], ctx.target[1], level),
+            instruction=ctx.instruction,
+            pose=None if pose is None else (pose.x, pose.y, pose.level, pose.yaw),
+            from_area=ctx.from_area,
+            to_area=ctx.to_area,
+        )
+        return LabelledFrame(label, self.rgb(), self.depth_m() if use_depth else None)
+
 
 def _text(content: Any) -> str:
     if isinstance(content, str):
@@ -147,3 +171,11 @@ def load_split(root: str | Path, split: str) -> list[DatasetRecord]:
             if line.strip():
                 out.append(_parse(line, f"{path}:{i}", base, split))
     return out
+
+
+def split_frames(
+    records: Sequence[DatasetRecord], *, use_depth: bool = True
+) -> Iterator[LabelledFrame]:
+    """The records as labelled frames, loading each one's images when it is reached."""
+    for r in records:
+        yield r.frame(use_depth=use_depth)
