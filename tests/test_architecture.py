@@ -28,7 +28,12 @@ PACKAGE = "haltnav_agent"
 # ``executor.sim`` is its own part and the rest of ``executor`` is another. "" is the package's
 # own ``__init__`` (the facade), and nothing else.
 LAYERS: tuple[tuple[tuple[str, tuple[str, ...]], ...], ...] = (
-    (("ground", ("errors", "types", "messages", "protocols", "resources", "_version")),),
+    (
+        (
+            "ground",
+            ("errors", "types", "messages", "protocols", "registry", "resources", "_version"),
+        ),
+    ),
     (("osmag", ("osmag",)),),
     (("planning", ("planning",)),),
     (("sim", ("executor.sim",)), ("policies", ("executor.policies",))),
