@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import json
 import sys
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib.metadata import entry_points
@@ -44,6 +45,7 @@ __all__ = [
     "Registry",
     "is_target",
     "load_target",
+    "parse_options",
 ]
 
 Origin = Literal["builtin", "registered", "entry_point"]
@@ -92,6 +94,28 @@ def load_target(target: str) -> Any:
             raise UserError(f"{target!r}: {module_name} has no attribute {attr_path!r}")
         obj = getattr(obj, attr)
     return obj
+
+
+def parse_options(pairs: Iterable[str], *, what: str = "option") -> dict[str, Any]:
+    """``KEY=VALUE`` strings as keyword arguments for a part's factory.
+
+    Values that read as JSON (numbers, ``true``/``false``/``null``, quoted strings, lists) are
+    taken as such; anything else is the string itself (a path, a name).
+
+    Raises:
+        UserError: A pair without ``=`` or with an empty key.
+    """
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        key = key.strip()
+        if not sep or not key.isidentifier():
+            raise UserError(f"{what} {pair!r} must look like KEY=VALUE (e.g. weights=head.pt)")
+        try:
+            out[key] = json.loads(value)
+        except ValueError:
+            out[key] = value
+    return out
 
 
 @lru_cache(maxsize=64)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from haltnav_agent.agent.factory import build_sim_session
+from haltnav_agent.agent.compose import build_sim_session
 from haltnav_agent.agent.loop import LoopConfig
 from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.messages import AssistantMessage, ToolResultMessage

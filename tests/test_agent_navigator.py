@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from haltnav_agent.agent.compose import build_sim_session, default_start
 from haltnav_agent.agent.demo import choose_blocked_door
-from haltnav_agent.agent.factory import build_sim_session, default_start
 from haltnav_agent.agent.tools import NAV_TOOLS
 from haltnav_agent.errors import UserError
 from haltnav_agent.messages import AssistantMessage, ToolResultMessage

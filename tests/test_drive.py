@@ -13,15 +13,10 @@ import urllib.request
 import pytest
 from click.testing import CliRunner
 
+from haltnav_agent.agent.compose import build_policy, drive_route
 from haltnav_agent.cli import cli
 from haltnav_agent.errors import UnknownPassage, UserError
-from haltnav_agent.executor.drive import (
-    drive_route,
-    free_point_near,
-    make_policy,
-    route_start_pose,
-    trajectory_crosses,
-)
+from haltnav_agent.executor.drive import free_point_near, route_start_pose, trajectory_crosses
 from haltnav_agent.executor.policies.builtin import BuiltinPolicy
 from haltnav_agent.executor.policies.http_client import HttpPolicy
 from haltnav_agent.executor.policies.http_server import PolicyServer
@@ -106,14 +101,32 @@ def test_trajectory_crosses() -> None:
     assert not trajectory_crosses([Pose(0, 2), Pose(2, 2)], seg)
 
 
-def test_make_policy() -> None:
-    assert isinstance(make_policy("builtin"), BuiltinPolicy)
-    assert isinstance(make_policy(None), BuiltinPolicy)
-    assert isinstance(make_policy("http://127.0.0.1:1"), HttpPolicy)
+def test_build_policy() -> None:
+    assert isinstance(build_policy("builtin"), BuiltinPolicy)
+    assert isinstance(build_policy(None), BuiltinPolicy)
+    assert isinstance(build_policy("http://127.0.0.1:1"), HttpPolicy)
     p = BuiltinPolicy()
-    assert make_policy(p) is p
+    assert build_policy(p) is p
     with pytest.raises(UserError, match="unknown policy"):
-        make_policy("smart")
+        build_policy("smart")
+
+
+def test_executor_drive_keeps_the_old_names_and_never_plans() -> None:
+    import ast
+    import inspect
+
+    import haltnav_agent.agent.compose as compose
+    import haltnav_agent.executor.drive as drive
+
+    # Old imports still work; the executor module itself imports no planner.
+    assert drive.drive_route is compose.drive_route and drive.DriveResult is compose.DriveResult
+    assert drive.make_policy is compose.build_policy
+    tree = ast.parse(inspect.getsource(drive))
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    assert not any(m and m.startswith("haltnav_agent.planning.planner") for m in imported)
+    assert "snippets_from_route" not in inspect.getsource(drive)
+    with pytest.raises(AttributeError, match="no attribute 'nope'"):
+        drive.nope  # noqa: B018
 
 
 def test_drive_on_a_foreign_backend(apartment: tuple[OsmAGMap, Planner]) -> None:

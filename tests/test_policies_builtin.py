@@ -11,8 +11,9 @@ import math
 
 import pytest
 
+from haltnav_agent.agent.compose import drive_route
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.drive import drive_route, trajectory_crosses
+from haltnav_agent.executor.drive import trajectory_crosses
 from haltnav_agent.executor.executor import Executor
 from haltnav_agent.executor.policies.builtin import BuiltinPolicy, NoiseModel
 from haltnav_agent.osmag.model import OsmAGMap

@@ -14,7 +14,7 @@ from typing import Any
 
 import pytest
 
-from haltnav_agent.agent.factory import build_sim_session
+from haltnav_agent.agent.compose import build_sim_session
 from haltnav_agent.agent.llm.route_following import RouteFollowingLLM
 from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.osmag.parse import load_map

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import os
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -110,3 +113,124 @@ def test_listing_every_part_imports_none_of_them(tmp_path: Path) -> None:
         "SCORERS.load('heavy'); assert 'regtest_heavy_imported' in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code, str(tmp_path)], check=True, timeout=60)
+
+
+# ---- a third-party plugin, declared through entry points only --------------------------------
+
+PLUGIN = '''
+"""A third party's haltnav parts: one LLM backend, one local policy, one scorer."""
+import os
+
+from haltnav_agent.agent.llm.route_following import RouteFollowingLLM
+from haltnav_agent.executor.policies.builtin import BuiltinPolicy
+from haltnav_agent.types import TraversabilityScore
+
+
+def _log(what):
+    with open(os.environ["REGTEST_PLUGIN_LOG"], "a") as f:
+        f.write(what + "\\n")
+
+
+class LoggingRouteLLM(RouteFollowingLLM):
+    """The route-following dispatcher, logging each turn."""
+
+    def complete(self, messages, tools, settings=None):
+        _log("llm")
+        return super().complete(messages, tools, settings)
+
+
+class CautiousPolicy:
+    """The built-in policy, logging each step."""
+
+    def __init__(self, seed=None):
+        self.inner = BuiltinPolicy(seed=seed)
+        _log(f"policy seed={seed}")
+
+    def reset(self, instruction):
+        self.inner.reset(instruction)
+
+    def act(self, observation, snippet):
+        _log("act")
+        return self.inner.act(observation, snippet)
+
+
+class ClearScorer:
+    """Sees every way as clear (a never-halting baseline)."""
+
+    name = "clear"
+
+    def __init__(self, confidence=1.0):
+        self.confidence = confidence
+
+    def score(self, rgb, depth, snippet, pose):
+        _log(f"score {self.confidence}")
+        return TraversabilityScore(self.confidence, "looks clear", self.name)
+'''
+
+ENTRY_POINTS = """
+[haltnav_agent.llms]
+logroute = regtest_parts:LoggingRouteLLM
+
+[haltnav_agent.policies]
+cautious = regtest_parts:CautiousPolicy
+
+[haltnav_agent.scorers]
+clear = regtest_parts:ClearScorer
+"""
+
+
+@pytest.fixture
+def plugin(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]:
+    """A plugin folder (module + dist-info) on sys.path; returns its log file."""
+    root = tmp_path / "site"
+    root.mkdir()
+    (root / "regtest_parts.py").write_text(PLUGIN)
+    info = root / "regtest_parts-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: regtest-parts\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(ENTRY_POINTS)
+    log = tmp_path / "plugin.log"
+    monkeypatch.syspath_prepend(str(root))
+    monkeypatch.setenv("REGTEST_PLUGIN_LOG", str(log))
+    yield log
+    sys.modules.pop("regtest_parts", None)
+
+
+def test_plugin_parts_run_an_episode_through_the_public_api(plugin: Path) -> None:
+    from haltnav_agent.agent.compose import build_sim_session
+    from haltnav_agent.rvh.monitor import HaltingMonitor
+
+    assert {"logroute"} <= set(LLMS) and "cautious" in POLICIES and "clear" in SCORERS
+    s = build_sim_session(
+        "home_apartment", llm="logroute", policy="cautious", seed=4, scorer="clear",
+        scorer_options={"confidence": 0.9},
+    )  # fmt: skip
+    assert isinstance(s.navigator.monitor, HaltingMonitor)
+    assert [sc.name for sc in s.navigator.monitor.scorers] == ["clear"]
+    ep = s.navigator.run("fridge", start="study")
+    assert ep.success
+    lines = plugin.read_text().splitlines()
+    assert lines[0] == "policy seed=4" and "llm" in lines and "act" in lines
+    assert "score 0.9" in lines
+
+
+def test_plugin_parts_are_choices_of_the_cli(plugin: Path) -> None:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    run = [sys.executable, "-m", "haltnav_agent"]
+    helped = subprocess.run([*run, "run", "--help"], env=env, capture_output=True, text=True)
+    assert "logroute" in helped.stdout and "clear" in helped.stdout
+    out = subprocess.run(
+        [*run, "run", "home_apartment", "--goal", "fridge", "--from", "study", "--llm",
+         "logroute", "--policy", "cautious", "--scorer", "clear", "--scorer-arg",
+         "confidence=0.8", "--json"],
+        env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["success"]
+    lines = plugin.read_text().splitlines()
+    assert lines[0] == "policy seed=0" and {"llm", "act", "score 0.8"} <= set(lines)
+    bad = subprocess.run(
+        [*run, "run", "home_apartment", "--goal", "fridge", "--scorer", "clearer"],
+        env=env, capture_output=True, text=True,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "'clear'" in bad.stderr

@@ -7,9 +7,9 @@ Usage::
 Runs the first ``--tasks`` tasks of the bundled suite (``haltnav_agent/bench/suites``) in the
 obstacle setting ``O`` at instruction level L2 with the ``haltnav`` method (dispatcher +
 executor + full monitor), once per visual scorer: ``depth`` (DepthGeometryScorer, the default)
-and ``halting_head``. Episodes are scored with the bench's own metrics. The bench has no
-option to pick the monitor's scorer yet, so this tool swaps the full monitor's scorer for the
-duration of each run. Results are printed, not asserted.
+and ``halting_head`` (picked by name, as ``haltnav bench --scorer halting_head --scorer-arg
+weights=...`` does). Episodes are scored with the bench's own metrics. Results are printed, not
+asserted.
 """
 
 from __future__ import annotations
@@ -17,36 +17,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from haltnav_agent.bench.methods import run_episode_spec
 from haltnav_agent.bench.tasks import EpisodeSpec, load_tasks
-from haltnav_agent.protocols import Monitor, Scorer
 
 SUITE = Path(__file__).resolve().parents[1] / "haltnav_agent" / "bench" / "suites" / "builtin.jsonl"
-
-
-@contextmanager
-def monitor_scorer(scorer: Scorer | None) -> Iterator[None]:
-    """Make the bench's ``full`` monitor use ``scorer`` (None: leave the default)."""
-    import haltnav_agent.agent.factory as factory
-    from haltnav_agent.rvh.monitor import make_monitor
-
-    original = factory.build_monitor
-
-    def build(name: str) -> Monitor | None:
-        if name == "full" and scorer is not None:
-            return make_monitor("full", scorer=scorer)
-        return original(name)
-
-    factory.build_monitor = build  # type: ignore[assignment]
-    try:
-        yield
-    finally:
-        factory.build_monitor = original  # type: ignore[assignment]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,27 +35,26 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
 
-    from haltnav_agent.rvh.head_scorer import HaltingHeadScorer
-
     tasks = [t for t in load_tasks(args.suite) if t.obstacle is not None][: args.tasks]
-    variants: dict[str, Scorer | None] = {
-        "depth": None,
-        "halting_head": HaltingHeadScorer(args.weights),
+    variants: dict[str, tuple[str | None, dict[str, Any]]] = {
+        "depth": (None, {}),
+        "halting_head": ("halting_head", {"weights": str(args.weights)}),
     }
     rows: list[dict[str, Any]] = []
-    for name, scorer in variants.items():
-        with monitor_scorer(scorer):
-            for t in tasks:
-                spec = EpisodeSpec(task=t, level=args.level, setting="O", method="haltnav")
-                rec = run_episode_spec(spec, keep_trajectory=False)
-                rec["scorer"] = name
-                rows.append(rec)
-                print(
-                    f"{name:13s} {t.task_id:22s} {rec.get('obstacle')!s:15s} "
-                    f"status {rec.get('status')} sr {rec.get('sr')} spl {rec.get('spl', 0):.2f} "
-                    f"collisions {rec.get('collisions')} halts {rec.get('halts')}",
-                    flush=True,
-                )
+    for name, (scorer, options) in variants.items():
+        for t in tasks:
+            spec = EpisodeSpec(task=t, level=args.level, setting="O", method="haltnav")
+            rec = run_episode_spec(
+                spec, keep_trajectory=False, scorer=scorer, scorer_options=options
+            )
+            rec["scorer"] = name
+            rows.append(rec)
+            print(
+                f"{name:13s} {t.task_id:22s} {rec.get('obstacle')!s:15s} "
+                f"status {rec.get('status')} sr {rec.get('sr')} spl {rec.get('spl', 0):.2f} "
+                f"collisions {rec.get('collisions')} halts {rec.get('halts')}",
+                flush=True,
+            )
     print("\n| scorer | episodes | SR | SPL | collisions/episode | halts/episode |")
     print("|---|---|---|---|---|---|")
     for name in variants:

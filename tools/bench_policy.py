@@ -31,7 +31,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from haltnav_agent.executor.drive import drive_route
+from haltnav_agent.agent.compose import drive_route
 from haltnav_agent.executor.policies.builtin import BuiltinPolicy, NoiseModel
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map

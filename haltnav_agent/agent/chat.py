@@ -7,10 +7,11 @@ is avoided on the next. Each turn returns the lines to show; the CLI only reads 
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
-from haltnav_agent.agent.factory import SimSession
+from haltnav_agent.agent.compose import SimSession
 from haltnav_agent.agent.goals import resolve_goal
 from haltnav_agent.agent.report import LiveReporter
 from haltnav_agent.osmag.text import area_kind
@@ -166,14 +167,16 @@ def open_chat(
     obstacles: tuple[str, ...] = (),
     monitor: str = "full",
     echo: Callable[[str], None] = print,
+    scorer: str | None = None,
+    scorer_options: Mapping[str, Any] | None = None,
 ) -> ChatSession:
     """A chat over a simulator session, with the robot placed at ``start`` (or the first room)."""
-    from haltnav_agent.agent.factory import build_sim_session
+    from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.runner import config_for, llm_options, resolve_start
 
     session = build_sim_session(
         map_ref, llm=llm, llm_options=llm_options(llm, model, base_url), monitor=monitor,
-        obstacles=obstacles, config=config_for(llm),
+        obstacles=obstacles, config=config_for(llm), scorer=scorer, scorer_options=scorer_options,
     )  # fmt: skip
     m = session.map
     if start is None:

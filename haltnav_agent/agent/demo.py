@@ -10,8 +10,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from haltnav_agent.agent.compose import build_sim_session
 from haltnav_agent.agent.episode import Episode
-from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.report import LiveReporter
 from haltnav_agent.errors import NoRoute, UserError
 from haltnav_agent.osmag.classify import is_door

@@ -10,8 +10,8 @@ import math
 import random
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
 
+from haltnav_agent.agent.compose import SimWorld, sim_world
 from haltnav_agent.agent.goals import resolve_goal
 from haltnav_agent.agent.placement import free_point
 from haltnav_agent.bench.instructions import instructions_for_route
@@ -49,8 +49,7 @@ def _rooms(m: OsmAGMap) -> list[str]:
 
 
 def _physically_passable(
-    sim: Any,
-    m: OsmAGMap,
+    world: SimWorld,
     obstacle: ObstacleSpec,
     start: tuple[float, float, str | None],
     goal: tuple[float, float, str | None],
@@ -60,14 +59,12 @@ def _physically_passable(
     A box, a group of people or signs take more room than the doorway they stand in and can
     also block a neighbouring door; such tasks would have no detour at all.
     """
-    from haltnav_agent.bench.methods import clear_obstacles, inject_obstacle
-
-    clear_obstacles(sim)
-    inject_obstacle(sim, m, obstacle)
+    world.clear_obstacles()
+    world.place_obstacle(obstacle.kind, obstacle.passage, area=obstacle.area)
     try:
-        return bool(math.isfinite(sim.geodesic_distance(start, goal)))
+        return bool(math.isfinite(world.simulator.geodesic_distance(start, goal)))
     finally:
-        clear_obstacles(sim)
+        world.clear_obstacles()
 
 
 def _obstacle(
@@ -111,13 +108,9 @@ def generate_tasks(
         seed: Fixes the choice of pairs, objects, start headings and obstacles.
         map_name: What the tasks record as their map (the bundled name by default).
     """
-    from haltnav_agent.executor.sim.simulator import Simulator
-    from haltnav_agent.planning.planner import Planner
-
     path = bundled_map(map_ref)
-    m = load_map(path)
-    planner = Planner(m)
-    sim = Simulator(m)
+    world = sim_world(load_map(path))
+    m, planner = world.map, world.planner
     rng = random.Random(f"{seed}:{path.stem}")
     rooms = _rooms(m)
     pairs = [(a, b) for a in rooms for b in rooms if a != b]
@@ -145,7 +138,7 @@ def generate_tasks(
             s_xyl: tuple[float, float, str | None] = s_xyl,
             g_xyl: tuple[float, float, str | None] = g_xyl,
         ) -> bool:
-            return _physically_passable(sim, m, spec, s_xyl, g_xyl)
+            return _physically_passable(world, spec, s_xyl, g_xyl)
 
         candidates.append(
             BenchTask(

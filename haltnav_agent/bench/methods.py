@@ -12,12 +12,12 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 from haltnav_agent.bench.metrics import EpisodeTrace, score_episode
 from haltnav_agent.bench.tasks import EpisodeSpec, ObstacleSpec
 from haltnav_agent.errors import UserError
+from haltnav_agent.executor.sim.placing import block_passage
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.types import Pose, Snippet, Target
 
@@ -47,46 +47,13 @@ METHODS: dict[str, MethodSpec] = {
 }
 
 
-@lru_cache(maxsize=8)
-def _world(map_name: str) -> tuple[OsmAGMap, Any, Any]:
-    # One map, simulator and planner per worker process: building them is the slow part.
-    from haltnav_agent.executor.sim.simulator import Simulator
-    from haltnav_agent.osmag.parse import load_map
-    from haltnav_agent.planning.planner import Planner
-    from haltnav_agent.resources import bundled_map
-
-    m = load_map(bundled_map(map_name))
-    return m, Simulator(m), Planner(m)
-
-
 def inject_obstacle(sim: Any, m: OsmAGMap, obs: ObstacleSpec) -> None:
-    """Put a task's O-setting obstacle into the simulator."""
-    from haltnav_agent.executor.sim.obstacles import BoxSpec, PeopleSpec, WetFloorSignSpec
-
-    p = m.passage(obs.passage)
-    if obs.kind == "door":
-        sim.close_passage(p.id)
-        return
-    (x0, y0), (x1, y1) = p.segment
-    x, y = p.midpoint
-    level = m.areas[obs.area or p.areas[0]].level
-    import math
-
-    yaw = math.atan2(y1 - y0, x1 - x0)
-    if obs.kind == "box":
-        sim.add_obstacle(BoxSpec(x, y, level, size=(p.width + 0.2, 0.6, 0.8), yaw=yaw))
-    elif obs.kind == "people":
-        sim.add_obstacle(PeopleSpec(x, y, level, count=3, spread=max(p.width, 0.8), seed=1))
-    else:
-        sim.add_obstacle(WetFloorSignSpec(x, y, level, yaw=yaw))
-        # A sign alone leaves room to squeeze by; a second one closes the doorway.
-        dx, dy = (x1 - x0) / max(p.width, 1e-6), (y1 - y0) / max(p.width, 1e-6)
-        sim.add_obstacle(WetFloorSignSpec(x + 0.3 * dx, y + 0.3 * dy, level, yaw=yaw))
-        sim.add_obstacle(WetFloorSignSpec(x - 0.3 * dx, y - 0.3 * dy, level, yaw=yaw))
+    """Put a task's O-setting obstacle into the simulator (see ``placing.block_passage``)."""
+    block_passage(sim, m, obs.kind, obs.passage, area=obs.area)
 
 
 def clear_obstacles(sim: Any) -> None:
-    """Remove every injected obstacle."""
+    """Remove every injected obstacle (``SimWorld.clear_obstacles`` for a bare simulator)."""
     for oid in list(sim.obstacles):
         sim.remove_obstacle(oid)
 
@@ -98,25 +65,31 @@ def run_episode_spec(
     llm_options: Mapping[str, Any] | None = None,
     max_steps: int = 3000,
     keep_trajectory: bool = True,
+    scorer: str | None = None,
+    scorer_options: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Run one episode and score it; returns the episode record (JSON-ready)."""
-    from haltnav_agent.agent.factory import build_llm, build_monitor
+    """Run one episode and score it; returns the episode record (JSON-ready).
+
+    ``scorer`` (a registry name, with ``scorer_options``) replaces the full monitor's default
+    visual scorer; methods whose monitor uses none ignore it.
+    """
+    from haltnav_agent.agent.compose import build_llm, build_monitor, build_policy, shared_world
     from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
     from haltnav_agent.executor.executor import Executor
-    from haltnav_agent.executor.policies.builtin import BuiltinPolicy
 
     if spec.method not in METHODS:
         raise UserError(f"unknown method {spec.method!r}; choose from {', '.join(METHODS)}")
     method = METHODS[spec.method]
-    m, sim, planner = _world(spec.task.map)
-    clear_obstacles(sim)
-    planner.reset_belief()
+    world = shared_world(spec.task.map)
+    m, sim, planner = world.map, world.simulator, world.planner
+    world.clear()
     if spec.setting == "O" and spec.task.obstacle is not None:
-        inject_obstacle(sim, m, spec.task.obstacle)
+        obs = spec.task.obstacle
+        world.place_obstacle(obs.kind, obs.passage, area=obs.area)
     t = spec.task
     start = Pose(t.start[0], t.start[1], t.start[2], t.start[3])
     goal_xyl = (t.goal_point[0], t.goal_point[1], t.goal_point[2])
-    policy = BuiltinPolicy(seed=spec.seed)
+    policy = build_policy("builtin", seed=spec.seed)
     began = time.perf_counter()
     counters: dict[str, Any]
     if method.map_free:
@@ -140,8 +113,10 @@ def run_episode_spec(
             "replans": 0, "invalidated": 0, "llm_calls": 0, "tokens": 0,
         }  # fmt: skip
     else:
+        with_scorer = scorer if method.monitor == "full" else None
+        monitor = build_monitor(method.monitor, scorer=with_scorer, scorer_options=scorer_options)
         nav = Navigator(
-            m, sim, policy, build_llm(llm, m, llm_options), build_monitor(method.monitor),
+            m, sim, policy, build_llm(llm, m, llm_options), monitor,
             planner=planner, config=NavigatorConfig(max_total_steps=max_steps),
         )  # fmt: skip
         ep = nav.run(spec.instruction, start=start)

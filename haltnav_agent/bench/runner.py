@@ -18,6 +18,7 @@ from typing import Any
 from haltnav_agent.bench.methods import METHODS, run_episode_spec
 from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec, expand_episodes
 from haltnav_agent.errors import DependencyMissing, UserError
+from haltnav_agent.registry import SCORERS
 
 __all__ = ["BenchConfig", "BenchRun", "load_records", "run_bench"]
 
@@ -38,6 +39,8 @@ class BenchConfig:
         llm_options: Its keyword arguments.
         seed: Seed of the policies' noise (deterministic runs).
         max_steps: Step budget per episode.
+        scorer: The full monitor's visual scorer by registry name (None: the default).
+        scorer_options: Its constructor options.
     """
 
     methods: tuple[str, ...] = ("haltnav",)
@@ -49,6 +52,8 @@ class BenchConfig:
     llm_options: Mapping[str, Any] | None = None
     seed: int = 0
     max_steps: int = 3000
+    scorer: str | None = None
+    scorer_options: Mapping[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -75,10 +80,20 @@ def load_records(out_dir: Path) -> list[dict[str, Any]]:
     return out
 
 
-def _run(spec_json: str, llm: str, llm_options: Mapping[str, Any] | None, max_steps: int) -> str:
+def _run(
+    spec_json: str,
+    llm: str,
+    llm_options: Mapping[str, Any] | None,
+    max_steps: int,
+    scorer: str | None = None,
+    scorer_options: Mapping[str, Any] | None = None,
+) -> str:
     spec = EpisodeSpec.model_validate_json(spec_json)
     try:
-        rec = run_episode_spec(spec, llm=llm, llm_options=llm_options, max_steps=max_steps)
+        rec = run_episode_spec(
+            spec, llm=llm, llm_options=llm_options, max_steps=max_steps, scorer=scorer,
+            scorer_options=scorer_options,
+        )  # fmt: skip
     except Exception as exc:  # one broken episode is recorded as such, not a lost run
         rec = {
             "key": spec.key, "method": spec.method, "task_id": spec.task.task_id,
@@ -89,8 +104,13 @@ def _run(spec_json: str, llm: str, llm_options: Mapping[str, Any] | None, max_st
     return json.dumps(rec)
 
 
+def _args(cfg: BenchConfig) -> tuple[Any, ...]:
+    opts = dict(cfg.scorer_options or {})
+    return (cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps, cfg.scorer, opts)
+
+
 def _local(todo: Sequence[EpisodeSpec], cfg: BenchConfig, emit: Callable[[str], None]) -> None:
-    args = (cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps)
+    args = _args(cfg)
     if cfg.workers <= 1:
         for spec in todo:
             emit(_run(spec.model_dump_json(), *args))
@@ -119,7 +139,7 @@ def _ray(todo: Sequence[EpisodeSpec], cfg: BenchConfig, emit: Callable[[str], No
         ray.init(num_cpus=max(cfg.workers, 1), include_dashboard=False, log_to_driver=False)
     try:
         remote = ray.remote(_run)
-        args = (cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps)
+        args = _args(cfg)
         refs = [remote.remote(s.model_dump_json(), *args) for s in todo]
         while refs:
             done, refs = ray.wait(refs, num_returns=1)
@@ -153,6 +173,8 @@ def run_bench(
         raise UserError(f"unknown method(s) {', '.join(unknown)}; choose from {', '.join(METHODS)}")
     if cfg.engine not in ("local", "ray"):
         raise UserError(f"unknown engine {cfg.engine!r}: use local or ray")
+    if cfg.scorer is not None:
+        SCORERS.part(cfg.scorer)  # an unknown name fails here, before any episode runs
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     task_list = list(tasks)[: limit if limit is not None else None]

@@ -8,24 +8,35 @@ from typing import Any, TypeVar
 
 import click
 
+from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.errors import HaltnavError
+from haltnav_agent.registry import LLMS, MONITORS, POLICIES, SCORERS
 
-LLMS = ("route", "openai", "transformers")
 F = TypeVar("F", bound=Callable[..., Any])
 
 
 def _episode_options(fn: F) -> F:
     """The options ``run`` and ``chat`` share: dispatcher, world and monitor."""
     options = [
-        click.option("--llm", type=click.Choice(LLMS), default="route", show_default=True),
+        click.option(
+            "--llm", type=RegistryChoice(LLMS), default="route", show_default=True,
+            help="Dispatcher backend (a registered name or module:attr).",
+        ),
         click.option("--model", default=None, help="Model name (openai) or path (transformers)."),
         click.option("--base-url", default=None, help="OpenAI-compatible server URL (openai)."),
         click.option(
             "--obstacle", multiple=True, help="Close the door at this passage id (repeatable)."
         ),
         click.option(
-            "--monitor", type=click.Choice(("full", "collision", "none")), default="full",
-            show_default=True,
+            "--monitor", type=RegistryChoice(MONITORS), default="full", show_default=True,
+        ),
+        click.option(
+            "--scorer", type=RegistryChoice(SCORERS), default=None,
+            help="Visual scorer of the full monitor (default: depth geometry).",
+        ),
+        click.option(
+            "--scorer-arg", "scorer_args", multiple=True, metavar="KEY=VALUE",
+            help="Option of --scorer (repeatable), e.g. weights=head.safetensors.",
         ),
     ]  # fmt: skip
     for opt in reversed(options):
@@ -43,7 +54,10 @@ def _fail(exc: HaltnavError) -> None:
 @click.option("--goal", required=True, help="An area, an object or x,y[,level].")
 @click.option("--from", "start", default=None, help="Start area (name or id) or x,y[,level].")
 @_episode_options
-@click.option("--policy", default="builtin", show_default=True, help="builtin or an http:// URL.")
+@click.option(
+    "--policy", type=RegistryChoice(POLICIES, urls=True), default="builtin", show_default=True,
+    help="Local policy: a registered name or the http:// URL of a policy server.",
+)  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--write-map", default=None, help="Write the map with the belief to this .osm file.")
 @click.option("--json", "as_json", is_flag=True, help="Print the episode summary as JSON.")
@@ -56,6 +70,8 @@ def run_cmd(
     base_url: str | None,
     obstacle: tuple[str, ...],
     monitor: str,
+    scorer: str | None,
+    scorer_args: tuple[str, ...],
     policy: str,
     seed: int,
     write_map: str | None,
@@ -63,12 +79,14 @@ def run_cmd(
 ) -> None:
     """Run one navigation episode in the built-in simulator."""
     from haltnav_agent.agent.runner import run_episode
+    from haltnav_agent.registry import parse_options
 
     try:
         ep = run_episode(
             map_ref, goal, start=start, llm=llm, model=model, base_url=base_url,
             obstacles=obstacle, monitor=monitor, policy=policy, seed=seed,
-            echo=None if as_json else click.echo, write_map=write_map,
+            echo=None if as_json else click.echo, write_map=write_map, scorer=scorer,
+            scorer_options=parse_options(scorer_args, what="--scorer-arg"),
         )  # fmt: skip
     except HaltnavError as exc:
         _fail(exc)
@@ -118,14 +136,18 @@ def chat_cmd(
     base_url: str | None,
     obstacle: tuple[str, ...],
     monitor: str,
+    scorer: str | None,
+    scorer_args: tuple[str, ...],
 ) -> None:
     """Chat with the robot: type goals in plain words, follow-ups, or 'quit'."""
     from haltnav_agent.agent.chat import open_chat
+    from haltnav_agent.registry import parse_options
 
     try:
         chat = open_chat(
             map_ref, start=start, llm=llm, model=model, base_url=base_url,
-            obstacles=obstacle, monitor=monitor, echo=click.echo,
+            obstacles=obstacle, monitor=monitor, echo=click.echo, scorer=scorer,
+            scorer_options=parse_options(scorer_args, what="--scorer-arg"),
         )  # fmt: skip
     except HaltnavError as exc:
         _fail(exc)

@@ -6,7 +6,9 @@ import time
 
 import click
 
+from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.errors import HaltnavError
+from haltnav_agent.registry import LLMS, SCORERS
 
 
 def _csv(value: str) -> tuple[str, ...]:
@@ -21,18 +23,32 @@ def _csv(value: str) -> tuple[str, ...]:
 @click.option("--workers", type=int, default=2, show_default=True)
 @click.option("--engine", type=click.Choice(("local", "ray")), default="local", show_default=True)
 @click.option("--limit", type=int, default=None, help="Only the first N tasks.")
-@click.option("--llm", default="route", show_default=True, help="Dispatcher backend.")
+@click.option(
+    "--llm", type=RegistryChoice(LLMS), default="route", show_default=True,
+    help="Dispatcher backend.",
+)  # fmt: skip
+@click.option(
+    "--scorer", type=RegistryChoice(SCORERS), default=None,
+    help="Visual scorer of the full monitor (default: depth geometry).",
+)  # fmt: skip
+@click.option(
+    "--scorer-arg", "scorer_args", multiple=True, metavar="KEY=VALUE",
+    help="Option of --scorer (repeatable), e.g. weights=head.safetensors.",
+)  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--out", "out_dir", default="bench-out", show_default=True)
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
-    limit: int | None, llm: str, seed: int, out_dir: str,
+    limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...], seed: int,
+    out_dir: str,
 ) -> None:  # fmt: skip
     """Run the robustness benchmark and write report.md, report.csv, episodes.json and plots."""
     from haltnav_agent.bench.api import run_and_report
+    from haltnav_agent.registry import parse_options
 
     started = time.perf_counter()
     try:
+        scorer_options = parse_options(scorer_args, what="--scorer-arg")
         with click.progressbar(length=1, label="episodes", show_pos=True) as bar:
 
             def progress(done: int, total: int) -> None:
@@ -42,7 +58,7 @@ def bench_cmd(
             files = run_and_report(
                 suite, out_dir, methods=_csv(methods), levels=_csv(levels),
                 settings=_csv(settings), workers=workers, engine=engine, limit=limit, llm=llm,
-                seed=seed, progress=progress,
+                seed=seed, progress=progress, scorer=scorer, scorer_options=scorer_options,
             )  # fmt: skip
     except HaltnavError as exc:
         click.echo(f"error: {exc.message}", err=True)

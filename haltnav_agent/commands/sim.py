@@ -9,7 +9,9 @@ import math
 
 import click
 
+from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.errors import HaltnavError, UserError
+from haltnav_agent.registry import POLICIES
 
 __all__ = ["parse_pose", "register", "sim_group"]
 
@@ -65,7 +67,10 @@ def sim_group() -> None:
     metavar="PASSAGE",
     help="Close this passage with a door (repeatable).",
 )
-@click.option("--renderer", default="numpy", show_default=True, help="numpy or pybullet.")
+@click.option(
+    "--renderer", default="numpy", show_default=True,
+    help="A registered renderer: numpy, pybullet or a plugin's.",
+)  # fmt: skip
 @click.option("--width", default=320, show_default=True)
 @click.option("--height", default=240, show_default=True)
 @click.option("--hfov", default=79.0, show_default=True, help="Horizontal field of view, degrees.")
@@ -134,7 +139,10 @@ class _UsageFailure(click.ClickException):
 @click.option(
     "--obstacle", multiple=True, metavar="PASSAGE", help="Close this passage (repeatable)."
 )
-@click.option("--policy", default="builtin", show_default=True, help="builtin or an http:// URL.")
+@click.option(
+    "--policy", type=RegistryChoice(POLICIES, urls=True), default="builtin", show_default=True,
+    help="Local policy: a registered name or the http:// URL of a policy server.",
+)  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the policy.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def drive_cmd(
@@ -152,7 +160,7 @@ def drive_cmd(
     """
     import json
 
-    from haltnav_agent.executor.drive import drive_route
+    from haltnav_agent.agent.compose import drive_route
     from haltnav_agent.osmag.parse import load_map
     from haltnav_agent.resources import bundled_map
 

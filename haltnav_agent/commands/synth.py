@@ -5,7 +5,6 @@ Thin wrappers over :mod:`haltnav_agent.synth`; every command shows a click progr
 
 from __future__ import annotations
 
-import importlib
 import json
 import sys
 from collections.abc import Callable
@@ -14,13 +13,9 @@ from typing import Any
 
 import click
 
+from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.errors import HaltnavError
-
-# Inpainting backends by name, as "module:attr" (imported only when chosen).
-INPAINTERS: dict[str, str] = {
-    "opencv": "haltnav_agent.synth.perturb:CvCompositor",
-    "diffusion": "haltnav_agent.synth.diffusion:DiffusionInpainter",
-}
+from haltnav_agent.registry import INPAINTERS
 
 
 def register(cli: click.Group) -> None:
@@ -104,9 +99,7 @@ def physics_cmd(
     type=click.Path(exists=True, dir_okay=False),
     help="Depth for each image, in order (16-bit PNG in mm or .npy); repeat.",
 )
-@click.option(
-    "--backend", type=click.Choice(sorted(INPAINTERS)), default="opencv", show_default=True
-)
+@click.option("--backend", type=RegistryChoice(INPAINTERS), default="opencv", show_default=True)
 @click.option(
     "--model", default=None, help="Local diffusers pipeline folder (--backend diffusion)."
 )
@@ -131,9 +124,8 @@ def perturb_cmd(
     from haltnav_agent.synth.perturb import CameraModel
     from haltnav_agent.synth.pipeline import build_perturb_dataset
 
-    module, attr = INPAINTERS[backend].split(":")
-    cls = getattr(importlib.import_module(module), attr)
     try:
+        cls = INPAINTERS.load(backend)
         if backend == "diffusion":
             if model is None:
                 raise click.UsageError(

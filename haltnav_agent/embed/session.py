@@ -44,7 +44,7 @@ from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
 from haltnav_agent.types import Pose
 
 if TYPE_CHECKING:
-    from haltnav_agent.agent.factory import SimSession
+    from haltnav_agent.agent.compose import SimSession
     from haltnav_agent.executor.sim.simulator import Simulator
 
 __all__ = ["BELIEF_FORMAT", "PROGRESS_EVENTS", "NavSession"]
@@ -115,7 +115,7 @@ class NavSession:
             config: Episode settings.
             seed: Seed of the built-in policy's noise.
         """
-        from haltnav_agent.agent.factory import build_sim_session
+        from haltnav_agent.agent.compose import build_sim_session
 
         sim = build_sim_session(
             map_ref, llm=llm, llm_options=llm_options, monitor=monitor, obstacles=obstacles,

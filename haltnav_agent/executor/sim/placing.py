@@ -1,0 +1,176 @@
+"""Where obstacles go: the one placer of the benchmark, the RVH frame sets and the training data.
+
+Placements are made in a :class:`PassageFrame`, a local frame at a passage's midpoint with a
+``normal`` (towards the robot, or into the area it approaches from) and a lateral axis. Every
+source builds its obstacle specs here: the benchmark's fixed O-setting obstacle with
+:func:`block_passage`; the frame sets and the training data with :func:`make_obstacle` and
+:func:`row_across` at sizes, counts and offsets they draw from their own seeded generators (so
+each keeps its documented distribution).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from haltnav_agent.errors import UserError
+from haltnav_agent.executor.sim.obstacles import (
+    BoxSpec,
+    ObstacleSpec,
+    PeopleSpec,
+    WetFloorSignSpec,
+)
+from haltnav_agent.osmag.model import OsmAGMap, Passage
+
+if TYPE_CHECKING:
+    from haltnav_agent.executor.sim.simulator import Simulator
+
+__all__ = [
+    "MOVABLE_KINDS",
+    "PassageFrame",
+    "block_passage",
+    "make_obstacle",
+    "row_across",
+]
+
+MOVABLE_KINDS: tuple[str, ...] = ("box", "people", "wet_floor_sign")
+"""Obstacle kinds that stand on the floor (a closed door is the passage's own leaf)."""
+
+
+@dataclass(frozen=True)
+class PassageFrame:
+    """A local frame at a passage.
+
+    Attributes:
+        mx: Midpoint x.
+        my: Midpoint y.
+        nx: Unit normal x (``back`` grows along it).
+        ny: Unit normal y.
+        ex: Unit lateral x (``offset`` grows along it).
+        ey: Unit lateral y.
+        level: The passage's level.
+    """
+
+    mx: float
+    my: float
+    nx: float
+    ny: float
+    ex: float
+    ey: float
+    level: str | None
+
+    @classmethod
+    def of(
+        cls,
+        passage: Passage,
+        normal: tuple[float, float] | None = None,
+        level: str | None = None,
+    ) -> PassageFrame:
+        """The frame with the lateral axis along the segment; ``normal`` defaults to its left."""
+        (x0, y0), (x1, y1) = passage.segment
+        w = max(passage.width, 1e-6)
+        ex, ey = (x1 - x0) / w, (y1 - y0) / w
+        nx, ny = normal if normal is not None else (-ey, ex)
+        mx, my = passage.midpoint
+        return cls(mx, my, nx, ny, ex, ey, level)
+
+    def at(self, back: float, offset: float = 0.0, sign: float = 1.0) -> tuple[float, float]:
+        """The point ``back`` metres along the normal and ``offset * sign`` along the side."""
+        return (
+            self.mx + self.nx * back + self.ex * offset * sign,
+            self.my + self.ny * back + self.ey * offset * sign,
+        )
+
+    @property
+    def along_yaw(self) -> float:
+        """The heading of the lateral axis (an obstacle lying across the passage)."""
+        return math.atan2(self.ey, self.ex)
+
+
+def make_obstacle(
+    kind: str,
+    x: float,
+    y: float,
+    level: str | None,
+    *,
+    yaw: float = 0.0,
+    size: tuple[float, float, float] | None = None,
+    count: int | None = None,
+    spread: float | None = None,
+    seed: int = 0,
+) -> ObstacleSpec:
+    """One movable obstacle at ``(x, y)``; unset sizes keep the spec's defaults.
+
+    Raises:
+        UserError: ``kind`` is not one of :data:`MOVABLE_KINDS`.
+    """
+    if kind == "box":
+        return BoxSpec(x, y, level, yaw=yaw) if size is None else BoxSpec(x, y, level, size, yaw)
+    if kind == "people":
+        group: dict[str, Any] = {"seed": seed}
+        if count is not None:
+            group["count"] = count
+        if spread is not None:
+            group["spread"] = spread
+        return PeopleSpec(x, y, level, **group)
+    if kind == "wet_floor_sign":
+        return WetFloorSignSpec(x, y, level, yaw)
+    raise UserError(f"unknown obstacle kind {kind!r}; choose one of {', '.join(MOVABLE_KINDS)}")
+
+
+def row_across(
+    frame: PassageFrame,
+    back: float,
+    offsets: Sequence[float],
+    *,
+    sign: float = 1.0,
+    yaw: float | None = None,
+) -> list[ObstacleSpec]:
+    """Wet-floor signs ``back`` metres along the normal, one per lateral offset.
+
+    They face along the passage (``yaw`` defaults to :attr:`PassageFrame.along_yaw`).
+    """
+    yaw = frame.along_yaw if yaw is None else yaw
+    out: list[ObstacleSpec] = []
+    for t in offsets:
+        x, y = frame.at(back, float(t), sign)
+        out.append(WetFloorSignSpec(x, y, frame.level, yaw))
+    return out
+
+
+def block_passage(
+    sim: Simulator, m: OsmAGMap, kind: str, passage: str, *, area: str | None = None
+) -> None:
+    """Block ``passage`` in the simulator: the benchmark's O-setting obstacle.
+
+    A ``door`` closes the passage's leaf. A ``box`` lies across the opening (0.2 m wider than
+    it), ``people`` are three standing in it, and ``wet_floor_sign`` is three signs in a row
+    (one sign alone leaves room to squeeze by). Floor obstacles stand on ``area``'s level
+    (default: the passage's first area).
+    """
+    p = m.passage(passage)
+    if kind == "door":
+        sim.close_passage(p.id)
+        return
+    level = m.areas[area or p.areas[0]].level
+    frame = PassageFrame.of(p, level=level)
+    x, y = frame.at(0.0)
+    (x0, y0), (x1, y1) = p.segment
+    yaw = math.atan2(y1 - y0, x1 - x0)
+    if kind == "box":
+        size = (p.width + 0.2, 0.6, 0.8)
+        sim.add_obstacle(make_obstacle("box", x, y, level, size=size, yaw=yaw))
+    elif kind == "people":
+        spread = max(p.width, 0.8)
+        sim.add_obstacle(make_obstacle("people", x, y, level, count=3, spread=spread, seed=1))
+    elif kind == "wet_floor_sign":
+        signs = row_across(frame, 0.0, (0.0, 0.3), yaw=yaw)
+        signs += row_across(frame, 0.0, (0.3,), sign=-1.0, yaw=yaw)
+        for spec in signs:
+            sim.add_obstacle(spec)
+    else:
+        raise UserError(
+            f"unknown obstacle kind {kind!r}; choose door or {', '.join(MOVABLE_KINDS)}"
+        )
