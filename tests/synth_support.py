@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.synth.perturb import CvCompositor
-from haltnav_agent.synth.types import LabelledFrame, PlanContext
+from haltnav_agent.synth.types import PlanContext, TrainingFrame
 from haltnav_agent.types import Pose
 
 H, W = 96, 128
@@ -48,10 +48,10 @@ def corridor(
     return rgb, depth
 
 
-def toy_frames(n_scenes: int = 6, per_scene: int = 4, seed: int = 0) -> list[LabelledFrame]:
+def toy_frames(n_scenes: int = 6, per_scene: int = 4, seed: int = 0) -> list[TrainingFrame]:
     """``per_scene`` clear and ``per_scene`` obstructed frames for each of ``n_scenes`` scenes."""
     comp = CvCompositor(seed=seed)
-    out: list[LabelledFrame] = []
+    out: list[TrainingFrame] = []
     for s in range(n_scenes):
         for j in range(per_scene):
             rgb, depth = corridor(seed * 1000 + s * 10 + j)
@@ -74,7 +74,7 @@ def toy_frames(n_scenes: int = 6, per_scene: int = 4, seed: int = 0) -> list[Lab
                 hfov_deg=HFOV,
             )
             out.append(
-                LabelledFrame(
+                TrainingFrame(
                     rgb=rgb,
                     depth=depth,
                     label="no_halt",
@@ -85,7 +85,7 @@ def toy_frames(n_scenes: int = 6, per_scene: int = 4, seed: int = 0) -> list[Lab
             )
             res = comp.inpaint(rgb, depth, kind=("box", "people", "wet_floor_sign")[j % 3])
             out.append(
-                LabelledFrame(
+                TrainingFrame(
                     rgb=res.rgb,
                     depth=res.depth,
                     label="halt",

@@ -193,7 +193,7 @@ def test_bad_arguments_are_named() -> None:
 
 def test_precision_and_recall_on_labelled_simulator_frames() -> None:
     from haltnav_agent.rvh.evaluation import evaluate_scorer
-    from haltnav_agent.rvh.frameset import FrameSetSpec, generate_frames
+    from haltnav_agent.synth.frameset import FrameSetSpec, generate_frames
 
     spec = FrameSetSpec(maps=("home_apartment", "office_floor"), n_frames=40, seed=3)
     frames = list(generate_frames(spec))

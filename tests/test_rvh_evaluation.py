@@ -84,15 +84,19 @@ def test_dataset_records_are_evaluated_as_the_same_frames(tmp_path: Path) -> Non
     from haltnav_agent.synth.evaluate import evaluate_scorer as evaluate_records
     from haltnav_agent.synth.records import load_split, split_frames
 
+    made = toy_frames(n_scenes=4, per_scene=2)
     with DatasetWriter(tmp_path, seed=0) as w:
-        for f in toy_frames(n_scenes=4, per_scene=2):
+        for f in made:
             w.add(f)
     recs = load_split(tmp_path, "train")
+    by_id = {f.frame_id: f for f in made}
     for r in recs:
         fr = r.frame()
-        # The scorer is asked about exactly what the record holds.
+        # The scorer is asked about exactly what the record holds, in the one frame format
+        # that the synthesis engines' frames also give before they are written.
         assert fr.label.snippet == r.snippet() and fr.label.robot_pose == r.pose()
         assert fr.label.blocked == r.is_halt and fr.depth is not None
+        assert fr.label == by_id[r.id].labelled().label
     assert next(split_frames(recs, use_depth=False)).depth is None
     scores = [0.2, 0.9, 0.4, 0.7, 0.6, 0.1]
     a = evaluate_records(ScriptedScorer(scores), recs)

@@ -14,14 +14,14 @@ from haltnav_agent.planning import Planner
 from haltnav_agent.resources import bundled_map
 from haltnav_agent.synth.bottlenecks import bottleneck_reason, find_approaches
 from haltnav_agent.synth.physics import PhysicsConfig, run_physics
-from haltnav_agent.synth.types import LabelledFrame
+from haltnav_agent.synth.types import TrainingFrame
 
 MAP = "home_apartment"
 
 
 @pytest.fixture(scope="module")
-def frames() -> list[LabelledFrame]:
-    out: list[LabelledFrame] = []
+def frames() -> list[TrainingFrame]:
+    out: list[TrainingFrame] = []
     cfg = PhysicsConfig(frames=90, seed=1, distances=(0.8, 1.7, 3.0), width=160, height=120)
     summary = run_physics([MAP], out.append, cfg)
     assert summary.status == "complete" and summary.frames == len(out) == 90
@@ -43,7 +43,7 @@ def test_bottlenecks_are_narrow_or_change_area_kind() -> None:
     assert len({(a.passage.id, a.from_area.id) for a in aps}) == len(aps)
 
 
-def test_frames_come_clear_and_obstructed(frames: list[LabelledFrame]) -> None:
+def test_frames_come_clear_and_obstructed(frames: list[TrainingFrame]) -> None:
     labels = Counter(f.label for f in frames)
     assert labels["halt"] > 10 and labels["no_halt"] > 10
     assert {f.obstacle_kind for f in frames if f.label == "halt"} <= {
@@ -65,7 +65,7 @@ def test_frames_come_clear_and_obstructed(frames: list[LabelledFrame]) -> None:
         assert f.source == "physics" and f.scene.startswith(f"{MAP}:")
 
 
-def test_obstructed_frames_pair_with_clear_ones(frames: list[LabelledFrame]) -> None:
+def test_obstructed_frames_pair_with_clear_ones(frames: list[TrainingFrame]) -> None:
     by_id = {f.frame_id: f for f in frames}
     pairs = 0
     for f in frames:
@@ -83,7 +83,7 @@ def test_obstructed_frames_pair_with_clear_ones(frames: list[LabelledFrame]) -> 
     assert pairs >= 5
 
 
-def test_frames_carry_the_plan_context(frames: list[LabelledFrame]) -> None:
+def test_frames_carry_the_plan_context(frames: list[TrainingFrame]) -> None:
     m = load_map(bundled_map(MAP))
     for f in frames:
         ctx = f.context
@@ -99,8 +99,8 @@ def test_frames_carry_the_plan_context(frames: list[LabelledFrame]) -> None:
 
 def test_same_seed_same_frames() -> None:
     cfg = PhysicsConfig(frames=12, seed=4, distances=(1.2, 2.5), width=96, height=72)
-    a: list[LabelledFrame] = []
-    b: list[LabelledFrame] = []
+    a: list[TrainingFrame] = []
+    b: list[TrainingFrame] = []
     run_physics([MAP], a.append, cfg)
     run_physics([MAP], b.append, cfg)
     assert [f.frame_id for f in a] == [f.frame_id for f in b]

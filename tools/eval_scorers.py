@@ -34,7 +34,7 @@ from haltnav_agent.rvh.evaluation import (
     format_reports,
     load_frames,
 )
-from haltnav_agent.rvh.frameset import FrameSetSpec, write_frame_set
+from haltnav_agent.synth.frameset import FrameSetSpec, write_frame_set
 
 
 class _NoDepth:

@@ -5,7 +5,7 @@ Usage:
     python tools/make_rvh_frames.py --out DIR --n 40 --maps home_apartment office_floor
 
 Each frame is DIR/<id>.npz (rgb, depth) plus DIR/<id>.png, labelled in DIR/labels.jsonl. How the
-scenes and their labels are made is documented in haltnav_agent/rvh/frameset.py.
+scenes and their labels are made is documented in haltnav_agent/synth/frameset.py.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 from haltnav_agent.errors import HaltnavError
-from haltnav_agent.rvh.frameset import FrameSetSpec, summarise, write_frame_set
+from haltnav_agent.synth.frameset import FrameSetSpec, summarise, write_frame_set
 
 ROOT = Path(__file__).resolve().parents[1]
 

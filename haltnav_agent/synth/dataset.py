@@ -40,7 +40,7 @@ from haltnav_agent.errors import UserError
 from haltnav_agent.rvh.prompting import halting_question
 from haltnav_agent.synth.card import render_card
 from haltnav_agent.synth.imageio import write_depth_png, write_rgb
-from haltnav_agent.synth.types import ANSWERS, DatasetSummary, LabelledFrame, PlanContext
+from haltnav_agent.synth.types import ANSWERS, DatasetSummary, PlanContext, TrainingFrame
 
 __all__ = [
     "SPLITS",
@@ -68,7 +68,7 @@ def build_prompt(context: PlanContext, distance_m: float | None, bearing_rad: fl
     )
 
 
-def record_meta(frame: LabelledFrame, depth_path: str | None) -> dict[str, Any]:
+def record_meta(frame: TrainingFrame, depth_path: str | None) -> dict[str, Any]:
     """The ``meta`` object of a JSONL line: everything but the pixels.
 
     Types are fixed per key (``null`` where unknown) so Arrow-based loaders infer one schema.
@@ -188,7 +188,7 @@ class DatasetWriter:
     def __len__(self) -> int:
         return len(self._rows)
 
-    def add(self, frame: LabelledFrame) -> None:
+    def add(self, frame: TrainingFrame) -> None:
         """Write one frame's images now; its JSONL line is written by :meth:`finish`.
 
         Raises:

@@ -28,10 +28,11 @@ import numpy.typing as npt
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.executor.sim.geodesic import GeodesicGrid
-from haltnav_agent.executor.sim.obstacles import BoxSpec, ObstacleSpec, PeopleSpec, WetFloorSignSpec
+from haltnav_agent.executor.sim.obstacles import ObstacleSpec
+from haltnav_agent.executor.sim.placing import PassageFrame, make_obstacle, row_across
 from haltnav_agent.executor.sim.simulator import Simulator
 from haltnav_agent.synth.bottlenecks import Approach, approach_poses, find_approaches, inward_normal
-from haltnav_agent.synth.types import Label, LabelledFrame, PlanContext, passage_geometry
+from haltnav_agent.synth.types import Label, PlanContext, TrainingFrame, passage_geometry
 from haltnav_agent.types import Pose
 
 __all__ = ["OBSTACLE_KINDS", "PhysicsConfig", "PhysicsSummary", "run_physics"]
@@ -127,12 +128,9 @@ def _obstacles(
     spot is free.
     """
     p = ap.passage
-    (x0, y0), (x1, y1) = p.segment
     w = max(p.width, 1e-6)
-    ex, ey = (x1 - x0) / w, (y1 - y0) / w
-    nx, ny = inward_normal(p, ap.from_area)
-    mx, my = p.midpoint
-    along = math.atan2(ey, ex)
+    frame = PassageFrame.of(p, inward_normal(p, ap.from_area), ap.level)
+    along = frame.along_yaw
     lv = ap.level
     if aside:
         first = 1.0 if rng.random() < 0.5 else -1.0
@@ -143,7 +141,7 @@ def _obstacles(
             # Beyond the passage, seen through it: in the next area, not on the way to it.
             off, back = float(rng.uniform(0.0, 0.4)), -float(rng.uniform(1.4, 2.4))
         for side in (first, -first):
-            x, y = mx + nx * back + ex * off * side, my + ny * back + ey * off * side
+            x, y = frame.at(back, off, side)
             if free is None or free(x, y):
                 break
         else:
@@ -154,36 +152,27 @@ def _obstacles(
                 float(rng.uniform(0.35, 0.55)),
                 float(rng.uniform(0.4, 0.8)),
             )
-            return [BoxSpec(x, y, lv, size, along)]
+            return [make_obstacle("box", x, y, lv, size=size, yaw=along)]
         if kind == "people":
-            return [PeopleSpec(x, y, lv, count=1, spread=0.0, seed=int(rng.integers(1 << 30)))]
-        return [WetFloorSignSpec(x, y, lv, along)]
+            seed = int(rng.integers(1 << 30))
+            return [make_obstacle("people", x, y, lv, count=1, spread=0.0, seed=seed)]
+        return [make_obstacle("wet_floor_sign", x, y, lv, yaw=along)]
     if kind == "box":
         depth = float(rng.uniform(0.35, 0.55))
         back = 0.2 + depth / 2.0
         length = float(rng.uniform(0.8, 1.0)) * w + 0.1
         size = (length, depth, float(rng.uniform(0.5, 1.0)))
-        return [BoxSpec(mx + nx * back, my + ny * back, lv, size, along)]
+        x, y = frame.at(back)
+        return [make_obstacle("box", x, y, lv, size=size, yaw=along)]
     if kind == "people":
         count = int(np.clip(math.ceil(w / 0.55), 1, 4))
-        back = 0.45
-        return [
-            PeopleSpec(
-                mx + nx * back,
-                my + ny * back,
-                lv,
-                count=count,
-                spread=max(0.0, w - 0.45),
-                seed=int(rng.integers(1 << 30)),
-            )
-        ]
+        x, y = frame.at(0.45)
+        spread = max(0.0, w - 0.45)
+        seed = int(rng.integers(1 << 30))
+        return [make_obstacle("people", x, y, lv, count=count, spread=spread, seed=seed)]
     # Signs in a row across the opening, their long side along it.
     n = max(1, math.ceil(w / 0.55))
-    back = 0.3
-    return [
-        WetFloorSignSpec(mx + nx * back + ex * t, my + ny * back + ey * t, lv, along)
-        for t in np.linspace(-w / 2 + w / (2 * n), w / 2 - w / (2 * n), n)
-    ]
+    return row_across(frame, 0.3, np.linspace(-w / 2 + w / (2 * n), w / 2 - w / (2 * n), n))
 
 
 def _midway(
@@ -195,15 +184,11 @@ def _midway(
 ) -> list[ObstacleSpec]:
     """An obstacle across the approach ``back`` metres before the passage ([] if no room)."""
     p = ap.passage
-    (x0, y0), (x1, y1) = p.segment
-    w = max(p.width, 1e-6)
-    ex, ey = (x1 - x0) / w, (y1 - y0) / w
-    nx, ny = inward_normal(p, ap.from_area)
-    mx, my = p.midpoint
-    x, y = mx + nx * back, my + ny * back
+    frame = PassageFrame.of(p, inward_normal(p, ap.from_area), ap.level)
+    x, y = frame.at(back)
     if not free(x, y):
         return []
-    along = math.atan2(ey, ex)
+    along = frame.along_yaw
     lv = ap.level
     if kind == "box":
         # From a carton to a pallet, at any angle: small ones block a straight way as well.
@@ -212,24 +197,14 @@ def _midway(
             float(rng.uniform(0.4, 0.7)),
             float(rng.uniform(0.4, 1.0)),
         )
-        return [BoxSpec(x, y, lv, size, float(rng.uniform(0.0, math.pi)))]
+        return [make_obstacle("box", x, y, lv, size=size, yaw=float(rng.uniform(0.0, math.pi)))]
     if kind == "people":
         count = int(rng.integers(2, 4))
-        return [
-            PeopleSpec(
-                x,
-                y,
-                lv,
-                count=count,
-                spread=float(rng.uniform(0.6, 1.1)),
-                seed=int(rng.integers(1 << 30)),
-            )
-        ]
+        spread = float(rng.uniform(0.6, 1.1))
+        seed = int(rng.integers(1 << 30))
+        return [make_obstacle("people", x, y, lv, count=count, spread=spread, seed=seed)]
     n = int(rng.integers(2, 4))
-    return [
-        WetFloorSignSpec(x + ex * t, y + ey * t, lv, along)
-        for t in np.linspace(-0.25 * (n - 1), 0.25 * (n - 1), n)
-    ]
+    return row_across(frame, back, np.linspace(-0.25 * (n - 1), 0.25 * (n - 1), n), yaw=along)
 
 
 class _Scene:
@@ -327,7 +302,7 @@ def _frame(
     fid: str,
     hfov: float,
     extra: dict[str, Any],
-) -> LabelledFrame:
+) -> TrainingFrame:
     s = ap.snippet
     ctx = PlanContext(
         route_areas=ap.route_areas,
@@ -338,7 +313,7 @@ def _frame(
         passage_segment=ap.passage.segment,
         target=(s.target.x, s.target.y),
     )
-    return LabelledFrame(
+    return TrainingFrame(
         rgb=rgb,
         depth=depth,
         label=label,
@@ -451,7 +426,7 @@ def _record(
 
 def run_physics(
     maps: Sequence[str | Path],
-    sink: Callable[[LabelledFrame], None],
+    sink: Callable[[TrainingFrame], None],
     config: PhysicsConfig = PhysicsConfig(),  # noqa: B008 - frozen, so sharing it is safe
 ) -> PhysicsSummary:
     """Record labelled frames over ``maps`` into ``sink`` until ``config.frames`` are made.
@@ -462,8 +437,8 @@ def run_physics(
     Raises:
         UserError: No map given, a map that cannot be read, or unknown obstacle kinds.
     """
+    from haltnav_agent.agent.compose import sim_world
     from haltnav_agent.osmag.parse import load_map
-    from haltnav_agent.planning import Planner
     from haltnav_agent.resources import bundled_map
 
     bad = [k for k in config.kinds if k not in OBSTACLE_KINDS]
@@ -476,15 +451,12 @@ def run_physics(
     found: dict[str, int] = {}
     for ref in maps:
         path = bundled_map(ref)
-        m = load_map(path)
-        sc = _Scene(
-            Simulator(m, width=config.width, height=config.height),
-            config.label_radius_m,
-            config.label_band_m,
-        )
+        world = sim_world(load_map(path), width=config.width, height=config.height)
+        m = world.map
+        sc = _Scene(world.simulator, config.label_radius_m, config.label_band_m)
         aps = find_approaches(
             m,
-            Planner(m),
+            world.planner,
             path.stem,
             rng,
             max_routes=config.max_routes_per_map,

@@ -13,7 +13,7 @@ from haltnav_agent.protocols import Inpainter
 from haltnav_agent.synth.dataset import DatasetSummary, DatasetWriter
 from haltnav_agent.synth.imageio import read_depth, read_rgb
 from haltnav_agent.synth.physics import PhysicsConfig, PhysicsSummary, run_physics
-from haltnav_agent.synth.types import LabelledFrame, PlanContext
+from haltnav_agent.synth.types import PlanContext, TrainingFrame
 
 __all__ = ["PerturbRun", "PhysicsRun", "build_perturb_dataset", "build_physics_dataset"]
 
@@ -64,7 +64,7 @@ def build_physics_dataset(
     }
     writer = DatasetWriter(out, seed=config.seed, overwrite=overwrite, notes=notes)
 
-    def sink(frame: LabelledFrame) -> None:
+    def sink(frame: TrainingFrame) -> None:
         writer.add(frame)
         if on_frame is not None:
             on_frame(len(writer))
@@ -131,7 +131,7 @@ def build_perturb_dataset(
         if depth is not None and depth.shape != rgb.shape[:2]:
             raise UserError(f"depth {dpath} is {depth.shape} but image {p} is {rgb.shape[:2]}")
         stem = "".join(c for c in p.stem if c.isalnum())[:40] or "img"
-        clear = LabelledFrame(
+        clear = TrainingFrame(
             rgb=rgb,
             depth=depth,
             label="no_halt",

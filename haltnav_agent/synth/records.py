@@ -12,9 +12,9 @@ import numpy as np
 import numpy.typing as npt
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.rvh.evaluation import FrameLabel, LabelledFrame
+from haltnav_agent.rvh.evaluation import LabelledFrame
 from haltnav_agent.synth.imageio import read_depth, read_rgb
-from haltnav_agent.synth.types import PlanContext
+from haltnav_agent.synth.types import PlanContext, frame_label
 from haltnav_agent.types import Pose, Snippet
 
 __all__ = ["DatasetRecord", "load_split", "split_frames"]
@@ -96,20 +96,8 @@ class DatasetRecord:
         Its category is ``"<obstacle_kind> (<label>)"``; ``use_depth=False`` withholds the
         depth (an RGB-only camera).
         """
-        ctx, pose = self.context(), self.pose()
-        level = None if pose is None else pose.level
-        label = FrameLabel(
-            id=self.id,
-            blocked=self.is_halt,
-            category=f"{self.obstacle_kind} ({self.label})",
-            map=self.scene.partition(":")[0],
-            passage=ctx.target_passage,
-            passage_segment=ctx.passage_segment,
-            target=None if ctx.target is None else (ctx.target[0], ctx.target[1], level),
-            instruction=ctx.instruction,
-            pose=None if pose is None else (pose.x, pose.y, pose.level, pose.yaw),
-            from_area=ctx.from_area,
-            to_area=ctx.to_area,
+        label = frame_label(
+            self.id, self.label, self.obstacle_kind, self.scene, self.context(), self.pose()
         )
         return LabelledFrame(label, self.rgb(), self.depth_m() if use_depth else None)
 

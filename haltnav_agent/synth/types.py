@@ -14,6 +14,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from haltnav_agent.rvh import evaluation
 from haltnav_agent.rvh.geometry import passage_geometry
 from haltnav_agent.rvh.prompting import ANSWERS
 from haltnav_agent.types import PerturbResult, Pose, Snippet, Target
@@ -26,6 +27,8 @@ __all__ = [
     "LabelledFrame",
     "PerturbResult",
     "PlanContext",
+    "TrainingFrame",
+    "frame_label",
     "passage_geometry",
 ]
 
@@ -72,8 +75,11 @@ class PlanContext:
 
 
 @dataclass(frozen=True, eq=False)
-class LabelledFrame:
-    """One labelled observation for the halting model.
+class TrainingFrame:
+    """One training example for the halting model, as the synthesis engines make it.
+
+    :meth:`labelled` gives the one labelled-frame format scorers are evaluated on
+    (:class:`~haltnav_agent.rvh.evaluation.LabelledFrame`), as a written dataset's records do.
 
     Attributes:
         rgb: ``uint8`` image ``(H, W, 3)``.
@@ -108,6 +114,47 @@ class LabelledFrame:
     def passage_distance_bearing(self) -> tuple[float | None, float | None]:
         """Distance and bearing of the target passage from the camera, when known."""
         return passage_geometry(self.pose, self.context.passage_segment)
+
+    def labelled(self) -> evaluation.LabelledFrame:
+        """The frame in the one labelled-frame format (for scorer evaluation)."""
+        label = frame_label(
+            self.frame_id, self.label, self.obstacle_kind, self.scene, self.context, self.pose
+        )
+        return evaluation.LabelledFrame(label, self.rgb, self.depth)
+
+
+LabelledFrame = TrainingFrame
+"""The old name of :class:`TrainingFrame` (not the evaluation's ``LabelledFrame``)."""
+
+
+def frame_label(
+    frame_id: str,
+    label: str,
+    obstacle_kind: str,
+    scene: str,
+    context: PlanContext,
+    pose: Pose | None,
+) -> evaluation.FrameLabel:
+    """The evaluation label of a training example.
+
+    Halt is blocked, the category is ``"<obstacle_kind> (<label>)"``, and the snippet is the
+    plan context's (target at the pose's level).
+    """
+    level = None if pose is None else pose.level
+    tgt = context.target
+    return evaluation.FrameLabel(
+        id=frame_id,
+        blocked=label == "halt",
+        category=f"{obstacle_kind} ({label})",
+        map=scene.partition(":")[0],
+        passage=context.target_passage,
+        passage_segment=context.passage_segment,
+        target=None if tgt is None else (tgt[0], tgt[1], level),
+        instruction=context.instruction,
+        pose=None if pose is None else (pose.x, pose.y, pose.level, pose.yaw),
+        from_area=context.from_area,
+        to_area=context.to_area,
+    )
 
 
 @dataclass(frozen=True)

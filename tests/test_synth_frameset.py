@@ -13,7 +13,7 @@ from haltnav_agent.executor.sim.simulator import Simulator
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.resources import bundled_map
 from haltnav_agent.rvh.evaluation import FrameLabel, LabelledFrame, load_frames
-from haltnav_agent.rvh.frameset import FrameSetSpec, approaches, generate_frames, write_frame_set
+from haltnav_agent.synth.frameset import FrameSetSpec, approaches, generate_frames, write_frame_set
 
 SPEC = FrameSetSpec(maps=("home_apartment",), n_frames=24, seed=7)
 
@@ -106,3 +106,12 @@ def test_write_and_load_round_trip(tmp_path: Path, frames: list[LabelledFrame]) 
     assert (tmp_path / "set" / "0000.png").is_file()
     with pytest.raises(UserError, match="already holds a frame set"):
         write_frame_set(spec, tmp_path / "set")
+
+
+def test_the_old_rvh_home_still_resolves() -> None:
+    import haltnav_agent.rvh.frameset as old
+    import haltnav_agent.synth.frameset as home
+
+    assert old.generate_frames is home.generate_frames and old.Approach is home.Placement
+    with pytest.raises(AttributeError):
+        old.nothing  # noqa: B018
