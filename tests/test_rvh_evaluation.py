@@ -112,6 +112,9 @@ def test_load_frames_names_what_is_wrong(tmp_path: Path) -> None:
     fr = frames([True])[0]
     save_frame(tmp_path, fr.label, fr.rgb, fr.depth)
     assert [f.label for f in load_frames(tmp_path)] == [fr.label]
+    rgb_only = tmp_path / "rgb_only"
+    save_frame(rgb_only, fr.label, fr.rgb, None)
+    assert [f.depth for f in load_frames(rgb_only)] == [None]
     with (tmp_path / "labels.jsonl").open("a") as f:
         f.write('{"id": "0009"}\n')
     with pytest.raises(UserError, match=r"line 2: bad label"):

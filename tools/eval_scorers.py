@@ -9,7 +9,8 @@ Scorers: depth (DepthGeometryScorer), people (PeopleClutterScorer, with depth fo
 reference), people-rgb (the same without depth), depth+people (the lowest of the two, as the
 monitor combines several scorers), vlm-tiny (VLMScorer on a tiny random Llava
 built locally: plumbing and timing only, its verdicts are noise) and scripted (ScriptedScorer
-always 1.0: the never-halting baseline). Timings depend on the machine; they are reported, not
+always 1.0: the never-halting baseline). Any other name in the scorer registry (a plugin's
+included) is built with its default arguments. Timings depend on the machine; they are reported, not
 asserted.
 """
 
@@ -27,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from haltnav_agent.protocols import Scorer
+from haltnav_agent.registry import SCORERS as REGISTERED
 from haltnav_agent.rvh.evaluation import (
     LabelledFrame,
     ScorerReport,
@@ -34,6 +36,7 @@ from haltnav_agent.rvh.evaluation import (
     format_reports,
     load_frames,
 )
+from haltnav_agent.rvh.scorers import make_scorer
 from haltnav_agent.synth.frameset import FrameSetSpec, write_frame_set
 
 
@@ -112,6 +115,10 @@ SCORERS: dict[str, Callable[[], Scorer]] = {
 }
 
 
+def _build(name: str) -> Scorer:
+    return SCORERS[name]() if name in SCORERS else make_scorer(name)
+
+
 def _frames(folder: Path, limit: int | None) -> Iterator[LabelledFrame]:
     for i, fr in enumerate(load_frames(folder)):
         if limit is not None and i >= limit:
@@ -125,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     src.add_argument("--frames", type=Path, help="a frame set folder")
     src.add_argument("--generate", type=int, metavar="N", help="generate N frames first")
     ap.add_argument("--seed", type=int, default=0, help="seed for --generate")
-    ap.add_argument("--scorers", nargs="+", default=list(SCORERS), choices=list(SCORERS))
+    registered = [n for n in REGISTERED if n not in SCORERS]
+    ap.add_argument("--scorers", nargs="+", default=list(SCORERS), choices=[*SCORERS, *registered])
     ap.add_argument("--threshold", type=float, default=0.5, help="tau_s: below it is blocked")
     ap.add_argument("--limit", type=int, default=None, help="frames per scorer (slow scorers)")
     ap.add_argument("--json", type=Path, help="write the reports here")
@@ -152,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     reports: list[ScorerReport] = []
     for name in args.scorers:
-        scorer = SCORERS[name]()
+        scorer = _build(name)
         reports.append(
             evaluate_scorer(scorer, _frames(folder, args.limit), threshold=args.threshold)
         )
@@ -161,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nbest-of-{args.time_reps} ms per frame (first 40 frames):")
         subset = list(_frames(folder, 40))
         for name in args.scorers:
-            print(f"  {name:<16} {_best_of(SCORERS[name](), subset, args.time_reps):8.2f}")
+            print(f"  {name:<16} {_best_of(_build(name), subset, args.time_reps):8.2f}")
     for r in reports:
         cats = ", ".join(f"{k} {v:.2f}" for k, v in r.recall_by_category.items())
         print(f"\n{r.scorer}: correct by category: {cats}")

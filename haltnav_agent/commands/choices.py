@@ -27,8 +27,8 @@ class RegistryChoice(click.Choice[str]):
         self.urls = urls
         self.case_sensitive = True
 
-    @property  # type: ignore[override]
-    def choices(self) -> tuple[str, ...]:
+    @property
+    def choices(self) -> tuple[str, ...]:  # type: ignore[override]
         """The registry's names now (entry points included)."""
         return self.registry.names()
 

@@ -154,13 +154,20 @@ class LabelledFrame:
 
 
 def save_frame(
-    folder: Path, label: FrameLabel, rgb: npt.NDArray[np.uint8], depth: npt.NDArray[np.float32]
+    folder: Path,
+    label: FrameLabel,
+    rgb: npt.NDArray[np.uint8],
+    depth: npt.NDArray[np.float32] | None,
 ) -> None:
-    """Write ``<id>.npz``, ``<id>.png`` and append the label to ``labels.jsonl``."""
+    """Write ``<id>.npz``, ``<id>.png`` and append the label to ``labels.jsonl``.
+
+    A frame without depth (an RGB-only camera) is stored without a ``depth`` array.
+    """
     import cv2
 
     folder.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(folder / f"{label.id}.npz", rgb=rgb, depth=depth)
+    arrays = {"rgb": rgb} if depth is None else {"rgb": rgb, "depth": depth}
+    np.savez_compressed(folder / f"{label.id}.npz", **arrays)
     cv2.imwrite(str(folder / f"{label.id}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     with (folder / "labels.jsonl").open("a", encoding="utf-8") as f:
         f.write(json.dumps(asdict(label)) + "\n")
@@ -188,7 +195,8 @@ def load_frames(folder: str | Path) -> Iterator[LabelledFrame]:
             if not path.is_file():
                 raise UserError(f"{labels}: line {lineno}: missing {path.name}")
             with np.load(path) as data:
-                yield LabelledFrame(label, data["rgb"], data["depth"].astype(np.float32))
+                depth = data["depth"].astype(np.float32) if "depth" in data else None
+                yield LabelledFrame(label, data["rgb"], depth)
 
 
 @dataclass(frozen=True)

@@ -110,8 +110,8 @@ class PeopleClutterScorer:
     """People and floor clutter toward the target passage, from the RGB image alone.
 
     Args:
-        detector: A person detector (default: :func:`hog_people_detector`); ``None`` disables
-            the people term.
+        detector: A person detector, or a detector's registry name (default ``hog``:
+            :func:`hog_people_detector`); ``None`` disables the people term.
         robot_width_m: The robot's width.
         margin_m: Extra width needed (total).
         camera_height_m: Camera height above the floor.
@@ -173,8 +173,9 @@ class PeopleClutterScorer:
         if isinstance(detector, str):
             from haltnav_agent.registry import DETECTORS
 
-            detector = DETECTORS.build(detector)
-        self.detector: Detector | None = detector
+            self.detector: Detector | None = DETECTORS.build(detector)
+        else:
+            self.detector = detector
         self.name = name
         self.needed_width_m = robot_width_m + margin_m
         self.camera_height_m = camera_height_m

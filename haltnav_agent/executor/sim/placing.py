@@ -11,7 +11,7 @@ each keeps its documented distribution).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -123,7 +123,7 @@ def make_obstacle(
 def row_across(
     frame: PassageFrame,
     back: float,
-    offsets: Sequence[float],
+    offsets: Iterable[float],
     *,
     sign: float = 1.0,
     yaw: float | None = None,
