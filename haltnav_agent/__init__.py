@@ -15,7 +15,7 @@ from haltnav_agent.errors import HaltnavError, MapError, NoRoute
 from haltnav_agent.osmag.model import Area, OsmAGMap, Passage
 
 if TYPE_CHECKING:
-    from haltnav_agent.agent.factory import build_sim_session
+    from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
     from haltnav_agent.embed.session import NavSession
 
@@ -38,7 +38,7 @@ _LAZY = {
     "Navigator": "haltnav_agent.agent.navigator",
     "NavigatorConfig": "haltnav_agent.agent.navigator",
     "NavSession": "haltnav_agent.embed.session",
-    "build_sim_session": "haltnav_agent.agent.factory",
+    "build_sim_session": "haltnav_agent.agent.compose",
 }
 
 

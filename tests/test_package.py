@@ -21,7 +21,7 @@ def test_importing_the_package_loads_no_facade_module() -> None:
 
 
 def test_facade_names_resolve_to_their_homes() -> None:
-    from haltnav_agent.agent.factory import build_sim_session
+    from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
     from haltnav_agent.embed.session import NavSession
 
