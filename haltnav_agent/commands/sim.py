@@ -10,7 +10,8 @@ import math
 import click
 
 from haltnav_agent.commands.choices import RegistryChoice
-from haltnav_agent.errors import HaltnavError, UserError
+from haltnav_agent.commands.common import fail
+from haltnav_agent.errors import HaltnavError, OutputError, UserError
 from haltnav_agent.registry import POLICIES
 
 __all__ = ["parse_pose", "register", "sim_group"]
@@ -118,6 +119,8 @@ def render_cmd(
                 written.append(write_png(depth_out, depth_colour(frame.depth, max_depth)))
             if depth_mm_out:
                 written.append(write_png(depth_mm_out, depth_mm16(frame.depth)))
+    except OutputError as exc:
+        fail(exc)
     except HaltnavError as exc:
         raise click.ClickException(exc.message) from None
     valid = frame.depth[frame.depth > 0]

@@ -19,6 +19,7 @@ from typing import Any, Literal
 import numpy as np
 
 from haltnav_agent.errors import BackendError, UserError
+from haltnav_agent.outputs import ensure_dir, output_errors, write_text
 from haltnav_agent.rvh.lora_scorer import (
     ADAPTER_META,
     AnswerEncoder,
@@ -94,6 +95,7 @@ def train_lora(
         UserError: No dataset, no model folder, or no module matches ``target_modules``.
         DependencyMissing: torch, transformers or peft is not installed.
         BackendError: The model does not load.
+        OutputError: ``out_dir`` cannot be written.
     """
     torch, _, peft = lora_deps()
     from haltnav_agent.synth.records import load_split
@@ -101,6 +103,7 @@ def train_lora(
     t0 = time.perf_counter()
     if steps < 1 or batch_size < 1:
         raise UserError(f"steps and batch size must be positive, got {steps} and {batch_size}")
+    ensure_dir(out_dir)  # before training, so that a bad --out does not cost the steps
     records = load_split(data_dir, "train")
     if not records:
         raise UserError(f"{data_dir}: the train split is empty")
@@ -135,12 +138,12 @@ def train_lora(
         losses.append(float(loss.detach()))
         if on_step is not None:
             on_step(step + 1, losses[-1])
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    model.save_pretrained(str(out))
-    processor.save_pretrained(str(out))
+    out = ensure_dir(out_dir)
+    with output_errors(out):
+        model.save_pretrained(str(out))
+        processor.save_pretrained(str(out))
     meta = {"base_model": str(Path(model_path).resolve()), "answers": ANSWERS, "steps": steps}
-    (out / ADAPTER_META).write_text(json.dumps(meta, indent=2) + "\n")
+    write_text(out / ADAPTER_META, json.dumps(meta, indent=2) + "\n")
     return LoraTrainResult(
         status="trained",
         adapter_dir=out,
