@@ -31,7 +31,17 @@ LAYERS: tuple[tuple[tuple[str, tuple[str, ...]], ...], ...] = (
     (
         (
             "ground",
-            ("errors", "types", "messages", "protocols", "registry", "resources", "_version"),
+            (
+                "errors",
+                "types",
+                "messages",
+                "protocols",
+                "registry",
+                "resources",
+                "outputs",
+                "camera",
+                "_version",
+            ),
         ),
     ),
     (("osmag", ("osmag",)),),
@@ -361,6 +371,7 @@ def test_checker_finds_cycles_through_functions_and_type_checking(tmp_path: Path
         ("haltnav_agent.executor.sim.world", "sim"),
         ("haltnav_agent.executor.drive", "executor"),
         ("haltnav_agent.types", "ground"),
+        ("haltnav_agent.camera", "ground"),
         ("haltnav_agent.pytest_plugin", "testing"),
         ("haltnav_agent.newthing", None),
     ],

@@ -28,6 +28,7 @@ from haltnav_agent.types import Pose, StepEvent
 
 if TYPE_CHECKING:
     from haltnav_agent.executor.sim.simulator import Simulator
+    from haltnav_agent.planning.budget import StepBudget
     from haltnav_agent.planning.planner import Planner
     from haltnav_agent.planning.route import Route
 
@@ -355,6 +356,7 @@ def drive_route(
     planner: Planner | None = None,
     seed: int | None = 0,
     max_steps: int | None = None,
+    budget: StepBudget | None = None,
     on_step: Callable[[StepEvent], None] | None = None,
 ) -> DriveResult:
     """Plan from ``start`` to ``goal`` once and drive the route snippet by snippet (the baseline).
@@ -374,7 +376,9 @@ def drive_route(
             be empty: inject them yourself).
         planner: A planner to reuse.
         seed: Seed of the built-in policy.
-        max_steps: Step budget per snippet, overriding each snippet's.
+        max_steps: One step budget for every snippet, overriding ``budget``.
+        budget: How each snippet's budget scales with its leg's length (default
+            :class:`~haltnav_agent.planning.budget.StepBudget`).
         on_step: Receives every executor step.
 
     Raises:
@@ -396,15 +400,11 @@ def drive_route(
         pl = planner or Planner(m)
     route = pl.route(_endpoint(start), _endpoint(goal))
     pose = start if isinstance(start, Pose) else route_start_pose(m, route)
-    snippets = snippets_from_route(m, route)
-    run = drive_snippets(
-        backend,
-        build_policy(policy, seed=seed),
-        pose,
-        snippets,
-        max_steps=max_steps,
-        on_step=on_step,
+    forward_m = backend.action_space.forward_m
+    snippets = snippets_from_route(
+        m, route, max_steps=max_steps, budget=budget, forward_m=forward_m
     )
+    run = drive_snippets(backend, build_policy(policy, seed=seed), pose, snippets, on_step=on_step)
     done = {f.name: getattr(run, f.name) for f in fields(run)}
     return DriveResult(**done, route=route, obstacles=tuple(obstacles))
 

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Literal
 
 from haltnav_agent.agent.events import EventBus
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.planning.budget import StepBudget, polyline_length
 from haltnav_agent.types import Observation, Pose, SnippetResult
 
 if TYPE_CHECKING:
@@ -31,7 +32,8 @@ __all__ = [
 ]
 
 # The dispatcher's budgets: NavigatorConfig's defaults, and NavContext's for a context built by
-# hand. A dispatched snippet gets SNIPPET_STEP_BUDGET steps (capped by what the episode has left).
+# hand. A dispatched snippet gets at least SNIPPET_STEP_BUDGET steps, more on a long leg (see
+# haltnav_agent.planning.budget), capped by what the episode has left.
 SNIPPET_STEP_BUDGET = 250
 EPISODE_MAX_STEPS = 3000
 GOAL_RADIUS_M = 1.5
@@ -88,7 +90,8 @@ class NavContext:
         observation: The latest observation.
         goal: The episode goal, once set.
         goal_radius_m: How close to the goal point counts as there for ``finish``.
-        snippet_max_steps: Step budget per snippet.
+        snippet_max_steps: One step budget for every snippet (``None``: ``snippet_budget``).
+        snippet_budget: Scales a snippet's budget with its leg's planned length.
         max_total_steps: Step budget for the whole episode.
         cancel: Set by the host app to stop the episode cooperatively.
     """
@@ -100,7 +103,10 @@ class NavContext:
     observation: Observation
     goal: EpisodeGoal | None = None
     goal_radius_m: float = GOAL_RADIUS_M
-    snippet_max_steps: int = SNIPPET_STEP_BUDGET
+    snippet_max_steps: int | None = None
+    snippet_budget: StepBudget = field(
+        default_factory=lambda: StepBudget(min_steps=SNIPPET_STEP_BUDGET)
+    )
     max_total_steps: int = EPISODE_MAX_STEPS
     cancel: threading.Event = field(default_factory=threading.Event)
     history: list[HistoryEntry] = field(default_factory=list)
@@ -140,6 +146,28 @@ class NavContext:
                 best = (d, area.id)
         return best[1] if best else None
 
+    def snippet_steps(self, passage_id: str | None, target: tuple[float, float]) -> int:
+        """A snippet's step budget through ``passage_id`` (or to ``target``), episode-capped.
+
+        The leg's length is the planned one where the last route crosses that passage (or ends
+        at the goal) from the robot's area; otherwise, for a snippet the model chose off the
+        route, 1.5 times the straight distance (corridors seldom bend more).
+        """
+        left = self.max_total_steps - self.total_steps
+        if self.snippet_max_steps is not None:
+            return min(self.snippet_max_steps, left)
+        p = self.pose
+        length = 1.5 * math.hypot(target[0] - p.x, target[1] - p.y)
+        route = self.last_route
+        if route is not None:
+            area = self.robot_area()
+            for leg in route.legs:
+                if leg.area == area and leg.exit_passage == passage_id:
+                    length = polyline_length(leg.polyline)
+                    break
+        forward_m = self.executor.backend.action_space.forward_m
+        return min(self.snippet_budget.steps(length, forward_m), left)
+
     def distance_to_goal(self) -> float:
         """Planar distance from the robot to the goal point (inf without a goal or off-level)."""
         if self.goal is None:
@@ -157,6 +185,15 @@ class NavContext:
         return (
             self.robot_area() == self.goal.area_id or self.distance_to_goal() <= self.goal_radius_m
         )
+
+    def backend_failures(self) -> int:
+        """Snippets at the end of the episode that a backend failed, in a row."""
+        n = 0
+        for r in reversed(self.snippet_results):
+            if r.backend_error is None:
+                break
+            n += 1
+        return n
 
     def history_text(self, last: int = 8) -> str:
         """The trajectory history H_i, summarised for the prompt."""

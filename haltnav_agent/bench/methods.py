@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from haltnav_agent.bench.metrics import EpisodeTrace, score_episode
@@ -19,6 +19,7 @@ from haltnav_agent.bench.tasks import EpisodeSpec, ObstacleSpec
 from haltnav_agent.errors import UserError
 from haltnav_agent.executor.sim.placing import block_passage
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.types import Pose, Snippet, Target
 
 __all__ = ["METHODS", "MethodSpec", "clear_obstacles", "inject_obstacle", "run_episode_spec"]
@@ -65,6 +66,7 @@ def run_episode_spec(
     llm_options: Mapping[str, Any] | None = None,
     max_steps: int = 3000,
     keep_trajectory: bool = True,
+    snippet_budget: StepBudget | None = None,
     scorer: str | None = None,
     scorer_options: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
@@ -113,11 +115,13 @@ def run_episode_spec(
             "replans": 0, "invalidated": 0, "llm_calls": 0, "tokens": 0,
         }  # fmt: skip
     else:
+        cfg = NavigatorConfig(max_total_steps=max_steps)
+        if snippet_budget is not None:
+            cfg = replace(cfg, snippet_budget=snippet_budget)
         with_scorer = scorer if method.monitor == "full" else None
         monitor = build_monitor(method.monitor, scorer=with_scorer, scorer_options=scorer_options)
         nav = Navigator(
-            m, sim, policy, build_llm(llm, m, llm_options), monitor,
-            planner=planner, config=NavigatorConfig(max_total_steps=max_steps),
+            m, sim, policy, build_llm(llm, m, llm_options), monitor, planner=planner, config=cfg,
         )  # fmt: skip
         ep = nav.run(spec.instruction, start=start)
         poses = list(ep.trajectory)

@@ -23,6 +23,7 @@ from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec, expand_episodes
 from haltnav_agent.bench.workers import orphan_safe_pool
 from haltnav_agent.errors import DependencyMissing, OutputError, UserError
 from haltnav_agent.outputs import ensure_dir, output_errors
+from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.registry import SCORERS
 
 __all__ = ["BenchConfig", "BenchRun", "EpisodeLog", "load_records", "read_episode_log", "run_bench"]
@@ -50,6 +51,7 @@ class BenchConfig:
         llm_options: Its keyword arguments.
         seed: Seed of the policies' noise (deterministic runs).
         max_steps: Step budget per episode.
+        snippet_budget: Step budget of each snippet (``None``: the Navigator's default).
         scorer: The full monitor's visual scorer by registry name (None: the default).
         scorer_options: Its constructor options.
     """
@@ -63,6 +65,7 @@ class BenchConfig:
     llm_options: Mapping[str, Any] | None = None
     seed: int = 0
     max_steps: int = 3000
+    snippet_budget: StepBudget | None = None
     scorer: str | None = None
     scorer_options: Mapping[str, Any] | None = None
 
@@ -169,14 +172,15 @@ def _run(
     llm: str,
     llm_options: Mapping[str, Any] | None,
     max_steps: int,
+    snippet_budget: StepBudget | None = None,
     scorer: str | None = None,
     scorer_options: Mapping[str, Any] | None = None,
 ) -> str:
     spec = EpisodeSpec.model_validate_json(spec_json)
     try:
         rec = run_episode_spec(
-            spec, llm=llm, llm_options=llm_options, max_steps=max_steps, scorer=scorer,
-            scorer_options=scorer_options,
+            spec, llm=llm, llm_options=llm_options, max_steps=max_steps,
+            snippet_budget=snippet_budget, scorer=scorer, scorer_options=scorer_options,
         )  # fmt: skip
     except Exception as exc:  # one broken episode is recorded as such, not a lost run
         rec = {
@@ -190,7 +194,8 @@ def _run(
 
 def _args(cfg: BenchConfig) -> tuple[Any, ...]:
     opts = dict(cfg.scorer_options or {})
-    return (cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps, cfg.scorer, opts)
+    llm_opts = dict(cfg.llm_options or {})
+    return (cfg.llm, llm_opts, cfg.max_steps, cfg.snippet_budget, cfg.scorer, opts)
 
 
 def _local(todo: Sequence[EpisodeSpec], cfg: BenchConfig, emit: Callable[[str], None]) -> None:

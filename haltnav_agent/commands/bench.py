@@ -7,7 +7,7 @@ import time
 import click
 
 from haltnav_agent.commands.choices import RegistryChoice
-from haltnav_agent.commands.common import EXIT_OUTPUT, fail
+from haltnav_agent.commands.common import EXIT_OUTPUT, fail, snippet_budget_options
 from haltnav_agent.errors import HaltnavError
 from haltnav_agent.registry import LLMS, SCORERS
 
@@ -37,6 +37,7 @@ def _csv(value: str) -> tuple[str, ...]:
     help="Option of --scorer (repeatable), e.g. weights=head.safetensors.",
 )  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True)
+@snippet_budget_options
 @click.option(
     "--out", "out_dir", default="bench-out", show_default=True,
     help="Output folder (made if missing); run again with the same one to resume.",
@@ -44,15 +45,20 @@ def _csv(value: str) -> tuple[str, ...]:
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
     limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...], seed: int,
-    out_dir: str,
+    snippet_steps: int | None, snippet_factor: float | None, out_dir: str,
 ) -> None:  # fmt: skip
     """Run the robustness benchmark and write report.md, report.csv, episodes.json and plots."""
+    from haltnav_agent.agent.context import SNIPPET_STEP_BUDGET
     from haltnav_agent.bench.api import run_and_report
+    from haltnav_agent.planning.budget import StepBudget
     from haltnav_agent.registry import parse_options
 
     started = time.perf_counter()
     try:
         scorer_options = parse_options(scorer_args, what="--scorer-arg")
+        budget = StepBudget.from_options(
+            snippet_steps, snippet_factor, min_steps=SNIPPET_STEP_BUDGET
+        )
         with click.progressbar(length=1, label="episodes", show_pos=True) as bar:
 
             def progress(done: int, total: int) -> None:
@@ -62,7 +68,8 @@ def bench_cmd(
             report = run_and_report(
                 suite, out_dir, methods=_csv(methods), levels=_csv(levels),
                 settings=_csv(settings), workers=workers, engine=engine, limit=limit, llm=llm,
-                seed=seed, progress=progress, scorer=scorer, scorer_options=scorer_options,
+                seed=seed, progress=progress, snippet_budget=budget, scorer=scorer,
+                scorer_options=scorer_options,
             )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)

@@ -13,8 +13,9 @@ already stands still between discrete actions) and does not count as a step; a p
 exposes ``last_reason: str`` (the built-in one and the HTTP client do) has it appended to the
 message, so the dispatcher learns why (``the target passage is closed``). Any exception from the
 backend, the policy, the monitor or the ``on_step`` callback ends the snippet ``failed`` with its
-message; the executor never raises except for :class:`KeyboardInterrupt` and other
-``BaseException`` signals, which it re-raises.
+message (a :class:`~haltnav_agent.errors.BackendError` also sets
+:attr:`SnippetResult.backend_error` to the backend it names); the executor never raises except
+for :class:`KeyboardInterrupt` and other ``BaseException`` signals, which it re-raises.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from haltnav_agent.errors import ExecutorError, HaltnavError
+from haltnav_agent.errors import BackendError, ExecutorError, HaltnavError
 from haltnav_agent.protocols import Backend, LocalPolicy, Monitor
 from haltnav_agent.types import (
     Action,
@@ -139,6 +140,8 @@ class Executor:
         run = _Run(snippet=snippet, obs=obs, trajectory=[obs.pose])
         try:
             return self._loop(run, budget)
+        except BackendError as e:
+            return self._end(run, "failed", message=e.message, backend_error=e.backend or "backend")
         except HaltnavError as e:
             return self._end(run, "failed", message=e.message)
         except Exception as e:
@@ -160,7 +163,13 @@ class Executor:
                 return self._end(run, "stopped", message="cancelled")
             if run.steps >= budget:
                 return self._end(run, "budget_exhausted", message=f"no arrival in {budget} steps")
-            actions = self._validated(self.policy.act(run.obs, snippet), allowed)
+            try:
+                proposed = self.policy.act(run.obs, snippet)
+            except BackendError as e:
+                name = getattr(self.policy, "name", None) or type(self.policy).__name__
+                e.backend = e.backend or f"policy {name}"
+                raise
+            actions = self._validated(proposed, allowed)
             for action in actions:
                 if action == Action.STOP:
                     return self._on_stop(run)
@@ -172,7 +181,11 @@ class Executor:
 
     def _step(self, run: _Run, action: int, budget: int) -> SnippetResult | None:
         """One backend step and the checks after it; a result when the snippet ended."""
-        obs = self.backend.step(action)
+        try:
+            obs = self.backend.step(action)
+        except BackendError as e:
+            e.backend = e.backend or type(self.backend).__name__
+            raise
         run.obs = obs
         self._last_obs = obs
         run.steps += 1
@@ -243,6 +256,7 @@ class Executor:
         halt: Halt | None = None,
         message: str = "",
         stop_called: bool = False,
+        backend_error: str | None = None,
     ) -> SnippetResult:
         return SnippetResult(
             status=status,
@@ -254,4 +268,5 @@ class Executor:
             halt=halt,
             message=message,
             stop_called=stop_called,
+            backend_error=backend_error,
         )

@@ -35,8 +35,8 @@ from haltnav_agent.messages import (
     ToolSpec,
     message_adapter,
 )
+from haltnav_agent.promptkit.diffs import describe_diff
 from haltnav_agent.promptkit.matching import Matcher
-from haltnav_agent.promptkit.snapshots import describe_diff
 from haltnav_agent.protocols import LLMBackend
 
 __all__ = [

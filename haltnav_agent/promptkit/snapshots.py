@@ -8,15 +8,13 @@ one-word template edit reads as ``'Leave' -> 'Exit'``. Texts are compared throug
 
 from __future__ import annotations
 
-import difflib
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
-if TYPE_CHECKING:
-    from haltnav_agent.promptkit.matching import Matcher
+from haltnav_agent.promptkit.diffs import describe_diff, word_changes
+from haltnav_agent.promptkit.matching import Matcher
 
 __all__ = [
     "SnapshotReport",
@@ -25,48 +23,6 @@ __all__ = [
     "word_changes",
     "write_snapshots",
 ]
-
-_WORD = re.compile(r"\S+")
-
-
-def word_changes(old: str, new: str, limit: int = 12) -> list[str]:
-    """The changed words between two texts, as ``'old' -> 'new'``, ``+'added'``, ``-'gone'``."""
-    a, b = _WORD.findall(old), _WORD.findall(new)
-    out: list[str] = []
-    for op, i1, i2, j1, j2 in difflib.SequenceMatcher(None, a, b, autojunk=False).get_opcodes():
-        if op == "equal":
-            continue
-        was, now = " ".join(a[i1:i2]), " ".join(b[j1:j2])
-        if op == "replace":
-            out.append(f"{_short(was)!r} -> {_short(now)!r}")
-        elif op == "delete":
-            out.append(f"-{_short(was)!r}")
-        else:
-            out.append(f"+{_short(now)!r}")
-        if len(out) >= limit:
-            out.append("...")
-            break
-    return out
-
-
-def _short(text: str, n: int = 80) -> str:
-    return text if len(text) <= n else text[: n - 3] + "..."
-
-
-def describe_diff(old: str, new: str, old_name: str, new_name: str, context: int = 2) -> str:
-    """A unified diff of two texts followed by the changed words; empty when they are equal."""
-    if old == new:
-        return ""
-    lines = difflib.unified_diff(
-        old.splitlines(keepends=True),
-        new.splitlines(keepends=True),
-        old_name,
-        new_name,
-        n=context,
-    )
-    body = "".join(x if x.endswith("\n") else x + "\n" for x in lines)
-    words = word_changes(old, new)
-    return body + (f"changed words: {', '.join(words)}\n" if words else "")
 
 
 @dataclass(frozen=True)
@@ -125,8 +81,6 @@ def compare_snapshots(
 
     ``matcher`` gives the normalisers (default ``Matcher()``: decimal numbers within tolerance).
     """
-    from haltnav_agent.promptkit.matching import Matcher
-
     match = matcher if matcher is not None else Matcher()
     root = Path(directory)
     have = _existing(root)
@@ -152,8 +106,6 @@ def compare_snapshots(
 
 def write_snapshots(rendered: Mapping[str, str], directory: str | Path) -> SnapshotReport:
     """Rewrite the snapshot folder to the rendered prompts (stale files are removed)."""
-    from haltnav_agent.promptkit.matching import Matcher
-
     before = compare_snapshots(rendered, directory, matcher=Matcher.exact())
     root = Path(directory)
     for name, text in rendered.items():

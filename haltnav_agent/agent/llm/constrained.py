@@ -267,6 +267,8 @@ class SchemaDecoder:
             raise LLMError(f"constrained decoding: no allowed values for argument {key!r}")
         if kind in ("integer", "number") and all(_is_number(v) for v in values):
             return self._enum([json.loads(v) for v in values])
+        if kind == "boolean" and all(v in ("true", "false") for v in values):
+            return self._enum([v == "true" for v in values])
         return self._enum(values)
 
     def _enum(self, values: Sequence[Any]) -> Any:
@@ -376,17 +378,21 @@ class SchemaDecoder:
             if room <= 0:
                 break
             allowed = v.string_safe & (v.lengths <= room)
-            if length >= min_len:
-                allowed = allowed | v.quote_start
+            n = v.close_len
+            allowed = allowed | (v.closing & (n <= room) & (length + n >= min_len))
             while True:
                 tok = self._pick(allowed)
+                head = v.texts[tok][: n[tok]] if v.closing[tok] else v.texts[tok]
                 # A tag inside a value would end the <tool_call> block early for every parser.
-                if v.quote_start[tok] or not _TAG.search(v.decode([*toks, tok])):
+                if not _TAG.search(v.decode(toks) + head):
                     break
                 allowed = allowed.copy()
                 allowed[tok] = False
-            if v.quote_start[tok]:
-                break
+            if v.closing[tok]:
+                # The model ends the string: keep the characters its token had before the
+                # quote ('."' -> '.'); what followed the quote is the schema's to write.
+                self.force(head + '"')
+                return v.decode(toks) + head
             self._commit(tok)
             toks.append(tok)
             length += int(v.lengths[tok])
