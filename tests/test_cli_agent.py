@@ -144,3 +144,17 @@ def test_chat_over_stdin_script() -> None:
     assert "Arrived at kitchen" in out
     assert "I could not find that" in out
     assert out.rstrip().endswith("Bye.")
+
+
+def test_run_through_a_duplicated_corridor(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    # Issue 13 item 3: the simulator put the robot in the copy of E1d-F2-COR-03 that has no
+    # passages, and the episode ended no_route after 22 steps. The collision monitor keeps the
+    # visual halting rule (issue 13 item 4) out of this test.
+    monkeypatch.setenv("HALTNAV_CACHE", str(tmp_path / "cache"))
+    real = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real"
+    args = ["run", str(real / "shanghaitech_merge_v1.semantic.osm"), "--goal", "E1d-F2-05"]
+    args += ["--from", "E1d-F2-12", "--monitor", "collision", "--json"]
+    out = CliRunner().invoke(cli, args)
+    assert out.exit_code == 0, out.output
+    data = json.loads(out.output)
+    assert data["status"] == "succeeded" and data["goal_area"] == "-125333"

@@ -88,3 +88,13 @@ def test_errors_and_exit_codes(run, args: list[str], code: int, text: str) -> No
 def test_unknown_map(run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     res = run(str(tmp_path / "missing.osm"), "--from", "a", "--to", "b")
     assert res.exit_code == 2 and "neither a file nor a bundled map" in res.stderr
+
+
+def test_point_in_a_duplicated_corridor_plans_from_the_copy_references_use(run) -> None:  # type: ignore[no-untyped-def]
+    # Issue 13 item 3: E1d-F2-COR-03 is drawn twice; the point used to land in the passage-less
+    # second copy (-125430) and plan exited 3.
+    semantic = MERGE_2.parent / "shanghaitech_merge_v1.semantic.osm"
+    res = run(str(semantic), "--from=-48.97,-0.84,1", "--to", "E1d-F2-01", "--json")
+    assert res.exit_code == 0, res.output
+    route = json.loads(res.stdout)
+    assert route["areas"][0] == "-125429" and "-125430" not in route["areas"]

@@ -10,14 +10,11 @@ import pytest
 
 from haltnav_agent.errors import MapError
 from haltnav_agent.osmag import ClassifyRules, OsmAGMap, load_map, parse_osm
-from haltnav_agent.osmag.projection import LocalProjection
+from tests.osm_support import LAT0, LON0, area_tags, node, osm, square, way
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real"
 FIXID = REAL / "shanghaitech_merge_2.fixid.osm"
 SEMANTIC = REAL / "shanghaitech_merge_v1.semantic.osm"
-
-LAT0, LON0 = 31.17947960453, 121.59139728492
-PROJ = LocalProjection(LAT0, LON0)
 
 
 @pytest.fixture(scope="module")
@@ -34,29 +31,7 @@ def kinds(m: OsmAGMap) -> Counter[str]:
     return Counter(d.kind for d in m.diagnostics)
 
 
-# ---- a tiny builder for crafted files --------------------------------------------------------
-
-
-def node(nid: str, x: float, y: float, extra: str = "", tags: dict[str, str] | None = None) -> str:
-    lat, lon = PROJ.to_wgs84(x, y)
-    body = "".join(f"<tag k='{k}' v='{v}'/>" for k, v in (tags or {}).items())
-    return f"<node id='{nid}' lat='{lat!r}' lon='{lon!r}' {extra}>{body}</node>"
-
-
-def way(wid: str, refs: list[str], tags: dict[str, str]) -> str:
-    nds = "".join(f"<nd ref='{r}'/>" for r in refs)
-    tg = "".join(f"<tag k='{k}' v='{v}'/>" for k, v in tags.items())
-    return f"<way id='{wid}'>{nds}{tg}</way>"
-
-
-def osm(*parts: str) -> str:
-    return "<?xml version='1.0'?>\n<osm version='0.6'>\n" + "\n".join(parts) + "\n</osm>\n"
-
-
-def square(prefix: str, x0: float, y0: float, size: float = 4.0) -> tuple[list[str], list[str]]:
-    ids = [f"{prefix}{i}" for i in range(4)]
-    pts = [(x0, y0), (x0 + size, y0), (x0 + size, y0 + size), (x0, y0 + size)]
-    return [node(i, x, y) for i, (x, y) in zip(ids, pts, strict=True)], [*ids, ids[0]]
+# ---- crafted files ---------------------------------------------------------------------------
 
 
 def two_rooms(**passage_tags: str) -> str:
@@ -75,13 +50,6 @@ def two_rooms(**passage_tags: str) -> str:
     tags.update(passage_tags)
     p = way("-30", ["-2", "-3"], tags)
     return osm(*nodes, a, b, p)
-
-
-def area_tags(name: str, level: str, kind: str = "room", **more: str) -> dict[str, str]:
-    t = {"osmAG:type": "area", "osmAG:areaType": kind, "name": name, "level": level}
-    t["height"] = "3"
-    t.update(more)
-    return t
 
 
 # ---- the real maps ---------------------------------------------------------------------------
@@ -153,13 +121,14 @@ def test_fixid_line_numbers(fixid: OsmAGMap) -> None:
 
 
 def test_semantic_counts(semantic: OsmAGMap) -> None:
-    assert len(semantic.areas) == 56
+    # 56 area ways, one of them a copy of E1d-F2-COR-03 (kept aside in ``duplicates``).
+    assert len(semantic.areas) == 56 - 1 and len(semantic.duplicates) == 1
     assert len(semantic.passages) == 64 - 3
     assert semantic.reference_style == "semantic"
     assert semantic.levels == ("0", "1")
-    assert len(semantic.leaf_ids) == 56  # no osmAG:parent tags at all
+    assert len(semantic.leaf_ids) == 55  # no osmAG:parent tags at all
     assert Counter(a.area_type for a in semantic.areas.values()) == {
-        "room": 44,
+        "room": 43,
         "stairs": 6,
         "elevator": 4,
         "structure": 2,
@@ -170,11 +139,10 @@ def test_semantic_counts(semantic: OsmAGMap) -> None:
 def test_semantic_diagnostics_match_reference_table(semantic: OsmAGMap) -> None:
     assert kinds(semantic) == {
         "dangling_reference": 3,
-        "isolated_area": 5,
+        "isolated_area": 4,  # the fifth passage-less area of the table is the copy
         "passage_nodes_not_on_polygon": 3,
         "duplicate_node": 1,
-        "duplicate_name": 1,
-        "duplicate_polygon": 1,
+        "duplicate_area": 1,
         "cross_level_passage": 1,
     }
     values = Counter(d.value for d in semantic.diagnostics if d.kind == "dangling_reference")
@@ -183,12 +151,47 @@ def test_semantic_diagnostics_match_reference_table(semantic: OsmAGMap) -> None:
     assert dup.element_id == "-164221" and dup.line == 4
 
 
-def test_semantic_duplicate_polygon_resolves_to_first(semantic: OsmAGMap) -> None:
-    copies = [a for a in semantic.areas.values() if a.name == "E1d-F2-COR-03"]
-    assert len(copies) == 2 and copies[0].level == copies[1].level == "1"
-    first, second = copies
-    assert len(semantic.passages_of(first.id)) == 7
-    assert semantic.passages_of(second.id) == []
+def test_semantic_duplicate_area_is_one_place(semantic: OsmAGMap) -> None:
+    # Issue 13 item 3: the copy -125430 used to win the point lookup and had no passage.
+    (kept,) = [a for a in semantic.areas.values() if a.name == "E1d-F2-COR-03"]
+    assert kept.id == "-125429" and len(semantic.passages_of(kept.id)) == 7
+    dup = semantic.duplicates["-125430"]
+    assert dup.kept == "-125429" and dup.area.name == "E1d-F2-COR-03" and dup.area.level == "1"
+    assert semantic.find_area("E1d-F2-COR-03").id == "-125429"
+    assert semantic.find_area("-125430").id == "-125429"
+    assert semantic.area("-125430").id == "-125429"
+    assert semantic.canonical_id("-125430") == "-125429"
+    x, y = kept.centroid
+    hit = semantic.area_at(x, y, "1")
+    assert hit is not None and hit.id == "-125429"
+    assert semantic.area_at(-48.97, -0.84, "1").id == "-125429"  # type: ignore[union-attr]
+    diag = next(d for d in semantic.diagnostics if d.kind == "duplicate_area")
+    assert diag.element_id == "-125430" and diag.value == "-125429" and diag.line == 1959
+
+
+def test_duplicate_copy_referenced_by_id_resolves_to_the_kept_area() -> None:
+    nodes, ring = square("-a", 0, 0)
+    other, ring2 = square("-b", 4, 0)
+    xml = osm(
+        node("-1", 0, 0, "root='true'"),
+        *nodes,
+        *other,
+        way("-10", ring, area_tags("A", "1")),
+        way("-11", ring, area_tags("A", "1")),
+        way("-12", ring2, area_tags("B", "1")),
+        way("-13", list(ring), area_tags("C", "1")),  # same nodes, another name: both kept
+        way(
+            "-30",
+            ["-a1", "-a2"],
+            {"osmAG:type": "passage", "osmAG:from": "-11", "osmAG:to": "-12", "level": "1"},
+        ),
+    )
+    m = parse_osm(xml)
+    assert list(m.areas) == ["-10", "-12", "-13"] and set(m.duplicates) == {"-11"}
+    assert m.passage("-30").areas == ("-10", "-12")
+    assert kinds(m)["duplicate_area"] == 1 and kinds(m)["duplicate_polygon"] == 1
+    assert m.area_at(1, 1, "1").id in {"-10", "-13"}  # type: ignore[union-attr]
+    assert "-11" not in {a.id for a in m.leaf_areas()}
 
 
 def test_semantic_level_settles_repeated_names(semantic: OsmAGMap) -> None:
@@ -517,3 +520,57 @@ def test_resource_limits_give_map_error(payload: bytes) -> None:
     with pytest.raises(MapError, match="not well-formed"):
         parse_osm(payload)
     assert time.perf_counter() - t0 < 2.0
+
+
+def test_untyped_door_with_area_type_passage_is_recovered() -> None:
+    # Issue 13 item 5: osmAG:areaType=passage without osmAG:type (a door as the author meant it).
+    nodes, ring = square("-a", 0, 0)
+    other, ring2 = square("-b", 4, 0)
+    door = {"osmAG:areaType": "passage", "osmAG:from": "-10", "osmAG:to": "-12", "level": "1"}
+    loose = {"osmAG:areaType": "passage", "level": "1"}  # no from/to: not a usable door
+    xml = osm(
+        node("-1", 0, 0, "root='true'"),
+        *nodes,
+        *other,
+        way("-10", ring, area_tags("A", "1")),
+        way("-12", ring2, area_tags("B", "1")),
+        way("-30", ["-a1", "-a2"], door),
+        way("-31", ["-a1", "-a2"], loose),
+    )
+    m = parse_osm(xml)
+    assert set(m.passages) == {"-30"} and m.passage("-30").areas == ("-10", "-12")
+    (warn,) = [d for d in m.diagnostics if d.kind == "untyped_passage"]
+    assert warn.element_id == "-30" and warn.severity == "warning"
+    assert [d.element_id for d in m.diagnostics if d.kind == "untyped_way"] == ["-31"]
+    assert "isolated_area" not in kinds(m)
+    # Written back, the door carries osmAG:type and reads without the warning.
+    from haltnav_agent.osmag import to_xml_bytes
+
+    again = parse_osm(to_xml_bytes(m))
+    assert again.passage("-30").tags["osmAG:type"] == "passage"
+    assert "untyped_passage" not in kinds(again)
+
+
+def test_vertical_link_between_names_that_differ_by_a_level_token() -> None:
+    nodes, ring = square("-a", 0, 0)
+    xml = osm(
+        node("-1", 0, 0, "root='true'"),
+        *nodes,
+        way("-10", ring, area_tags("E1-F1-ST-01", "1", "stairs")),
+        way("-11", ring, area_tags("E1-F2-ST-01", "2", "stairs")),
+        node("-v1", 2, 2, tags={"level": "1"}),
+        node("-v2", 2, 2, tags={"level": "2"}),
+        way(
+            "-30",
+            ["-v1", "-v2"],
+            {
+                "osmAG:type": "passage",
+                "osmAG:from": "E1-F1-ST-01",
+                "osmAG:to": "E1-F2-ST-01",
+                "level": "2",
+            },
+        ),
+    )
+    m = parse_osm(xml, strict=True)
+    assert m.passage("-30").vertical and m.passage("-30").areas == ("-10", "-11")
+    assert m.diagnostics == ()

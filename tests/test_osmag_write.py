@@ -45,6 +45,9 @@ def assert_same_map(a: OsmAGMap, b: OsmAGMap) -> None:
         )
         assert dict(p.tags) == dict(q.tags) and dict(p.attrs) == dict(q.attrs)
         assert all(math.dist(u, v) < 1e-6 for u, v in zip(p.segment, q.segment, strict=True))
+    assert {k: (d.kept, d.area.node_ids) for k, d in a.duplicates.items()} == {
+        k: (d.kept, d.area.node_ids) for k, d in b.duplicates.items()
+    }
     assert a.nodes.keys() == b.nodes.keys()
     for n in a.nodes.values():
         m = b.nodes[n.id]

@@ -222,3 +222,12 @@ def test_real_map_opens_every_door_passage(name: str) -> None:
     usable = {p.id for p in m.passages.values() if not p.vertical}
     assert usable <= opened
     assert {link.kind for link in w.links} == {"boundary"}
+
+
+def test_duplicated_area_is_one_area_in_the_world() -> None:
+    # Issue 13 item 3: membership used to return the passage-less copy -125430.
+    m = load_map(REAL_MAPS / "shanghaitech_merge_v1.semantic.osm")
+    w = World(m)
+    hit = w.area_at(-48.97, -0.84, "1")
+    assert hit is not None and hit.id == "-125429"
+    assert "-125430" not in {a.id for a in wall_areas(m, "1")}

@@ -21,6 +21,7 @@ __all__ = [
     "Area",
     "AreaType",
     "Diagnostic",
+    "DuplicateArea",
     "Node",
     "OsmAGMap",
     "Passage",
@@ -242,6 +243,23 @@ class Passage:
 
 
 @dataclass(frozen=True)
+class DuplicateArea:
+    """A second copy of an area: same name, same level, same polygon (osmag.md §9).
+
+    The copy is not a place of its own. It stays out of :attr:`OsmAGMap.areas`, so every lookup
+    (references, names, points, the simulator's areas) sees the one copy references resolve
+    to; it is kept only to be written back and reported.
+
+    Attributes:
+        area: The copy as read.
+        kept: The id of the area every lookup uses instead (the first in the file).
+    """
+
+    area: Area
+    kept: str
+
+
+@dataclass(frozen=True)
 class OsmAGMap:
     """An osmAG map: areas, passages and the nodes they use, in local metres.
 
@@ -259,6 +277,8 @@ class OsmAGMap:
             ``(id, node_ids, tags, attrs)``.
         extra_xml: Other top-level elements (``bounds``, ``relation`` ...) as XML text, kept
             for writing back.
+        duplicates: Copies of areas, by the copy's id (see :class:`DuplicateArea`); their ids
+            resolve to the kept area in :meth:`area` and :meth:`find_area`.
     """
 
     areas: Mapping[str, Area]
@@ -271,6 +291,7 @@ class OsmAGMap:
     header: Mapping[str, str] = field(default_factory=dict)
     extra_ways: tuple[tuple[str, tuple[str, ...], Mapping[str, str], Mapping[str, str]], ...] = ()
     extra_xml: tuple[str, ...] = ()
+    duplicates: Mapping[str, DuplicateArea] = field(default_factory=dict)
 
     # ---- structure ---------------------------------------------------------------------------
 
@@ -324,10 +345,19 @@ class OsmAGMap:
 
     # ---- lookup ------------------------------------------------------------------------------
 
+    def canonical_id(self, area_id: str) -> str:
+        """The id lookups use for ``area_id``: the kept copy's for a duplicate, else itself."""
+        dup = self.duplicates.get(area_id)
+        return dup.kept if dup is not None else area_id
+
     def area(self, area_id: str) -> Area:
-        """The area with this id; raises :class:`UnknownArea` naming close matches."""
+        """The area with this id (a duplicate's id gives the kept copy).
+
+        Raises:
+            UnknownArea: No area has this id.
+        """
         try:
-            return self.areas[area_id]
+            return self.areas[self.canonical_id(area_id)]
         except KeyError:
             raise UnknownArea(
                 f"no area with id {area_id!r}; use an area id or name from the map "
@@ -355,8 +385,8 @@ class OsmAGMap:
             UnknownArea: Nothing matches.
             AmbiguousArea: Several areas match and ``level`` does not settle it.
         """
-        if ref in self.areas:
-            return self.areas[ref]
+        if ref in self.areas or ref in self.duplicates:
+            return self.area(ref)
         for exact in (True, False):
             hits = [
                 a

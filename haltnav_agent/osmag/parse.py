@@ -12,9 +12,14 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 
-from haltnav_agent.osmag.classify import DEFAULT_RULES, ClassifyRules, classify_area
+from haltnav_agent.osmag.classify import (
+    AREA_TYPE_KEYS,
+    DEFAULT_RULES,
+    ClassifyRules,
+    classify_area,
+)
 from haltnav_agent.osmag.diagnostics import Reporter
-from haltnav_agent.osmag.model import Area, Node, OsmAGMap, Passage
+from haltnav_agent.osmag.model import Area, DuplicateArea, Node, OsmAGMap, Passage
 from haltnav_agent.osmag.passages import build_passages
 from haltnav_agent.osmag.projection import LocalProjection
 from haltnav_agent.osmag.resolve import AreaIndex, Probe
@@ -86,14 +91,26 @@ def parse_osm(
             area_ways.append(way)
         elif wtype == "passage":
             passage_ways.append(way)
+        elif wtype is None and _untyped_door(way):
+            # A door its author meant (osmag.md §9): dropping it can cut a stairwell off.
+            report.add(
+                "untyped_passage",
+                way.id,
+                "two-node way with osmAG:areaType=passage and osmAG:from/osmAG:to but no "
+                "osmAG:type; read as a passage (add osmAG:type=passage to the way)",
+                line=way.line,
+            )
+            passage_ways.append(way)
         else:
             _note_other_way(way, wtype, report)
             extra.append(_raw(way))
 
-    areas = _build_areas(area_ways, nodes, rules, report, extra)
-    index = AreaIndex(areas.values(), rules)
+    duplicates: dict[str, DuplicateArea] = {}
+    areas = _build_areas(area_ways, nodes, rules, report, extra, duplicates)
+    aliases = {d: areas[dup.kept] for d, dup in duplicates.items()}
+    index = AreaIndex(areas.values(), rules, aliases=aliases)
     areas = _resolve_parents(areas, index, report)
-    index = AreaIndex(areas.values(), rules)
+    index = AreaIndex(areas.values(), rules, aliases={d: areas[a.id] for d, a in aliases.items()})
     passages, style = build_passages(passage_ways, nodes, index, report, extra)
     _report_isolated(areas, passages, report)
     if not areas:
@@ -109,6 +126,7 @@ def parse_osm(
         header=dict(doc.header),
         extra_ways=tuple(extra),
         extra_xml=tuple(doc.extra_xml),
+        duplicates=duplicates,
     )
 
 
@@ -178,6 +196,17 @@ def _build_nodes(
     return origin, nodes
 
 
+def _untyped_door(way: RawWay) -> bool:
+    tags = way.tags
+    kind = next((tags[k] for k in AREA_TYPE_KEYS if k in tags), "")
+    return (
+        kind.strip().lower() == "passage"
+        and len(way.refs) == 2
+        and bool(tags.get("osmAG:from", "").strip())
+        and bool(tags.get("osmAG:to", "").strip())
+    )
+
+
 def _note_other_way(way: RawWay, wtype: str | None, report: Reporter) -> None:
     if wtype is None:
         # Plain auxiliary ways (untagged, or only ``level``) are skipped silently; a way that
@@ -217,6 +246,7 @@ def _build_areas(
     rules: ClassifyRules,
     report: Reporter,
     extra: list[ExtraWay],
+    duplicates: dict[str, DuplicateArea],
 ) -> dict[str, Area]:
     areas: dict[str, Area] = {}
     by_key: dict[tuple[str | None, str], Area] = {}
@@ -256,6 +286,32 @@ def _build_areas(
             report.add("missing_level", way.id, "area has no level tag", line=way.line)
         if "height" not in way.tags:
             report.add("missing_height", way.id, "area has no height tag", line=way.line)
+        pkey = (area.level, frozenset(area.node_ids))
+        first = by_polygon.get(pkey)
+        if first is not None and first.name == area.name:
+            # One rule for copies (osmag.md §9): the first is the area; the copy is only kept
+            # to be written back, so no lookup can land in it.
+            report.add(
+                "duplicate_area",
+                way.id,
+                f"copy of area {first.id} ({first.label!r}, level {area.level}): same name and "
+                f"polygon; every lookup uses {first.id}",
+                line=way.line,
+                value=first.id,
+            )
+            duplicates[way.id] = DuplicateArea(area, first.id)
+            continue
+        if first is not None:
+            report.add(
+                "duplicate_polygon",
+                way.id,
+                f"same polygon (node set) as area {first.id} ({first.label!r}) on level "
+                f"{area.level} under another name; both kept",
+                line=way.line,
+                value=first.id,
+            )
+        else:
+            by_polygon[pkey] = area
         if area.name is not None:
             key = (area.level, area.name)
             if key in by_key:
@@ -268,18 +324,6 @@ def _build_areas(
                 )
             else:
                 by_key[key] = area
-        pkey = (area.level, frozenset(area.node_ids))
-        if pkey in by_polygon:
-            report.add(
-                "duplicate_polygon",
-                way.id,
-                f"same polygon (node set) as area {by_polygon[pkey].id} on level {area.level}; "
-                f"references resolve to the first",
-                line=way.line,
-                value=by_polygon[pkey].id,
-            )
-        else:
-            by_polygon[pkey] = area
         areas[way.id] = area
     return areas
 

@@ -77,17 +77,19 @@ def _build_one(
     level = way.tags.get("level")
     probes = [Probe(n0.id, (n0.x, n0.y)), Probe(n1.id, (n1.x, n1.y))]
     vertical = src.strip() == dst.strip() and src.strip() not in index.by_id
-    if vertical:
-        # Standard vertical link (osmag.md §7): each node carries the level of its own floor.
-        l0, l1 = n0.tags.get("level"), n1.tags.get("level")
-        if l0 is None or l1 is None or l0 == l1:
-            fail(
-                "self_loop",
-                f"osmAG:from and osmAG:to are both {src!r} and the nodes do not carry two "
-                f"different level tags",
-                value=src,
-            )
-            return None, []
+    # Standard vertical link (osmag.md §7): each node carries the level of its own floor, and
+    # each end is then looked up on its node's level.
+    l0, l1 = n0.tags.get("level"), n1.tags.get("level")
+    per_node = l0 is not None and l1 is not None and l0 != l1
+    if vertical and not per_node:
+        fail(
+            "self_loop",
+            f"osmAG:from and osmAG:to are both {src!r} and the nodes do not carry two "
+            f"different level tags",
+            value=src,
+        )
+        return None, []
+    if per_node:
         res = [
             index.resolve(src, level=l0, probes=[probes[0]]),
             index.resolve(dst, level=l1, probes=[probes[1]]),
@@ -120,7 +122,7 @@ def _build_one(
         fail("self_loop", f"both ends resolve to area {a_id}", value=src)
         return None, res
     a, b = index.by_id[a_id], index.by_id[b_id]
-    vertical = vertical or _fix_id_vertical(a, b, n0, n1)
+    vertical = vertical or _stacked_link(a, b, n0, n1)
     if not vertical:
         _check_geometry(way, a, b, report)
         if a.level is not None and b.level is not None and a.level != b.level:
@@ -147,17 +149,16 @@ def _build_one(
     return passage, res
 
 
-def _fix_id_vertical(a: Area, b: Area, n0: Node, n1: Node) -> bool:
-    """The fix_id spelling of a standard vertical link: the two way ids instead of the shared name.
+def _stacked_link(a: Area, b: Area, n0: Node, n1: Node) -> bool:
+    """A vertical link spelt with two references (way ids, or two names) instead of one name.
 
-    Both ends are same-named stairs or elevators on different levels, and each node carries the
-    level of its own end, as add_vertical_passages.py writes them.
+    Both ends are stairs or elevators on different levels, and each node carries the level of
+    its own end, as add_vertical_passages.py writes them. The names need not match: a file may
+    put the floor in the name (``E1-F1-ST-01`` above ``E1-F2-ST-01``).
     """
     return (
         a.is_vertical
         and b.is_vertical
-        and a.name is not None
-        and a.name == b.name
         and a.level != b.level
         and n0.tags.get("level") == a.level
         and n1.tags.get("level") == b.level

@@ -8,7 +8,7 @@ set) as one, keeping the first; (5) otherwise the reference is unresolved.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -73,14 +73,28 @@ def holds(area: Area, probe: Probe) -> bool:
 class AreaIndex:
     """Areas by id and by name, for reference resolution."""
 
-    def __init__(self, areas: Iterable[Area], rules: ClassifyRules = DEFAULT_RULES) -> None:
-        """Index ``areas`` (in file order)."""
+    def __init__(
+        self,
+        areas: Iterable[Area],
+        rules: ClassifyRules = DEFAULT_RULES,
+        *,
+        aliases: Mapping[str, Area] | None = None,
+    ) -> None:
+        """Index ``areas`` (in file order).
+
+        Args:
+            areas: The areas references may resolve to.
+            rules: Placeholder patterns.
+            aliases: Other ids that stand for one of ``areas`` (a duplicate copy's id).
+        """
         self.by_id: dict[str, Area] = {}
         self.by_name: dict[str, list[Area]] = {}
         for a in areas:
             self.by_id[a.id] = a
             if a.name is not None:
                 self.by_name.setdefault(a.name, []).append(a)
+        for alias, a in (aliases or {}).items():
+            self.by_id.setdefault(alias, a)
         self.rules = rules
 
     def resolve(
@@ -101,7 +115,7 @@ class AreaIndex:
         """
         value = value.strip()
         if value in self.by_id:
-            return Resolution("resolved", value, 1, "id")
+            return Resolution("resolved", self.by_id[value].id, 1, "id")
         cands = list(self.by_name.get(value, ()))
         if not cands:
             if self.rules.placeholder_ref.match(value):

@@ -160,7 +160,9 @@ def to_xml_bytes(
     out += [f"  {x}" for x in bounds]
     for node in osm_map.nodes.values():
         out += _node_xml(node, proj)
-    for area in osm_map.areas.values():
+    # Duplicate copies go back too (after the areas, so they stay the later copy on re-reading).
+    copies = [d.area for d in osm_map.duplicates.values()]
+    for area in [*osm_map.areas.values(), *copies]:
         out += _way_xml(area.id, _area_refs(area, osm_map.nodes), _area_tags(area), area.attrs)
     for way_id, refs, tags, attrs in osm_map.extra_ways:
         out += _way_xml(way_id, refs, tags, attrs)
