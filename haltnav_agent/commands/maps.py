@@ -32,12 +32,42 @@ def register(cli: click.Group) -> None:
 @click.option("--strict", is_flag=True, help="Fail (exit 1) on any error-severity defect.")
 @click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
 @click.option("--max-per-kind", default=3, show_default=True, help="Diagnostics shown per kind.")
-def validate(map_ref: str, strict: bool, as_json: bool, max_per_kind: int) -> None:
+@click.option(
+    "--suggest-links",
+    is_flag=True,
+    help="List every stair/elevator shaft and the vertical passages it lacks (always in --json).",
+)
+@click.option(
+    "--fix",
+    "fix_out",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="Write a copy of MAP with those vertical passages added (tagged haltnav:inferred).",
+)
+def validate(
+    map_ref: str,
+    strict: bool,
+    as_json: bool,
+    max_per_kind: int,
+    suggest_links: bool,
+    fix_out: str | None,
+) -> None:
     """Check an osmAG MAP (a file or a bundled map name) and summarise its defects.
 
-    Exit status: 0 usable, 1 errors (strict-mode errors, or no usable area), 2 unreadable.
+    Also reports duplicate areas, the passage graph's components, levels without links and
+    stairs/elevators that look like one shaft on several levels.
+
+    Exit status: 0 usable (also "usable with errors": elements with errors were skipped),
+    1 errors (strict-mode errors, or no usable area), 2 unreadable or a bad --fix path,
+    4 the --fix copy could not be written.
     """
-    from haltnav_agent.osmag.validate import ValidationReport, format_report, validate_map
+    from haltnav_agent.osmag.validate import (
+        ValidationReport,
+        fix_vertical_links,
+        format_fix,
+        format_report,
+        validate_map,
+    )
 
     path = _map_path(map_ref)
     if path is None:
@@ -46,10 +76,22 @@ def validate(map_ref: str, strict: bool, as_json: bool, max_per_kind: int) -> No
         )
     else:
         report = validate_map(path, strict=strict)
+    fix = None
+    if fix_out is not None and report.map is not None and report.map.areas:
+        try:
+            fix = fix_vertical_links(report, fix_out)
+        except HaltnavError as exc:
+            click.echo(format_report(report, max_per_kind=max_per_kind), err=as_json)
+            fail(exc)
     if as_json:
-        click.echo(json.dumps(report.to_json(), indent=2, ensure_ascii=False))
+        data = report.to_json()
+        if fix is not None:
+            data["fix"] = fix.to_json()
+        click.echo(json.dumps(data, indent=2, ensure_ascii=False))
     else:
-        click.echo(format_report(report, max_per_kind=max_per_kind))
+        click.echo(format_report(report, max_per_kind=max_per_kind, suggest_links=suggest_links))
+        if fix is not None:
+            click.echo(format_fix(fix))
     sys.exit(report.exit_code)
 
 
