@@ -204,8 +204,9 @@ class Passage:
         tags: All tags, unknown ones included.
         attrs: Extra XML attributes.
         line: Source line.
-        vertical: True for a standard vertical link (``osmAG:from == osmAG:to``, a stairs or
-            elevator name, resolved through its nodes' ``level`` tags to two floors).
+        vertical: True for a standard vertical link: its nodes carry two ``level`` tags and its
+            ends are resolved on them (``osmAG:from == osmAG:to``, a stairs or elevator name; or
+            two ids or names of stairs or elevators, one on each node's level).
     """
 
     id: str
