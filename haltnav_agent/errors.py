@@ -1,25 +1,24 @@
 """The one exception tree of haltnav_agent.
 
 Failures derive from :class:`HaltnavError`; every class keeps its text in ``.message`` and the
-constructors have no side effects. Two classes are signals rather than failures:
-:class:`ToolRetry` (fed back to the LLM so that it can correct a call) and :class:`Interrupted`
-(propagates with the state of a halted run).
+constructors have no side effects. :class:`ToolRetry` is a signal rather than a failure: it is
+fed back to the LLM so that it can correct a call. A halted snippet, a spent budget and a
+cancelled episode are outcomes, not errors: they come back as the ``status`` of a
+``SnippetResult`` or an ``Episode``.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 __all__ = [
     "AmbiguousArea",
     "BackendError",
+    "BadRequest",
     "BeliefFileError",
-    "BudgetExceeded",
     "DependencyMissing",
     "ExecutorError",
     "HaltnavError",
-    "Interrupted",
     "LLMError",
     "MapError",
     "NoRoute",
@@ -42,6 +41,20 @@ class HaltnavError(Exception):
 
 class UserError(HaltnavError):
     """A usage mistake: a bad argument, option or file given by the caller."""
+
+
+class BadRequest(UserError):
+    """A request to a server this library runs is invalid (answered 4xx, never 500).
+
+    Attributes:
+        field: The request field at fault (``camera.hfov_deg``), or ``""`` for the whole body.
+        status: The HTTP status to answer: 400, or 413 for a body or image over a size limit.
+    """
+
+    def __init__(self, message: str, *, field: str = "", status: int = 400) -> None:
+        super().__init__(message)
+        self.field = field
+        self.status = status
 
 
 class BeliefFileError(UserError):
@@ -169,7 +182,15 @@ class OutputError(HaltnavError):
 
 
 class BackendError(HaltnavError):
-    """A robot or simulator backend, or a remote policy server, failed."""
+    """A robot or simulator backend, or a remote policy server, failed.
+
+    Attributes:
+        backend: Which backend failed (a server's URL, a robot's name), if the raiser knows.
+    """
+
+    def __init__(self, message: str, *, backend: str = "") -> None:
+        super().__init__(message)
+        self.backend = backend
 
 
 class ExecutorError(HaltnavError):
@@ -180,25 +201,5 @@ class LLMError(HaltnavError):
     """An LLM backend failed to answer (connection, protocol, model load)."""
 
 
-class BudgetExceeded(HaltnavError):
-    """A step or token budget ran out.
-
-    Attributes:
-        budget: Which budget ran out: ``"steps"`` or ``"tokens"``.
-    """
-
-    def __init__(self, message: str, *, budget: str) -> None:
-        super().__init__(message)
-        self.budget = budget
-
-
 class ToolRetry(HaltnavError):
     """Signal: a tool call was malformed; the message goes back to the model for a retry."""
-
-
-class Interrupted(HaltnavError):
-    """Signal: a run was interrupted (halted or cancelled); ``state`` carries what was done."""
-
-    def __init__(self, message: str, *, state: Any = None) -> None:
-        super().__init__(message)
-        self.state = state

@@ -6,8 +6,8 @@ import pytest
 
 from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.loop import LoopConfig
-from haltnav_agent.agent.messages import AssistantMessage, ToolResultMessage
 from haltnav_agent.agent.navigator import NavigatorConfig
+from haltnav_agent.messages import AssistantMessage, ToolResultMessage
 from haltnav_agent.testing import ScriptedLLM
 
 
@@ -158,7 +158,7 @@ def test_call_ids_stay_unique_once_the_window_fills() -> None:
 
 
 def test_a_backend_that_repeats_ids_gets_them_replaced() -> None:
-    from haltnav_agent.agent.messages import ToolCall
+    from haltnav_agent.messages import ToolCall
     from haltnav_agent.testing import FunctionLLM
 
     turns: list[int] = []

@@ -163,6 +163,85 @@ def test_chat_answers_any_line_from_real_stdin() -> None:
     assert out.rstrip().endswith("Bye.")
 
 
+def test_run_rides_the_real_elevator_up_and_reaches_the_goal() -> None:
+    # Issue 13 item 2: this run looped back down to level 1 after every ride up and ended
+    # step_budget after 1364 steps. The collision monitor keeps the depth scorer's halts at
+    # open doors (issue 13 item 4, still open) out of this test.
+    from tests.sim_support import REAL_MAPS
+
+    args = [
+        "run", str(REAL_MAPS / "shanghaitech_merge_2.fixid.osm"), "--goal", "E1d-F2-14",
+        "--from", "E1d-F1-14", "--monitor", "collision", "--json",
+    ]  # fmt: skip
+    res = CliRunner().invoke(cli, args)
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output)
+    assert out["status"] == "succeeded" and out["final_pose"][2] == "2"
+
+
+# ---- --llm openai against a loopback server --------------------------------------------------
+
+OPENAI_RUN = ["run", "home_studio_loft", "--goal", "toilet", "--from", "bathroom"]
+OPENAI_RUN += ["--llm", "openai"]
+
+
+def test_run_openai_guided_with_the_served_model_and_limits(monkeypatch) -> None:
+    from haltnav_agent.testing import FakeOpenAIServer
+
+    monkeypatch.setenv("HALTNAV_LLM_MAX_TOKENS", "21")
+    with FakeOpenAIServer(models=("/srv/smol",)) as srv:
+        srv.reply(("get_route", {"goal": "toilet"}))
+        srv.reply(("dispatch_snippet", {"instruction": "Go to the toilet.", "goal": "goal"}))
+        srv.reply(("finish", {"success": True}))
+        out = CliRunner().invoke(cli, [*OPENAI_RUN, "--base-url", srv.base_url, "--json"])
+        assert out.exit_code == 0, out.output
+        assert json.loads(out.output)["status"] == "succeeded"
+        chats = [r.body for r in srv.requests if r.method == "POST"]
+    assert [r.method for r in srv.requests][0] == "GET"  # /v1/models: no --model given
+    first = chats[0]
+    assert first["model"] == "/srv/smol" and first["max_tokens"] == 21
+    # A loopback server is guided: one tool a turn, its id narrowed to the goal.
+    assert [t["function"]["name"] for t in first["tools"]] == ["get_route"]
+    assert first["tools"][0]["function"]["parameters"]["properties"]["goal"]["enum"] == ["toilet"]
+    assert first["tool_choice"] == "required"
+
+
+def test_run_openai_unguided_without_enums() -> None:
+    from haltnav_agent.testing import FakeOpenAIServer
+
+    with FakeOpenAIServer() as srv:
+        srv.reply(("finish", {"success": False}))
+        args = [*OPENAI_RUN, "--base-url", srv.base_url, "--model", "m", "--guided", "off",
+                "--max-tokens", "64", "--json"]  # fmt: skip
+        out = CliRunner().invoke(cli, args)
+        assert out.exit_code == 1 and json.loads(out.output)["status"] == "failed", out.output
+        (req,) = srv.requests
+    assert len(req.body["tools"]) == 8 and req.body["max_tokens"] == 64
+    assert req.body["tool_choice"] == "auto" and "enum" not in json.dumps(req.body["tools"])
+
+
+def test_run_openai_errors_are_clear() -> None:
+    from haltnav_agent.testing import FakeOpenAIServer
+
+    with FakeOpenAIServer(models=("a", "b")) as srv:
+        out = CliRunner().invoke(cli, [*OPENAI_RUN, "--base-url", srv.base_url])
+        assert out.exit_code == 2
+        assert "serves 2: a, b; choose one (haltnav: --model)" in out.output
+        srv.reply("late", delay_s=1.0)
+        args = [*OPENAI_RUN, "--base-url", srv.base_url, "--model", "a", "--timeout", "0.2",
+                "--json"]  # fmt: skip
+        out = CliRunner().invoke(cli, args)
+        assert out.exit_code == 1, out.output
+        summary = json.loads(out.output)
+        assert (
+            summary["status"] == "llm_error" and "did not answer within 0.2 s" in summary["message"]
+        )
+    out = CliRunner().invoke(cli, [*OPENAI_RUN, "--timeout", "0"])
+    assert out.exit_code == 2 and "--timeout" in out.output
+    out = CliRunner().invoke(cli, [*OPENAI_RUN, "--max-tokens", "0"])
+    assert out.exit_code == 2 and "--max-tokens" in out.output
+
+
 def test_run_through_a_duplicated_corridor(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
     # Issue 13 item 3: the simulator put the robot in the copy of E1d-F2-COR-03 that has no
     # passages, and the episode ended no_route after 22 steps. The collision monitor keeps the

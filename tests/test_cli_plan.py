@@ -90,6 +90,17 @@ def test_unknown_map(run, tmp_path: Path) -> None:  # type: ignore[no-untyped-de
     assert res.exit_code == 2 and "neither a file nor a bundled map" in res.stderr
 
 
+def test_an_area_over_the_grid_budget_is_a_clear_error(run, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from planning_support import move_one_vertex
+
+    moved = tmp_path / "moved.osm"
+    aid, _ = move_one_vertex(MERGE_2, moved)
+    res = run(str(moved), "--from", FROM, "--to", TO, "--no-cache")
+    assert res.exit_code == 2
+    assert f"element {aid}" in res.stderr and "over the budget" in res.stderr
+    assert "Traceback" not in res.output
+
+
 def test_point_in_a_duplicated_corridor_plans_from_the_copy_references_use(run) -> None:  # type: ignore[no-untyped-def]
     # Issue 13 item 3: E1d-F2-COR-03 is drawn twice; the point used to land in the passage-less
     # second copy (-125430) and plan exited 3.

@@ -17,7 +17,8 @@ import pytest
 from pydantic import BaseModel, Field
 
 from haltnav_agent.agent.codecs import anthropic, common, hermes, mcp, openai
-from haltnav_agent.agent.messages import (
+from haltnav_agent.errors import LLMError
+from haltnav_agent.messages import (
     AssistantMessage,
     SystemMessage,
     ToolCall,
@@ -25,7 +26,6 @@ from haltnav_agent.agent.messages import (
     ToolSpec,
     UserMessage,
 )
-from haltnav_agent.errors import LLMError
 
 GOLDEN = Path(__file__).parent / "golden"
 
@@ -322,6 +322,17 @@ def test_with_allowed_values_narrows_strings_only() -> None:
     assert common.with_allowed_values(TOOLS[2], {"success": ("x",)}) is TOOLS[2]
 
 
+def test_with_allowed_values_fixes_a_boolean_written_as_json_text() -> None:
+    fixed = common.with_allowed_values(TOOLS[2], {"success": ("true",)})
+    assert fixed.parameters["properties"]["success"] == {
+        **TOOLS[2].parameters["properties"]["success"],
+        "enum": [True],
+    }
+    jsonschema.validate({"success": True}, fixed.parameters)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({"success": False}, fixed.parameters)
+
+
 def test_top_level_combinators_never_reach_the_wire() -> None:
     one_of = {"oneOf": [{"required": ["target_passage"]}, {"required": ["goal"]}]}
     params = {**TOOLS[1].parameters, **one_of}
@@ -339,7 +350,7 @@ def test_top_level_combinators_never_reach_the_wire() -> None:
 
 def test_next_call_index_continues_past_a_window() -> None:
     from haltnav_agent.agent.codecs.common import next_call_index
-    from haltnav_agent.agent.messages import AssistantMessage, ToolCall
+    from haltnav_agent.messages import AssistantMessage, ToolCall
 
     def turn(*ids: str) -> AssistantMessage:
         return AssistantMessage(

@@ -17,7 +17,6 @@ from haltnav_agent.cli import cli
 from haltnav_agent.errors import UnknownPassage, UserError
 from haltnav_agent.executor.drive import (
     drive_route,
-    free_point_near,
     make_policy,
     route_start_pose,
     trajectory_crosses,
@@ -25,12 +24,12 @@ from haltnav_agent.executor.drive import (
 from haltnav_agent.executor.policies.builtin import BuiltinPolicy
 from haltnav_agent.executor.policies.http_client import HttpPolicy
 from haltnav_agent.executor.policies.http_server import PolicyServer
-from haltnav_agent.executor.types import Pose
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.planning import Planner
 from haltnav_agent.resources import bundled_map
 from haltnav_agent.testing import GridWorldBackend, box_walls
+from haltnav_agent.types import Pose
 
 
 @pytest.fixture(scope="module")
@@ -88,15 +87,6 @@ def test_start_pose_is_free_and_faces_the_first_door(apartment: tuple[OsmAGMap, 
     assert area.contains(pose.x, pose.y)
     mx, my = m.passage(route.passages[0]).midpoint
     assert abs(pose.yaw - math.atan2(my - pose.y, mx - pose.x)) < 1e-9
-
-
-def test_free_point_near_moves_off_walls() -> None:
-    from haltnav_agent.osmag.model import Area
-
-    square = Area("a", None, None, "room", ((0, 0), (4, 0), (4, 4), (0, 4)), ())
-    assert free_point_near(square, 2.0, 2.0) == (2.0, 2.0)
-    x, y = free_point_near(square, 0.1, 2.0)
-    assert x == pytest.approx(0.47, abs=0.03) and y == pytest.approx(2.0, abs=0.05)
 
 
 def test_trajectory_crosses() -> None:
@@ -202,3 +192,42 @@ def test_cli_serve_policy_serves_until_interrupted() -> None:
 def test_cli_serve_policy_rejects_bad_noise() -> None:
     res = CliRunner().invoke(cli, ["serve-policy", "--port", "0", "--wrong-turn-p", "2"])
     assert res.exit_code == 2 and "wrong_turn_p" in res.output
+
+
+def test_cli_sim_drive_snippet_budget_options() -> None:
+    runner = CliRunner()
+    base = ["sim", "drive", "home_apartment", "--from", "kitchen", "--to", "study", "--json"]
+    res = runner.invoke(cli, [*base, "--snippet-steps", "5"])
+    assert res.exit_code == 1, res.output
+    out = json.loads(res.output)
+    assert out["status"] == "budget_exhausted" and "no arrival in 5 steps" in out["message"]
+    res = runner.invoke(cli, [*base, "--snippet-factor", "1.5"])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(cli, [*base, "--snippet-steps", "5", "--snippet-factor", "1.5"])
+    assert res.exit_code == 2 and "not both" in res.output
+    res = runner.invoke(cli, [*base, "--snippet-factor", "0.5"])
+    assert res.exit_code == 2
+
+
+def test_drive_up_the_real_elevator_along_long_corridors() -> None:
+    # Issue 13 items 1 and 2 on merge_2.fixid (floors joined by its elevators): the 45 m
+    # corridor leg to the elevator ran out of its fixed 200 steps, and after the ride up the
+    # policy turned round in the doorway and rode down again.
+    from tests.sim_support import REAL_MAPS
+
+    m = load_map(REAL_MAPS / "shanghaitech_merge_2.fixid.osm")
+    r = drive_route(m, "E1d-F1-14", "E1d-F2-14")
+    assert r.status == "arrived", r.summary(m)
+    assert r.final_pose.level == "2" and r.collisions == 0
+    assert max(s.snippet.max_steps for s in r.snippets) > 200
+
+
+def test_cli_serve_policy_rejects_bad_limits() -> None:
+    for flag, value, needle in [
+        ("--max-connections", "0", "max_connections must be >= 1"),
+        ("--request-timeout", "-1", "request_timeout_s must be a finite number > 0"),
+        ("--max-image-pixels", "0", "max_image_pixels must be >= 1"),
+        ("--max-target-m", "0", "max_target_m must be a finite number > 0"),
+    ]:
+        res = CliRunner().invoke(cli, ["serve-policy", "--port", "0", flag, value])
+        assert res.exit_code == 2 and needle in res.output

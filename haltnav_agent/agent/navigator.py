@@ -12,18 +12,24 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.episode import Episode
+from haltnav_agent.agent.context import (
+    EPISODE_MAX_STEPS,
+    GOAL_RADIUS_M,
+    SNIPPET_STEP_BUDGET,
+    NavContext,
+)
+from haltnav_agent.agent.episode import Episode, EpisodeStatus
 from haltnav_agent.agent.events import EpisodeFinished, Event, EventBus, StepTaken
 from haltnav_agent.agent.loop import LoopConfig, LoopResult, run_loop
-from haltnav_agent.agent.placement import start_pose
 from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.toolkit import ToolBox
 from haltnav_agent.agent.tools import make_toolbox, set_goal
 from haltnav_agent.errors import ExecutorError, ToolRetry
-from haltnav_agent.executor.types import Observation, Pose
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.osmag.placement import start_pose
+from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
+from haltnav_agent.types import Observation, Pose
 
 if TYPE_CHECKING:
     from haltnav_agent.planning.planner import Planner
@@ -37,7 +43,9 @@ class NavigatorConfig:
 
     Attributes:
         loop: The dispatcher loop's budgets.
-        snippet_max_steps: Step budget per snippet.
+        snippet_max_steps: One step budget for every snippet; ``None`` (default) scales each
+            with its leg's planned length by ``snippet_budget``.
+        snippet_budget: The scaling rule.
         max_total_steps: Step budget per episode (VLN-CE uses 500 per instruction; door-to-door
             episodes over a building need more).
         goal_radius_m: How close to the goal point counts as arrived for ``finish``.
@@ -46,9 +54,12 @@ class NavigatorConfig:
     """
 
     loop: LoopConfig = field(default_factory=LoopConfig)
-    snippet_max_steps: int = 250
-    max_total_steps: int = 3000
-    goal_radius_m: float = 1.5
+    snippet_max_steps: int | None = None
+    snippet_budget: StepBudget = field(
+        default_factory=lambda: StepBudget(min_steps=SNIPPET_STEP_BUDGET)
+    )
+    max_total_steps: int = EPISODE_MAX_STEPS
+    goal_radius_m: float = GOAL_RADIUS_M
     prompts_dir: Path | None = None
     keep_step_events: bool = False
 
@@ -192,6 +203,7 @@ class Navigator:
             observation=self.observation,
             goal_radius_m=self.config.goal_radius_m,
             snippet_max_steps=self.config.snippet_max_steps,
+            snippet_budget=self.config.snippet_budget,
             max_total_steps=self.config.max_total_steps,
             cancel=self.cancel_event,
         )
@@ -201,7 +213,7 @@ class Navigator:
         ctx: NavContext,
         start: Pose,
         goal: str,
-        status: str,
+        status: EpisodeStatus,
         message: str,
         loop: LoopResult | None = None,
     ) -> Episode:
@@ -214,7 +226,7 @@ class Navigator:
         ctx: NavContext,
         start: Pose,
         goal: str,
-        status: str,
+        status: EpisodeStatus,
         message: str,
         loop: LoopResult | None,
     ) -> Episode:
@@ -223,7 +235,7 @@ class Navigator:
         for r in ctx.snippet_results:
             trajectory.extend(r.trajectory[1:])
         ep = Episode(
-            status=status,  # type: ignore[arg-type]
+            status=status,
             success=status == "succeeded",
             goal=goal,
             goal_area=ctx.goal.area_id if ctx.goal else None,

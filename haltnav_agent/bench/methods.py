@@ -11,15 +11,16 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Any
 
 from haltnav_agent.bench.metrics import EpisodeTrace, score_episode
 from haltnav_agent.bench.tasks import EpisodeSpec, ObstacleSpec
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.types import Pose, Snippet, Target
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.planning.budget import StepBudget
+from haltnav_agent.types import Pose, Snippet, Target
 
 __all__ = ["METHODS", "MethodSpec", "clear_obstacles", "inject_obstacle", "run_episode_spec"]
 
@@ -98,6 +99,7 @@ def run_episode_spec(
     llm_options: Mapping[str, Any] | None = None,
     max_steps: int = 3000,
     keep_trajectory: bool = True,
+    snippet_budget: StepBudget | None = None,
 ) -> dict[str, Any]:
     """Run one episode and score it; returns the episode record (JSON-ready)."""
     from haltnav_agent.agent.factory import build_llm, build_monitor
@@ -140,9 +142,12 @@ def run_episode_spec(
             "replans": 0, "invalidated": 0, "llm_calls": 0, "tokens": 0,
         }  # fmt: skip
     else:
+        cfg = NavigatorConfig(max_total_steps=max_steps)
+        if snippet_budget is not None:
+            cfg = replace(cfg, snippet_budget=snippet_budget)
         nav = Navigator(
             m, sim, policy, build_llm(llm, m, llm_options), build_monitor(method.monitor),
-            planner=planner, config=NavigatorConfig(max_total_steps=max_steps),
+            planner=planner, config=cfg,
         )  # fmt: skip
         ep = nav.run(spec.instruction, start=start)
         poses = list(ep.trajectory)

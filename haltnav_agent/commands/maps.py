@@ -33,6 +33,19 @@ def register(cli: click.Group) -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print the full report as JSON.")
 @click.option("--max-per-kind", default=3, show_default=True, help="Diagnostics shown per kind.")
 @click.option(
+    "--max-elements",
+    type=click.IntRange(min=1),
+    default=None,
+    help="XML element budget (default: $HALTNAV_MAX_MAP_ELEMENTS or 1,000,000).",
+)
+@click.option(
+    "--max-level-extent",
+    type=click.FloatRange(min=0, min_open=True),
+    default=1000.0,
+    show_default=True,
+    help="Flag a level whose bounding box is longer than this many metres.",
+)
+@click.option(
     "--suggest-links",
     is_flag=True,
     help="List every stair/elevator shaft and the vertical passages it lacks (always in --json).",
@@ -49,19 +62,24 @@ def validate(
     strict: bool,
     as_json: bool,
     max_per_kind: int,
+    max_elements: int | None,
+    max_level_extent: float,
     suggest_links: bool,
     fix_out: str | None,
 ) -> None:
     """Check an osmAG MAP (a file or a bundled map name) and summarise its defects.
 
-    Also reports duplicate areas, the passage graph's components, levels without links and
-    stairs/elevators that look like one shaft on several levels.
+    Implausible geometry (an area far larger than the others of its level, a level beyond
+    --max-level-extent) is reported as an error. Limits: 64 MiB ($HALTNAV_MAX_MAP_BYTES) and
+    1,000,000 XML elements (--max-elements, $HALTNAV_MAX_MAP_ELEMENTS). Also reports duplicate
+    areas, the passage graph's components, levels without links and stairs/elevators that look
+    like one shaft on several levels.
 
-    Exit status: 0 usable (also "usable with errors": elements with errors were skipped),
-    1 errors (strict-mode errors, or no usable area), 2 unreadable or a bad --fix path,
-    4 the --fix copy could not be written.
+    Exit status: 0 usable (also "usable with errors"), 1 errors (strict-mode errors, or no
+    usable area), 2 unreadable or a bad --fix path, 4 the --fix copy could not be written.
     """
     from haltnav_agent.osmag.validate import (
+        GeometryLimits,
         ValidationReport,
         fix_vertical_links,
         format_fix,
@@ -75,11 +93,24 @@ def validate(
             "unreadable", map_ref, strict, message="no such file or bundled map"
         )
     else:
-        report = validate_map(path, strict=strict)
+        try:
+            report = validate_map(
+                path,
+                strict=strict,
+                max_elements=max_elements,
+                limits=GeometryLimits(max_level_extent_m=max_level_extent),
+            )
+        except HaltnavError as exc:  # a bad limit in the environment
+            raise click.UsageError(exc.message) from None
     fix = None
     if fix_out is not None and report.map is not None and report.map.areas:
         try:
-            fix = fix_vertical_links(report, fix_out)
+            fix = fix_vertical_links(
+                report,
+                fix_out,
+                max_elements=max_elements,
+                limits=GeometryLimits(max_level_extent_m=max_level_extent),
+            )
         except HaltnavError as exc:
             click.echo(format_report(report, max_per_kind=max_per_kind), err=as_json)
             fail(exc)

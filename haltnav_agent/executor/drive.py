@@ -15,12 +15,14 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.executor.executor import Executor
-from haltnav_agent.executor.types import Pose, SnippetResult, StepEvent
-from haltnav_agent.osmag.model import Area, OsmAGMap
+from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.osmag.placement import clear_point as free_point_near
 from haltnav_agent.protocols import Backend, LocalPolicy
+from haltnav_agent.types import Pose, SnippetResult, StepEvent
 
 if TYPE_CHECKING:
     from haltnav_agent.planning import Planner
+    from haltnav_agent.planning.budget import StepBudget
     from haltnav_agent.planning.route import Route
 
 __all__ = [
@@ -141,34 +143,6 @@ def make_policy(spec: str | LocalPolicy | None, *, seed: int | None = 0) -> Loca
     return spec
 
 
-def free_point_near(area: Area, x: float, y: float, clearance: float = 0.45) -> tuple[float, float]:
-    """``(x, y)`` if it is ``clearance`` inside ``area``'s walls, else the nearest point that is.
-
-    Narrow areas get the largest clearance they allow (halving it down to none).
-    """
-    from shapely.geometry import Point as ShapelyPoint
-    from shapely.geometry import Polygon
-
-    poly = Polygon(area.polygon)
-    if not poly.is_valid:
-        poly = poly.buffer(0)
-    here = ShapelyPoint(x, y)
-    c = clearance
-    while c > 0.01:
-        inner = poly.buffer(-c)
-        if not inner.is_empty:
-            if inner.contains(here):
-                return (x, y)
-            # Nearest point of the shrunk area, pulled a hair inside it.
-            near = inner.boundary.interpolate(inner.boundary.project(here))
-            inside = inner.buffer(-0.02)
-            if not inside.is_empty:
-                near = inside.boundary.interpolate(inside.boundary.project(here))
-            return (near.x, near.y)
-        c /= 2.0
-    return (x, y)
-
-
 def route_start_pose(m: OsmAGMap, route: Route) -> Pose:
     """The route's first point (the planner's point of the start area), facing the route.
 
@@ -200,6 +174,7 @@ def drive_route(
     planner: Planner | None = None,
     seed: int | None = 0,
     max_steps: int | None = None,
+    budget: StepBudget | None = None,
     on_step: Callable[[StepEvent], None] | None = None,
 ) -> DriveResult:
     """Plan from ``start`` to ``goal`` and drive the route snippet by snippet (the baseline).
@@ -215,7 +190,9 @@ def drive_route(
             be empty: inject them yourself).
         planner: A planner to reuse.
         seed: Seed of the built-in policy.
-        max_steps: Step budget per snippet, overriding each snippet's.
+        max_steps: One step budget for every snippet, overriding ``budget``.
+        budget: How each snippet's budget scales with its leg's length (default
+            :class:`~haltnav_agent.planning.budget.StepBudget`).
         on_step: Receives every executor step.
 
     Raises:
@@ -239,12 +216,15 @@ def drive_route(
     pl = planner or Planner(m)
     route = pl.route(_endpoint(start), _endpoint(goal))
     pose = start if isinstance(start, Pose) else route_start_pose(m, route)
-    snippets = snippets_from_route(m, route)
+    forward_m = backend.action_space.forward_m
+    snippets = snippets_from_route(
+        m, route, max_steps=max_steps, budget=budget, forward_m=forward_m
+    )
     ex = Executor(backend, make_policy(policy, seed=seed), on_step=on_step)
     ex.reset(pose)
     results: list[SnippetResult] = []
     for snippet in snippets:
-        r = ex.run(snippet, max_steps=max_steps)
+        r = ex.run(snippet)
         results.append(r)
         if r.status != "arrived":
             break

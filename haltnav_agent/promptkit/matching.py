@@ -34,7 +34,7 @@ from decimal import Decimal, InvalidOperation
 from typing import Any
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.promptkit.snapshots import describe_diff
+from haltnav_agent.promptkit.diffs import describe_diff
 
 __all__ = ["IGNORED", "PARTS", "Matcher"]
 
