@@ -172,7 +172,7 @@ def test_element_budget_on_a_real_map_and_through_validate() -> None:
     report = validate_map(FIXID, max_elements=5000)
     assert report.status == "unreadable" and report.exit_code == 2
     assert "max_elements" in report.message
-    assert validate_map(FIXID, max_elements=100_000).status == "ok"
+    assert validate_map(FIXID, max_elements=100_000).status == "usable_with_errors"
 
 
 def test_limits_from_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:

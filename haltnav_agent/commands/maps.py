@@ -45,6 +45,18 @@ def register(cli: click.Group) -> None:
     show_default=True,
     help="Flag a level whose bounding box is longer than this many metres.",
 )
+@click.option(
+    "--suggest-links",
+    is_flag=True,
+    help="List every stair/elevator shaft and the vertical passages it lacks (always in --json).",
+)
+@click.option(
+    "--fix",
+    "fix_out",
+    default=None,
+    type=click.Path(dir_okay=False),
+    help="Write a copy of MAP with those vertical passages added (tagged haltnav:inferred).",
+)
 def validate(
     map_ref: str,
     strict: bool,
@@ -52,18 +64,25 @@ def validate(
     max_per_kind: int,
     max_elements: int | None,
     max_level_extent: float,
+    suggest_links: bool,
+    fix_out: str | None,
 ) -> None:
     """Check an osmAG MAP (a file or a bundled map name) and summarise its defects.
 
     Implausible geometry (an area far larger than the others of its level, a level beyond
     --max-level-extent) is reported as an error. Limits: 64 MiB ($HALTNAV_MAX_MAP_BYTES) and
-    1,000,000 XML elements (--max-elements, $HALTNAV_MAX_MAP_ELEMENTS).
+    1,000,000 XML elements (--max-elements, $HALTNAV_MAX_MAP_ELEMENTS). Also reports duplicate
+    areas, the passage graph's components, levels without links and stairs/elevators that look
+    like one shaft on several levels.
 
-    Exit status: 0 usable, 1 errors (strict-mode errors, or no usable area), 2 unreadable.
+    Exit status: 0 usable (also "usable with errors"), 1 errors (strict-mode errors, or no
+    usable area), 2 unreadable or a bad --fix path, 4 the --fix copy could not be written.
     """
     from haltnav_agent.osmag.validate import (
         GeometryLimits,
         ValidationReport,
+        fix_vertical_links,
+        format_fix,
         format_report,
         validate_map,
     )
@@ -83,10 +102,27 @@ def validate(
             )
         except HaltnavError as exc:  # a bad limit in the environment
             raise click.UsageError(exc.message) from None
+    fix = None
+    if fix_out is not None and report.map is not None and report.map.areas:
+        try:
+            fix = fix_vertical_links(
+                report,
+                fix_out,
+                max_elements=max_elements,
+                limits=GeometryLimits(max_level_extent_m=max_level_extent),
+            )
+        except HaltnavError as exc:
+            click.echo(format_report(report, max_per_kind=max_per_kind), err=as_json)
+            fail(exc)
     if as_json:
-        click.echo(json.dumps(report.to_json(), indent=2, ensure_ascii=False))
+        data = report.to_json()
+        if fix is not None:
+            data["fix"] = fix.to_json()
+        click.echo(json.dumps(data, indent=2, ensure_ascii=False))
     else:
-        click.echo(format_report(report, max_per_kind=max_per_kind))
+        click.echo(format_report(report, max_per_kind=max_per_kind, suggest_links=suggest_links))
+        if fix is not None:
+            click.echo(format_fix(fix))
     sys.exit(report.exit_code)
 
 
