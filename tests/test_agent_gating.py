@@ -8,8 +8,8 @@ from typing import Any
 import pytest
 from pydantic import Field
 
+from haltnav_agent.agent.compose import build_sim_session
 from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.gating import guide_turn
 from haltnav_agent.agent.loop import LoopConfig
 from haltnav_agent.agent.navigator import NavigatorConfig

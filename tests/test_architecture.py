@@ -36,6 +36,7 @@ LAYERS: tuple[tuple[tuple[str, tuple[str, ...]], ...], ...] = (
                 "types",
                 "messages",
                 "protocols",
+                "registry",
                 "resources",
                 "outputs",
                 "camera",

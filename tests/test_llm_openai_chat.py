@@ -10,8 +10,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from haltnav_agent.agent.compose import SimSession, build_sim_session
 from haltnav_agent.agent.episode import EPISODE_STATUSES, Episode
-from haltnav_agent.agent.factory import SimSession, build_sim_session
 from haltnav_agent.agent.llm.openai_chat import OpenAIChatLLM
 from haltnav_agent.errors import LLMError, UserError
 from haltnav_agent.messages import (

@@ -29,7 +29,8 @@ def test_a_vertex_moved_a_kilometre_is_flagged(tmp_path: Path) -> None:
     assert d.severity == "error" and d.line is not None  # type: ignore[attr-defined]
     assert f"vertex {nid} looks misplaced" in d.message  # type: ignore[attr-defined]
     assert "times the median extent" in d.message  # type: ignore[attr-defined]
-    assert report.status == "ok"  # still usable: the parse itself went fine
+    # Still usable (exit 0): the parse itself went fine, and the map had errors before.
+    assert report.status == "usable_with_errors" and report.exit_code == 0
     strict = validate_map(moved, strict=True)
     assert strict.status == "errors" and strict.exit_code == 1
 

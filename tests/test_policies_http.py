@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from haltnav_agent.agent.compose import build_sim_session
 from haltnav_agent.agent.episode import Episode
-from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.loop import LoopConfig
 from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.errors import BackendError, UserError

@@ -341,7 +341,7 @@ EPISODES = (("home_studio_loft", "toilet", "kitchen_area"), ("home_apartment", "
 
 
 def episodes(llm: Any, rec: Recorder, reps: int) -> list[dict[str, Any]]:
-    from haltnav_agent.agent.factory import build_sim_session
+    from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.loop import LoopConfig
     from haltnav_agent.agent.navigator import NavigatorConfig
 
@@ -409,7 +409,7 @@ def episodes(llm: Any, rec: Recorder, reps: int) -> list[dict[str, Any]]:
 def nav_tools_and_values(
     map_name: str = "home_studio_loft",
 ) -> tuple[list[ToolSpec], dict[str, Any]]:
-    from haltnav_agent.agent.factory import build_sim_session
+    from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.loop import allowed_values
     from haltnav_agent.agent.tools import make_toolbox
 

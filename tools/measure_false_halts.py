@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from haltnav_agent.agent.factory import build_sim_session
+from haltnav_agent.agent.compose import build_sim_session
 from haltnav_agent.errors import NoRoute
 from haltnav_agent.osmag.classify import is_corridor
 from haltnav_agent.osmag.model import OsmAGMap

@@ -55,7 +55,7 @@ def tool_prompts(map_ref: str, goal: str | None, count: Callable[[str], int]) ->
 
     from haltnav_agent.agent.codecs.common import with_allowed_values
     from haltnav_agent.agent.codecs.openai import messages_to_openai, tools_to_openai
-    from haltnav_agent.agent.factory import build_sim_session
+    from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.gating import guide_turn
     from haltnav_agent.agent.loop import allowed_values, task_message
     from haltnav_agent.agent.tools import set_goal

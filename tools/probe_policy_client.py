@@ -26,7 +26,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from haltnav_agent.agent.factory import build_sim_session
+from haltnav_agent.agent.compose import build_sim_session
 from haltnav_agent.executor.executor import Executor
 from haltnav_agent.executor.policies.http_client import HttpPolicy
 from haltnav_agent.testing import GridWorldBackend, two_rooms

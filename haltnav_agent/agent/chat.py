@@ -12,11 +12,11 @@ from __future__ import annotations
 import io
 import re
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
-from haltnav_agent.agent.factory import SimSession
+from haltnav_agent.agent.compose import SimSession
 from haltnav_agent.agent.report import LiveReporter
 from haltnav_agent.errors import HaltnavError
 from haltnav_agent.grounding import Candidate, Grounding, ground, ground_area
@@ -195,13 +195,16 @@ def open_chat(
     enums: Switch = "auto",
     timeout_s: float | None = None,
     max_tokens: int | None = None,
+    scorer: str | None = None,
+    scorer_options: Mapping[str, Any] | None = None,
 ) -> ChatSession:
     """A chat over a simulator session, with the robot placed at ``start`` (or the first room).
 
     ``guided``, ``enums``, ``timeout_s`` and ``max_tokens`` choose the dispatcher as in
-    :func:`~haltnav_agent.agent.runner.make_dispatcher`.
+    :func:`~haltnav_agent.agent.runner.make_dispatcher`; ``scorer`` (a registry name, with
+    ``scorer_options``) is the full monitor's visual scorer.
     """
-    from haltnav_agent.agent.factory import build_sim_session
+    from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.runner import make_dispatcher, resolve_start
 
     d = make_dispatcher(
@@ -210,7 +213,7 @@ def open_chat(
     )  # fmt: skip
     session = build_sim_session(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
-        config=d.config,
+        config=d.config, scorer=scorer, scorer_options=scorer_options,
     )  # fmt: skip
     m = session.map
     if start is None:

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import os
 import re
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
+from haltnav_agent.agent.compose import build_sim_session, default_start
 from haltnav_agent.agent.episode import Episode
-from haltnav_agent.agent.factory import build_sim_session, default_start
 from haltnav_agent.agent.loop import LoopConfig
 from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.agent.report import LiveReporter
@@ -60,7 +60,7 @@ def guided_by_default(llm: str, model: str | None = None, base_url: str | None =
     it has at most 8B parameters (``135M``, ``0.5b``, ``qwen2.5:7b``; the largest size tag in
     the name counts). Off for everything else (``route`` has its own logic).
     """
-    if llm == "transformers":
+    if llm in ("transformers", "smollm2"):
         return True
     if llm != "openai":
         return False
@@ -105,7 +105,9 @@ def llm_options(
 ) -> dict[str, Any]:
     """Keyword arguments for a named LLM backend from CLI-style options.
 
-    Without a model, ``openai`` asks the server which one it serves.
+    Without a model, ``openai`` asks the server which one it serves. ``transformers`` takes the
+    model as a path or hub id; any other registered backend (a plugin's) gets ``model`` and
+    ``base_url`` when they are given.
     """
     if llm == "openai":
         opts: dict[str, Any] = {"model": model}
@@ -116,9 +118,12 @@ def llm_options(
         if narrow_schemas is not None:
             opts["narrow_schemas"] = narrow_schemas
         return opts
-    if llm == "transformers" and model:
-        return {"model_path_or_id": model}
-    return {}
+    if llm == "transformers":
+        return {"model_path_or_id": model} if model else {}
+    if llm in ("route", "smollm2"):
+        return {}
+    given = {"model": model, "base_url": base_url}
+    return {k: v for k, v in given.items() if v is not None}
 
 
 @dataclass(frozen=True)
@@ -222,6 +227,8 @@ def run_episode(
     enums: Switch = "auto",
     timeout_s: float | None = None,
     max_tokens: int | None = None,
+    scorer: str | None = None,
+    scorer_options: Mapping[str, Any] | None = None,
 ) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
 
@@ -229,12 +236,12 @@ def run_episode(
         map_ref: A map file or bundled map name.
         goal: The goal in words the map knows.
         start: Start area or ``x,y[,level]``; by default the room farthest from the goal.
-        llm: ``route``, ``openai`` or ``transformers``.
+        llm: ``route``, ``openai``, ``transformers`` or another registered backend.
         model: Model name (openai) or local path (transformers).
         base_url: Server URL for ``openai``.
         obstacles: Passage ids to close in the simulator.
-        monitor: ``full``, ``collision`` or ``none``.
-        policy: ``builtin`` or a policy server URL.
+        monitor: ``full``, ``collision``, ``none`` or another registered monitor.
+        policy: ``builtin``, another registered policy or a policy server URL.
         seed: Seed of the built-in policy's noise.
         echo: Receives the live account, line by line.
         write_map: Write the map with the episode's belief (closed passages and why) here,
@@ -244,6 +251,8 @@ def run_episode(
         enums: Id enums in tool schemas (see :func:`make_dispatcher`).
         timeout_s: Seconds per model reply (``openai``).
         max_tokens: Completion token cap per turn.
+        scorer: The full monitor's visual scorer by registry name (default: depth geometry).
+        scorer_options: Its constructor options (``weights`` for ``halting_head`` ...).
     """
     d = make_dispatcher(
         llm, model=model, base_url=base_url, guided=guided, enums=enums, timeout_s=timeout_s,
@@ -251,7 +260,8 @@ def run_episode(
     )  # fmt: skip
     session = build_sim_session(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
-        policy=policy, seed=seed, config=_with_budget(d.config, snippet_budget),
+        policy=policy, seed=seed, config=_with_budget(d.config, snippet_budget), scorer=scorer,
+        scorer_options=scorer_options,
     )  # fmt: skip
     if echo is not None:
         session.navigator.subscribe(LiveReporter(session.map, echo))

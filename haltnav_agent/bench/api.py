@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from haltnav_agent.bench.generate import builtin_suite_path
 from haltnav_agent.bench.report import ReportFiles, report_markdown, write_report
@@ -53,11 +53,16 @@ def run_and_report(
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,
     snippet_budget: StepBudget | None = None,
+    scorer: str | None = None,
+    scorer_options: Mapping[str, Any] | None = None,
 ) -> BenchReport:
     """Run ``suite`` (``builtin`` or a JSONL file) and write the report into ``out_dir``.
 
+    ``scorer`` (a registry name, with ``scorer_options``) is the full monitor's visual scorer;
+    None keeps the default (depth geometry).
+
     Raises:
-        UserError: A bad suite, method or engine.
+        UserError: A bad suite, method, engine or scorer.
         OutputError: ``out_dir`` or its episode log cannot be written; a report that cannot be
             written is returned as ``write_failed`` instead, with its text.
     """
@@ -66,6 +71,7 @@ def run_and_report(
     cfg = BenchConfig(
         methods=tuple(methods), levels=tuple(levels), settings=tuple(settings),
         workers=workers, engine=engine, llm=llm, seed=seed, snippet_budget=snippet_budget,
+        scorer=scorer, scorer_options=scorer_options,
     )  # fmt: skip
     total = sum(1 for _ in expand_episodes(tasks, cfg.methods, cfg.levels, cfg.settings))
     count = {"n": 0}
@@ -80,7 +86,8 @@ def run_and_report(
     meta = {
         "suite": str(path), "tasks": len(tasks), "episodes": len(run.records),
         "ran now": run.ran, "resumed (already done)": run.skipped,
-        "methods": ", ".join(methods), "dispatcher": llm, "engine": engine,
+        "methods": ", ".join(methods), "dispatcher": llm,
+        **({"visual scorer": scorer} if scorer is not None else {}), "engine": engine,
         "workers": workers, "seed": seed, "wall time (s)": round(time.perf_counter() - began, 1),
         "success radius": "3.0 m geodesic (strict), STOP = finish()",
     }  # fmt: skip

@@ -24,6 +24,7 @@ from haltnav_agent.bench.workers import orphan_safe_pool
 from haltnav_agent.errors import DependencyMissing, OutputError, UserError
 from haltnav_agent.outputs import ensure_dir, output_errors
 from haltnav_agent.planning.budget import StepBudget
+from haltnav_agent.registry import SCORERS
 
 __all__ = ["BenchConfig", "BenchRun", "EpisodeLog", "load_records", "read_episode_log", "run_bench"]
 
@@ -51,6 +52,8 @@ class BenchConfig:
         seed: Seed of the policies' noise (deterministic runs).
         max_steps: Step budget per episode.
         snippet_budget: Step budget of each snippet (``None``: the Navigator's default).
+        scorer: The full monitor's visual scorer by registry name (None: the default).
+        scorer_options: Its constructor options.
     """
 
     methods: tuple[str, ...] = ("haltnav",)
@@ -63,6 +66,8 @@ class BenchConfig:
     seed: int = 0
     max_steps: int = 3000
     snippet_budget: StepBudget | None = None
+    scorer: str | None = None
+    scorer_options: Mapping[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -168,12 +173,14 @@ def _run(
     llm_options: Mapping[str, Any] | None,
     max_steps: int,
     snippet_budget: StepBudget | None = None,
+    scorer: str | None = None,
+    scorer_options: Mapping[str, Any] | None = None,
 ) -> str:
     spec = EpisodeSpec.model_validate_json(spec_json)
     try:
         rec = run_episode_spec(
             spec, llm=llm, llm_options=llm_options, max_steps=max_steps,
-            snippet_budget=snippet_budget,
+            snippet_budget=snippet_budget, scorer=scorer, scorer_options=scorer_options,
         )  # fmt: skip
     except Exception as exc:  # one broken episode is recorded as such, not a lost run
         rec = {
@@ -185,8 +192,14 @@ def _run(
     return json.dumps(rec)
 
 
+def _args(cfg: BenchConfig) -> tuple[Any, ...]:
+    opts = dict(cfg.scorer_options or {})
+    llm_opts = dict(cfg.llm_options or {})
+    return (cfg.llm, llm_opts, cfg.max_steps, cfg.snippet_budget, cfg.scorer, opts)
+
+
 def _local(todo: Sequence[EpisodeSpec], cfg: BenchConfig, emit: Callable[[str], None]) -> None:
-    args = (cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps, cfg.snippet_budget)
+    args = _args(cfg)
     if cfg.workers <= 1:
         for spec in todo:
             emit(_run(spec.model_dump_json(), *args))
@@ -215,7 +228,7 @@ def _ray(todo: Sequence[EpisodeSpec], cfg: BenchConfig, emit: Callable[[str], No
         ray.init(num_cpus=max(cfg.workers, 1), include_dashboard=False, log_to_driver=False)
     try:
         remote = ray.remote(_run)
-        args = (cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps, cfg.snippet_budget)
+        args = _args(cfg)
         refs = [remote.remote(s.model_dump_json(), *args) for s in todo]
         while refs:
             done, refs = ray.wait(refs, num_returns=1)
@@ -254,6 +267,8 @@ def run_bench(
         raise UserError(f"unknown method(s) {', '.join(unknown)}; choose from {', '.join(METHODS)}")
     if cfg.engine not in ("local", "ray"):
         raise UserError(f"unknown engine {cfg.engine!r}: use local or ray")
+    if cfg.scorer is not None:
+        SCORERS.part(cfg.scorer)  # an unknown name fails here, before any episode runs
     out = ensure_dir(out_dir)
     task_list = list(tasks)[: limit if limit is not None else None]
     log = read_episode_log(out)

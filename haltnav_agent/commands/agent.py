@@ -8,13 +8,14 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
+from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.commands.common import exit_after_writes, fail, snippet_budget_options
 from haltnav_agent.errors import HaltnavError
+from haltnav_agent.registry import LLMS, MONITORS, POLICIES, SCORERS
 
 if TYPE_CHECKING:
     from haltnav_agent.agent.runner import Switch
 
-LLMS = ("route", "openai", "transformers")
 SWITCH = ("auto", "on", "off")
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -22,7 +23,10 @@ F = TypeVar("F", bound=Callable[..., Any])
 def _episode_options(fn: F) -> F:
     """The options ``run`` and ``chat`` share: dispatcher, world and monitor."""
     options = [
-        click.option("--llm", type=click.Choice(LLMS), default="route", show_default=True),
+        click.option(
+            "--llm", type=RegistryChoice(LLMS), default="route", show_default=True,
+            help="Dispatcher backend (a registered name or module:attr).",
+        ),
         click.option(
             "--model", default=None,
             help="Model name (openai; default: the one the server serves) or path (transformers).",
@@ -32,8 +36,15 @@ def _episode_options(fn: F) -> F:
             "--obstacle", multiple=True, help="Close the door at this passage id (repeatable)."
         ),
         click.option(
-            "--monitor", type=click.Choice(("full", "collision", "none")), default="full",
-            show_default=True,
+            "--monitor", type=RegistryChoice(MONITORS), default="full", show_default=True,
+        ),
+        click.option(
+            "--scorer", type=RegistryChoice(SCORERS), default=None,
+            help="Visual scorer of the full monitor (default: depth geometry).",
+        ),
+        click.option(
+            "--scorer-arg", "scorer_args", multiple=True, metavar="KEY=VALUE",
+            help="Option of --scorer (repeatable), e.g. weights=head.safetensors.",
         ),
         click.option(
             "--guided", type=click.Choice(SWITCH), default="auto", show_default=True,
@@ -65,7 +76,10 @@ def _episode_options(fn: F) -> F:
 @click.option("--goal", required=True, help="An area, an object or x,y[,level].")
 @click.option("--from", "start", default=None, help="Start area (name or id) or x,y[,level].")
 @_episode_options
-@click.option("--policy", default="builtin", show_default=True, help="builtin or an http:// URL.")
+@click.option(
+    "--policy", type=RegistryChoice(POLICIES, urls=True), default="builtin", show_default=True,
+    help="Local policy: a registered name or the http:// URL of a policy server.",
+)  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True)
 @snippet_budget_options
 @click.option(
@@ -82,6 +96,8 @@ def run_cmd(
     base_url: str | None,
     obstacle: tuple[str, ...],
     monitor: str,
+    scorer: str | None,
+    scorer_args: tuple[str, ...],
     guided: Switch,
     enums: Switch,
     timeout_s: float | None,
@@ -97,6 +113,7 @@ def run_cmd(
     from haltnav_agent.agent.context import SNIPPET_STEP_BUDGET
     from haltnav_agent.agent.runner import run_episode
     from haltnav_agent.planning.budget import StepBudget
+    from haltnav_agent.registry import parse_options
 
     try:
         budget = StepBudget.from_options(
@@ -106,8 +123,8 @@ def run_cmd(
             map_ref, goal, start=start, llm=llm, model=model, base_url=base_url,
             obstacles=obstacle, monitor=monitor, policy=policy, seed=seed,
             echo=None if as_json else click.echo, write_map=write_map, snippet_budget=budget,
-            guided=guided,
-            enums=enums, timeout_s=timeout_s, max_tokens=max_tokens,
+            guided=guided, enums=enums, timeout_s=timeout_s, max_tokens=max_tokens,
+            scorer=scorer, scorer_options=parse_options(scorer_args, what="--scorer-arg"),
         )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)
@@ -158,6 +175,8 @@ def chat_cmd(
     base_url: str | None,
     obstacle: tuple[str, ...],
     monitor: str,
+    scorer: str | None,
+    scorer_args: tuple[str, ...],
     guided: Switch,
     enums: Switch,
     timeout_s: float | None,
@@ -165,12 +184,14 @@ def chat_cmd(
 ) -> None:
     """Chat with the robot: type goals in plain words, follow-ups, or 'quit'."""
     from haltnav_agent.agent.chat import open_chat, tolerant_input
+    from haltnav_agent.registry import parse_options
 
     try:
         chat = open_chat(
             map_ref, start=start, llm=llm, model=model, base_url=base_url,
             obstacles=obstacle, monitor=monitor, echo=click.echo, guided=guided, enums=enums,
-            timeout_s=timeout_s, max_tokens=max_tokens,
+            timeout_s=timeout_s, max_tokens=max_tokens, scorer=scorer,
+            scorer_options=parse_options(scorer_args, what="--scorer-arg"),
         )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)

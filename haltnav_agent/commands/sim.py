@@ -9,8 +9,10 @@ import math
 
 import click
 
+from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.commands.common import fail, snippet_budget_options
 from haltnav_agent.errors import HaltnavError, OutputError, UserError
+from haltnav_agent.registry import POLICIES
 
 __all__ = ["parse_pose", "register", "sim_group"]
 
@@ -66,7 +68,10 @@ def sim_group() -> None:
     metavar="PASSAGE",
     help="Close this passage with a door (repeatable).",
 )
-@click.option("--renderer", default="numpy", show_default=True, help="numpy or pybullet.")
+@click.option(
+    "--renderer", default="numpy", show_default=True,
+    help="A registered renderer: numpy, pybullet or a plugin's.",
+)  # fmt: skip
 @click.option("--width", default=320, show_default=True)
 @click.option("--height", default=240, show_default=True)
 @click.option("--hfov", default=79.0, show_default=True, help="Horizontal field of view, degrees.")
@@ -137,7 +142,10 @@ class _UsageFailure(click.ClickException):
 @click.option(
     "--obstacle", multiple=True, metavar="PASSAGE", help="Close this passage (repeatable)."
 )
-@click.option("--policy", default="builtin", show_default=True, help="builtin or an http:// URL.")
+@click.option(
+    "--policy", type=RegistryChoice(POLICIES, urls=True), default="builtin", show_default=True,
+    help="Local policy: a registered name or the http:// URL of a policy server.",
+)  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the policy.")
 @snippet_budget_options
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
@@ -158,7 +166,7 @@ def drive_cmd(
     """
     import json
 
-    from haltnav_agent.executor.drive import drive_route
+    from haltnav_agent.agent.compose import drive_route
     from haltnav_agent.osmag.parse import load_map
     from haltnav_agent.planning.budget import StepBudget
     from haltnav_agent.resources import bundled_map

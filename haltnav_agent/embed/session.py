@@ -52,7 +52,7 @@ from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
 from haltnav_agent.types import Pose
 
 if TYPE_CHECKING:
-    from haltnav_agent.agent.factory import SimSession
+    from haltnav_agent.agent.compose import SimSession
     from haltnav_agent.executor.sim.simulator import Simulator
 
 __all__ = ["BELIEF_FORMAT", "MAX_BELIEF_BYTES", "PROGRESS_EVENTS", "NavSession"]
@@ -133,7 +133,7 @@ class NavSession:
             config: Episode settings.
             seed: Seed of the built-in policy's noise.
         """
-        from haltnav_agent.agent.factory import build_sim_session
+        from haltnav_agent.agent.compose import build_sim_session
 
         sim = build_sim_session(
             map_ref, llm=llm, llm_options=llm_options, monitor=monitor, obstacles=obstacles,

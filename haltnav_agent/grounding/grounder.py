@@ -369,10 +369,11 @@ def ground(m: OsmAGMap, query: str, *, tolerance_m: float = 0.5) -> Grounding:
         return ground_point(m, x, y, mt["level"], tolerance_m=tolerance_m, query=raw)
     level = None
     ref = raw
-    if "@" in raw and raw not in m.areas:
+    if "@" in raw and raw not in m.areas and raw not in m.duplicates:
         ref, _, level = raw.rpartition("@")
         ref, level = ref.strip(), level.strip()
-    area: Area | None = m.areas.get(ref)
+    # A duplicate's id stands for the kept copy, as everywhere in the map model.
+    area: Area | None = m.area(ref) if ref in m.areas or ref in m.duplicates else None
     ev = Evidence("id", ref, ID_WEIGHT)
     if area is None:
         named = m.areas_named(ref, level)

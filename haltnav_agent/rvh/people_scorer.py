@@ -110,8 +110,8 @@ class PeopleClutterScorer:
     """People and floor clutter toward the target passage, from the RGB image alone.
 
     Args:
-        detector: A person detector (default: :func:`hog_people_detector`); ``None`` disables
-            the people term.
+        detector: A person detector, or a detector's registry name (default ``hog``:
+            :func:`hog_people_detector`); ``None`` disables the people term.
         robot_width_m: The robot's width.
         margin_m: Extra width needed (total).
         camera_height_m: Camera height above the floor.
@@ -170,11 +170,12 @@ class PeopleClutterScorer:
                 )
         if pixel_step < 1 or robot_width_m <= 0 or hfov_deg <= 0:
             raise UserError("PeopleClutterScorer: pixel_step >= 1, robot_width_m, hfov_deg > 0")
-        if detector == "hog":
-            detector = hog_people_detector()
-        elif isinstance(detector, str):
-            raise UserError(f"PeopleClutterScorer: unknown detector {detector!r} (use 'hog')")
-        self.detector: Detector | None = detector
+        if isinstance(detector, str):
+            from haltnav_agent.registry import DETECTORS
+
+            self.detector: Detector | None = DETECTORS.build(detector)
+        else:
+            self.detector = detector
         self.name = name
         self.needed_width_m = robot_width_m + margin_m
         self.camera_height_m = camera_height_m
