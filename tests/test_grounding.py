@@ -167,3 +167,17 @@ def test_find_area_and_grounder_use_one_name_rule(townhouse) -> None:
         elif len(named) > 1:
             assert res.status == "ambiguous"
             assert {c.place.area_id for c in res.top} == {x.id for x in named}
+
+
+def test_route_cost_is_carried_by_every_candidate(townhouse) -> None:
+    asked: list[str] = []
+
+    def cost(area_id: str) -> float | None:
+        asked.append(area_id)
+        return None if len(asked) == 1 else 7.5
+
+    g = ground(townhouse, "toilet", route_cost=cost)
+    assert g.candidates and [c.place.area_id for c in g.candidates] == asked
+    assert g.candidates[0].cost_m is None
+    assert all(c.cost_m == 7.5 for c in g.candidates[1:])
+    assert all(c.cost_m is None for c in ground(townhouse, "toilet").candidates)

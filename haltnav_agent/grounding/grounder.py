@@ -14,6 +14,7 @@ from __future__ import annotations
 import difflib
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -31,6 +32,7 @@ __all__ = [
     "ground",
     "ground_area",
     "ground_point",
+    "RouteCost",
 ]
 
 GroundStatus = Literal["resolved", "ambiguous", "unknown"]
@@ -72,11 +74,14 @@ class Candidate:
         place: The place.
         score: The sum of the evidence weights; candidates are ranked by it.
         evidence: The reasons, in the order they were found.
+        cost_m: The route cost from the robot to the place in metres, when the caller gave a
+            ``route_cost``; ``None`` when unknown or unreachable.
     """
 
     place: Place
     score: float
     evidence: tuple[Evidence, ...]
+    cost_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -347,7 +352,24 @@ def _phrase(m: OsmAGMap, query: str, ref: str, level: str | None) -> Grounding:
     )
 
 
-def ground(m: OsmAGMap, query: str, *, tolerance_m: float = 0.5) -> Grounding:
+RouteCost = Callable[[str], "float | None"]
+"""Route cost in metres from the robot to an area id; ``None`` where it cannot be reached."""
+
+
+def _with_costs(g: Grounding, route_cost: RouteCost | None) -> Grounding:
+    if route_cost is None or not g.candidates:
+        return g
+    cands = tuple(replace(c, cost_m=route_cost(c.place.area_id)) for c in g.candidates)
+    return replace(g, candidates=cands)
+
+
+def ground(
+    m: OsmAGMap,
+    query: str,
+    *,
+    tolerance_m: float = 0.5,
+    route_cost: RouteCost | None = None,
+) -> Grounding:
     """Ground ``query`` in the map.
 
     Args:
@@ -357,7 +379,13 @@ def ground(m: OsmAGMap, query: str, *, tolerance_m: float = 0.5) -> Grounding:
             such as "the fridge in the kitchen" or "take me to the restroom".
         tolerance_m: How far outside every polygon a point may lie and still ground to the
             nearest area.
+        route_cost: Route cost from the robot to an area id; when given, each candidate
+            carries its ``cost_m``.
     """
+    return _with_costs(_ground(m, query, tolerance_m), route_cost)
+
+
+def _ground(m: OsmAGMap, query: str, tolerance_m: float) -> Grounding:
     raw = query.strip()
     if not raw:
         return _unknown(
