@@ -12,6 +12,7 @@ from haltnav_agent.errors import UserError
 __all__ = [
     "bundled_map",
     "bundled_maps",
+    "grounding_maps",
     "load_template",
     "maps_dir",
     "prompt_path",
@@ -51,6 +52,15 @@ def bundled_maps() -> list[Path]:
     return sorted(maps_dir().glob("*.osm"))
 
 
+GROUNDING_MAPS = "grounding"
+"""The maps/ subfolder of descriptive maps (no object tags) for the grounding goal set."""
+
+
+def grounding_maps() -> list[Path]:
+    """The descriptive maps of the grounding goal set, sorted by name."""
+    return sorted((maps_dir() / GROUNDING_MAPS).glob("*.osm"))
+
+
 def bundled_map(name_or_path: str | Path) -> Path:
     """Resolve a map argument: an existing file, or the stem of a bundled map.
 
@@ -60,9 +70,11 @@ def bundled_map(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if p.is_file():
         return p
-    cand = maps_dir() / (p.name if p.suffix == ".osm" else f"{p.name}.osm")
-    if cand.is_file():
-        return cand
+    file = p.name if p.suffix == ".osm" else f"{p.name}.osm"
+    # The descriptive maps of the grounding goal set are found by stem too.
+    for cand in (maps_dir() / file, maps_dir() / GROUNDING_MAPS / file):
+        if cand.is_file():
+            return cand
     names = ", ".join(m.stem for m in bundled_maps()) or "none"
     raise UserError(f"map {str(name_or_path)!r} is neither a file nor a bundled map ({names})")
 

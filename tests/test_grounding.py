@@ -177,7 +177,10 @@ def test_route_cost_is_carried_by_every_candidate(townhouse) -> None:
         return None if len(asked) == 1 else 7.5
 
     g = ground(townhouse, "toilet", route_cost=cost)
-    assert g.candidates and [c.place.area_id for c in g.candidates] == asked
-    assert g.candidates[0].cost_m is None
-    assert all(c.cost_m == 7.5 for c in g.candidates[1:])
+    assert g.candidates and sorted(c.place.area_id for c in g.candidates) == sorted(asked)
+    unreachable = asked[0]
+    for c in g.candidates:
+        assert c.cost_m == (None if c.place.area_id == unreachable else 7.5)
+    # Nearest instance: the one that cannot be reached is listed, but last.
+    assert g.status == "resolved" and g.candidates[-1].place.area_id == unreachable
     assert all(c.cost_m is None for c in ground(townhouse, "toilet").candidates)

@@ -203,6 +203,144 @@ def office_floor() -> Building:
     return b
 
 
+# ---- descriptive maps for the grounding goal set (maps/grounding/) ---------------------------
+# Rooms carry descriptive names as real buildings sign them, and no object tags: grounding must
+# work from names alone there. They live beside the demo maps, not among them.
+
+
+def _row(f, rooms: list[tuple[str, float]], y0: float, y1: float, corridor: str) -> None:  # noqa: ANN001
+    """Rooms side by side from x = 0 between y0 and y1, each with a door to ``corridor``."""
+    x = 0.0
+    for name, width in rooms:
+        kind = "stairs" if "Stair" in name else "elevator" if ("Lift" in name or "Elevator" in name) else "room"
+        f.room(name, rect(x, y0, x + width, y1), "", kind=kind)
+        f.door(corridor, name)
+        x += width
+
+
+def _corridor_floor(
+    f, length: float, corridor: str, south: list[tuple[str, float]], north: list[tuple[str, float]]
+) -> None:  # noqa: ANN001
+    f.room(corridor, rect(0, 6, length, 8.4), "", corridor=True)
+    _row(f, south, 0, 6, corridor)
+    _row(f, north, 8.4, 14.4, corridor)
+
+
+def hospital_ward() -> Building:
+    """One hospital ward: patient rooms, the nurses' station and clinical rooms off one corridor."""
+    b = Building("hospital_ward")
+    f = b.floor("1", "Ward 7", 3.0)
+    south = [
+        ("Patient Room 1", 5), ("Patient Room 2", 5), ("Patient Room 3", 5), ("Patient Room 4", 5),
+        ("Accessible Toilet", 3), ("Shower Room", 3), ("Nurses Station", 6),
+        ("Medication Room", 4), ("Clean Utility", 4), ("Dirty Utility", 4), ("Family Lounge", 6),
+        ("Patient Room 5", 5), ("Patient Room 6", 5),
+    ]
+    north = [
+        ("Ward Reception", 6), ("Waiting Area", 6), ("Visitor Toilet", 3),
+        ("Consultation Room", 5), ("Treatment Room", 5), ("Staff Room", 6), ("Staff Changing", 4),
+        ("Linen Store", 4), ("Ward Kitchen", 5), ("Day Room", 6), ("Doctors Office", 5),
+        ("Lift", 3), ("Stairwell", 2),
+    ]
+    _corridor_floor(f, 60, "Ward Corridor", south, north)
+    return b
+
+
+def school() -> Building:
+    """A two-storey school: classrooms, labs, a dining hall and offices on two corridors."""
+    b = Building("school")
+    g = b.floor("1", "School Ground Floor", 3.2)
+    _corridor_floor(
+        g, 60, "Main Corridor",
+        [
+            ("Main Entrance", 6), ("School Office", 5), ("Head Teachers Office", 5),
+            ("Classroom 1", 8), ("Classroom 2", 8), ("Boys Toilets", 3), ("Girls Toilets", 3),
+            ("Science Lab", 10), ("Staircase", 3), ("Lift", 3), ("Janitor Closet", 3),
+            ("Staff Room", 3),
+        ],
+        [
+            ("Dining Hall", 14), ("School Kitchen", 6), ("Library", 10), ("Music Room", 8),
+            ("Art Room", 8), ("Sports Hall", 14),
+        ],
+    )  # fmt: skip
+    u = b.floor("2", "School Upper Floor", 3.2)
+    _corridor_floor(
+        u, 60, "Upper Corridor",
+        [
+            ("Classroom 3", 8), ("Classroom 4", 8), ("Classroom 5", 8), ("Toilets", 4),
+            ("Computer Lab", 10), ("Teachers Workroom", 6), ("Store Room", 4), ("Staircase", 3),
+            ("Lift", 3), ("Copy Room", 6),
+        ],
+        [
+            ("Classroom 6", 8), ("Classroom 7", 8), ("Medical Room", 5), ("Counselling Room", 5),
+            ("Meeting Room", 7), ("Physics Lab", 10), ("Chemistry Lab", 10), ("Study Room", 7),
+        ],
+    )  # fmt: skip
+    b.link("Staircase")
+    b.link("Lift")
+    return b
+
+
+def hotel_floor() -> Building:
+    """A hotel's ground floor (reception, restaurant, gym) and a floor of guest rooms above."""
+    b = Building("hotel_floor")
+    g = b.floor("1", "Hotel Ground Floor", 3.5)
+    _corridor_floor(
+        g, 50, "Ground Floor Hall",
+        [
+            ("Hotel Entrance", 6), ("Front Desk", 6), ("Lobby Lounge", 8), ("Luggage Room", 4),
+            ("Restaurant", 12), ("Guest Toilets", 4), ("Business Centre", 5), ("Stairs", 2.5),
+            ("Elevators", 2.5),
+        ],
+        [
+            ("Bar", 8), ("Breakfast Room", 10), ("Hotel Kitchen", 8), ("Gym", 10),
+            ("Laundry", 6), ("Meeting Room Oak", 4), ("Meeting Room Pine", 4),
+        ],
+    )  # fmt: skip
+    u = b.floor("2", "Hotel Second Floor", 3.0)
+    _corridor_floor(
+        u, 50, "Guest Corridor",
+        [
+            ("Room 201", 5), ("Room 202", 5), ("Room 203", 5), ("Room 204", 5),
+            ("Ice and Vending", 3), ("Housekeeping", 4), ("Room 205", 5), ("Room 206", 5),
+            ("Room 207", 5), ("Linen Room", 3), ("Stairs", 2.5), ("Elevators", 2.5),
+        ],
+        [
+            ("Room 208", 5), ("Room 209", 5), ("Room 210", 5), ("Room 211", 5), ("Room 212", 5),
+            ("Room 213", 5), ("Room 214", 5), ("Room 215", 5), ("Guest Laundry", 5),
+            ("Roof Terrace", 5),
+        ],
+    )  # fmt: skip
+    b.link("Stairs")
+    b.link("Elevators")
+    return b
+
+
+def airport_gates() -> Building:
+    """An airport pier airside: five gates, shops, lounges and services off one concourse."""
+    b = Building("airport_gates")
+    f = b.floor("1", "Pier A", 4.0)
+    _corridor_floor(
+        f, 80, "Concourse",
+        [
+            ("Gate A1", 10), ("Gate A2", 10), ("Gate A3", 10), ("West Restrooms", 4),
+            ("Family Room", 4), ("Prayer Room", 4), ("Coffee Corner", 8), ("Gate A4", 10),
+            ("Gate A5", 10), ("East Restrooms", 4), ("Information Desk", 6),
+        ],
+        [
+            ("Security Checkpoint", 12), ("Duty Free Shop", 10), ("Food Court", 14),
+            ("Pharmacy", 5), ("Currency Exchange", 5), ("Business Lounge", 12),
+            ("Smoking Room", 4), ("Baggage Services", 8), ("Bookshop", 5), ("Lost and Found", 5),
+        ],
+    )  # fmt: skip
+    return b
+
+
+GROUNDING_MAPS: dict[str, Callable[[], Building]] = {
+    fn.__name__: fn for fn in (hospital_ward, school, hotel_floor, airport_gates)
+}
+
+
 MAPS: dict[str, Callable[[], Building]] = {
     fn.__name__: fn
     for fn in (
@@ -217,11 +355,15 @@ MAPS: dict[str, Callable[[], Building]] = {
 
 
 def render_all() -> dict[str, tuple[str, str]]:
-    """Build and check every plan: ``{stem: (file text, one-line summary)}``."""
+    """Build and check every plan: ``{stem: (file text, one-line summary)}``.
+
+    The grounding maps' stems carry their folder (``grounding/school``).
+    """
     out = {}
-    for stem, plan in MAPS.items():
+    plans = {**MAPS, **{f"grounding/{k}": v for k, v in GROUNDING_MAPS.items()}}
+    for stem, plan in plans.items():
         m = build(plan())
-        check(m)
+        check(m, objects=not stem.startswith("grounding/"))
         levels = sorted({a.key[0] for a in m.areas})
         rooms = sum(1 for a in m.areas if a.parent is not None)
         summary = (
@@ -244,7 +386,7 @@ def main(argv: list[str] | None = None) -> int:
             if not path.is_file() or path.read_text(encoding="utf-8") != text:
                 stale.append(str(path))
             continue
-        args.out.mkdir(parents=True, exist_ok=True)
+        path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
         print(summary)
     if stale:

@@ -15,6 +15,8 @@ from haltnav_agent.grounding.grounder import (
     ground_point,
 )
 from haltnav_agent.grounding.place import Place, PlaceKind
+from haltnav_agent.grounding.prior import Prior, default_prior, load_prior
+from haltnav_agent.grounding.rank import Ranker
 
 __all__ = [
     "Candidate",
@@ -23,8 +25,12 @@ __all__ = [
     "Grounding",
     "Place",
     "PlaceKind",
+    "Prior",
+    "Ranker",
     "RouteCost",
     "ground",
     "ground_area",
     "ground_point",
+    "default_prior",
+    "load_prior",
 ]

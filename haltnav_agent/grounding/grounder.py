@@ -14,13 +14,24 @@ from __future__ import annotations
 import difflib
 import math
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Literal
 
 from haltnav_agent.errors import AmbiguousArea, UnknownArea, UserError
+from haltnav_agent.grounding.levels import parse_level
 from haltnav_agent.grounding.place import Place
+from haltnav_agent.grounding.prior import Cue, Prior, default_prior, query_stems
+from haltnav_agent.grounding.rank import LM_WEIGHT, Ranker
 from haltnav_agent.grounding.words import normalise, query_words, word_evidence
+from haltnav_agent.osmag.kinds import (
+    AreaKind,
+    KindTable,
+    area_kinds,
+    default_kinds,
+    name_parts,
+    stem,
+)
 from haltnav_agent.osmag.model import Area, OsmAGMap
 
 __all__ = [
@@ -48,6 +59,14 @@ ID_WEIGHT = 10.0
 NAME_WEIGHT = 8.0
 OBJECT_WEIGHT = 3.0
 POINT_WEIGHT = 1.0
+# The phrase stage: the query names the room's kind ("restroom" for a room coded WR), or a need
+# the prior links to it (weighted by the prior's 0..1 weight).
+KIND_WEIGHT = 2.0
+# Below a word: what a name says outright beats what common sense infers.
+PRIOR_WEIGHT = 1.5
+# Instances of a facility this close in route cost, on different floors, are a real choice.
+NEAR_EQUAL_M = 3.0
+NEAR_EQUAL_FRACTION = 0.15
 
 
 @dataclass(frozen=True)
@@ -76,12 +95,15 @@ class Candidate:
         evidence: The reasons, in the order they were found.
         cost_m: The route cost from the robot to the place in metres, when the caller gave a
             ``route_cost``; ``None`` when unknown or unreachable.
+        kind: The area's room kind (``toilet``, ``meeting_room``; see
+            :mod:`haltnav_agent.osmag.kinds`), where the phrase stage read it.
     """
 
     place: Place
     score: float
     evidence: tuple[Evidence, ...]
     cost_m: float | None = None
+    kind: str | None = None
 
 
 @dataclass(frozen=True)
@@ -97,6 +119,8 @@ class Grounding:
         message: A sentence for people and LLMs.
         problem: Why an unknown query failed (``empty``, ``bad_point``, ``no_level``,
             ``structure`` or ``no_match``).
+        interchangeable: The best candidates are instances of one facility (any will do): the
+            nearest is taken where route costs are known, and routes may take any of them.
     """
 
     status: GroundStatus
@@ -105,6 +129,7 @@ class Grounding:
     candidates: tuple[Candidate, ...] = ()
     message: str = ""
     problem: Problem | None = None
+    interchangeable: bool = False
 
     @property
     def top(self) -> tuple[Candidate, ...]:
@@ -113,6 +138,35 @@ class Grounding:
             return ()
         best = self.candidates[0].score
         return tuple(c for c in self.candidates if c.score == best)
+
+    def to_json(self) -> dict[str, object]:
+        """The grounding as ``haltnav ground --json`` prints it.
+
+        ``{"status", "goal": {"area", "name", "object", "level"} | null, "message",
+        "candidates": [{"area", "name", "level", "score", "cost_m", "why"}, ...]}``.
+        """
+        p = self.place
+        goal = (
+            None
+            if p is None
+            else {"area": p.area_id, "name": p.name, "object": p.object_name, "level": p.level}
+        )
+        return {
+            "status": self.status,
+            "goal": goal,
+            "message": self.message,
+            "candidates": [
+                {
+                    "area": c.place.area_id,
+                    "name": c.place.name,
+                    "level": c.place.level,
+                    "score": c.score,
+                    "cost_m": None if c.cost_m is None else round(c.cost_m, 2),
+                    "why": "; ".join(f"{e.source}: {e.detail}" for e in c.evidence),
+                }
+                for c in self.candidates
+            ],
+        }
 
     def picked(self, candidate: Candidate) -> Grounding:
         """This grounding resolved to ``candidate`` (a person or a model chose among them)."""
@@ -126,15 +180,16 @@ class Grounding:
     def any_holder(self) -> Place | None:
         """One place for "any of these": the tied holders of one object (the planner picks).
 
-        ``None`` unless the best candidates are all the same object in different areas.
+        ``None`` unless the best candidates are all the same object in different areas, or
+        instances of one facility.
         """
         top = self.top
         objs = {c.place.object_name for c in top}
-        if len(top) < 2 or len(objs) != 1 or None in objs:
+        if len(top) < 2 or len(objs) != 1 or (None in objs and not self.interchangeable):
             return None
         first = top[0].place
         return Place(
-            "object",
+            first.kind,
             first.text,
             tuple(c.place.area_id for c in top),
             None,
@@ -173,14 +228,6 @@ def _describe(places: list[Place]) -> str:
 
 def _unknown(query: str, problem: Problem, message: str) -> Grounding:
     return Grounding("unknown", query, message=message, problem=problem)
-
-
-def _ranked(query: str, cands: list[Candidate], tie_message: str, resolved: str) -> Grounding:
-    ranked = tuple(sorted(cands, key=lambda c: -c.score))  # stable: ties keep map order
-    top = [c for c in ranked if c.score == ranked[0].score]
-    if len(top) == 1:
-        return Grounding("resolved", query, top[0].place, ranked, resolved)
-    return Grounding("ambiguous", query, None, ranked, tie_message)
 
 
 # ---- points -----------------------------------------------------------------------------------
@@ -299,20 +346,143 @@ def _area_grounding(m: OsmAGMap, a: Area, query: str, ev: Evidence) -> Grounding
     )
 
 
-def _phrase(m: OsmAGMap, query: str, ref: str, level: str | None) -> Grounding:
-    words = query_words(ref)
-    if not words:
+@dataclass(frozen=True)
+class _Opts:
+    """What the phrase stage needs besides the map and the words."""
+
+    cost: Callable[[str], float | None] | None
+    here: str | None
+    prior: Prior
+    kinds: KindTable
+    ranker: Ranker | None
+
+
+def _level_word(level: str | None, here_level: str | None) -> str:
+    if level is None:
+        return ""
+    return "on this floor" if level == here_level else f"on level {level}"
+
+
+def _decide(
+    m: OsmAGMap,
+    query: str,
+    cands: list[Candidate],
+    o: _Opts,
+    what: str,
+    other: bool,
+) -> Grounding:
+    """Rank candidates; among equals, the nearest of a generic facility, else ask back."""
+    cands = [replace(c, cost_m=o.cost(c.place.area_id)) if o.cost else c for c in cands]
+    ranked = sorted(cands, key=lambda c: -c.score)  # stable: ties keep map order
+    top = [c for c in ranked if c.score == ranked[0].score]
+    here_level = m.areas[o.here].level if o.here in m.areas else None
+    if other and len(top) > 1:
+        # "The other meeting room": not the one the robot is in (or, failing that, the nearest).
+        drop = next((c for c in top if c.place.area_id == o.here), None)
+        if drop is None and o.cost is not None:
+            costed = [c for c in top if c.cost_m is not None]
+            drop = min(costed, key=lambda c: c.cost_m or 0.0) if costed else None
+        if drop is not None:
+            ranked = [c for c in ranked if c is not drop] + [drop]
+            top = [c for c in top if c is not drop]
+    if len(top) == 1:
+        c = top[0]
+        return Grounding("resolved", query, c.place, tuple(ranked), _why(c, what))
+    objs = {c.place.object_name for c in top}
+    kinds = {c.kind for c in top}
+    same_object = len(objs) == 1 and None not in objs
+    # Equal evidence for facilities that all serve the need (a cafe or a dining hall for "I am
+    # hungry"): any will do, so the nearest is taken. Named rooms (offices, meeting rooms) are
+    # a real choice.
+    generic = same_object or all(o.kinds.is_generic(k or "") for k in kinds)
+    first_kind = top[0].kind or ""
+    label = next(iter(objs)) if same_object else o.kinds.label(first_kind) if generic else ""
+    if generic and o.cost is not None:
+        # Equal costs: the instance on the robot's floor (one shaft's stairs on two levels).
+        reach = sorted(
+            (c for c in top if c.cost_m is not None),
+            key=lambda c: (c.cost_m or 0.0, c.place.level != here_level),
+        )
+        rest = [c for c in ranked if c not in reach]
+        if not reach:
+            return Grounding(
+                "ambiguous", query, None, tuple(ranked),
+                f"{len(top)} places match {query!r} ({_describe([c.place for c in top])}) "
+                "but none can be reached from here",
+                interchangeable=True,
+            )  # fmt: skip
+        best = reach[0]
+        ordered = (*reach, *rest)
+        if len(reach) > 1:
+            nxt = reach[1]
+            c0, c1 = best.cost_m or 0.0, nxt.cost_m or 0.0
+            # A real choice: another facility (not the same shaft) on another floor.
+            if (
+                c1 - c0 <= max(NEAR_EQUAL_M, NEAR_EQUAL_FRACTION * c0)
+                and nxt.place.level != best.place.level
+                and nxt.place.name != best.place.name
+            ):
+                return Grounding(
+                    "ambiguous", query, None, ordered,
+                    f"two {_plural(label)} are about as near: {best.place.name} ({c0:.0f} m, "
+                    f"{_level_word(best.place.level, here_level)}) and {nxt.place.name} "
+                    f"({c1:.0f} m, {_level_word(nxt.place.level, here_level)}); which one?",
+                    interchangeable=True,
+                )  # fmt: skip
+        others = "; ".join(f"{c.place.name} {c.cost_m:.0f} m" for c in reach[1:4])
+        msg = (
+            f"the nearest {label}, {best.place.name}, {best.cost_m:.0f} m, "
+            f"{_level_word(best.place.level, here_level)}"
+            + (f" (others: {others})" if others else "")
+        )
+        return Grounding("resolved", query, best.place, ordered, msg, interchangeable=True)
+    if generic:
+        return Grounding(
+            "ambiguous", query, None, tuple(ranked),
+            f"{len(top)} {_plural(label)} match {query!r}: {_describe([c.place for c in top])}; "
+            "the nearest depends on where the robot is (give a start)",
+            interchangeable=True,
+        )  # fmt: skip
+    return Grounding(
+        "ambiguous", query, None, tuple(ranked),
+        f"{query!r} matches {_describe([c.place for c in top])}; which one?",
+    )  # fmt: skip
+
+
+def _plural(word: str) -> str:
+    return word if word.endswith("s") else f"{word}es" if word.endswith(("sh", "ch")) else f"{word}s"
+
+
+def _why(c: Candidate, what: str) -> str:
+    if c.place.object_name:
+        return f"{c.place.object_name} in {c.place.name}"
+    if what:
+        return f"area {c.place.name} ({what})"
+    return f"area {c.place.name}"
+
+
+def _phrase(m: OsmAGMap, query: str, ref: str, level: str | None, o: _Opts) -> Grounding:
+    here_level = m.areas[o.here].level if o.here in m.areas else None
+    lref = parse_level(ref, m.levels, here_level)
+    if lref.missing:
+        return _unknown(
+            query,
+            "no_level",
+            f"{query!r}: the map has no {lref.phrase} (levels: {', '.join(m.levels)})",
+        )
+    level = level or lref.level
+    text = lref.text
+    words = query_words(text)
+    stems = query_stems(text)
+    if not words and level is None:
         return _unknown(query, "no_match", f"no room or object in {query!r}")
+    kinds = area_kinds(m, o.kinds)
     leaves = [a for a in m.leaf_areas() if level is None or a.level == level]
     leaf_ids = {a.id for a in leaves}
-    scored: dict[str, list[Evidence]] = {}
-    for a in leaves:
-        ev = [Evidence(src, w, wt) for src, w, wt in word_evidence(words, a)]
-        if ev:
-            scored[a.id] = ev
+    where = f" on level {level}" if level is not None else ""
     # An object named in the query, longest name first ("coffee machine" before "machine");
     # the other words then pick among the rooms holding one ("the fridge in the kitchen").
-    low = normalise(ref)
+    low = normalise(text)
     for name, holders in sorted(m.object_index.items(), key=lambda kv: -len(kv[0])):
         norm = normalise(name)
         held = [h for h in holders if h in leaf_ids]
@@ -321,15 +491,29 @@ def _phrase(m: OsmAGMap, query: str, ref: str, level: str | None) -> Grounding:
         cands = []
         for aid in held:
             a = m.areas[aid]
-            ev = [Evidence("object", name, OBJECT_WEIGHT), *scored.get(aid, [])]
+            ev = [
+                Evidence("object", name, OBJECT_WEIGHT),
+                *(Evidence(src, w, wt) for src, w, wt in word_evidence(words, a)),
+            ]
             place = Place("object", query, (aid,), None, a.level, name, a.label)
-            cands.append(Candidate(place, sum(e.weight for e in ev), tuple(ev)))
-        top = [c.place for c in cands if c.score == max(x.score for x in cands)]
-        return _ranked(
-            query,
-            cands,
-            f"there is a {name} in {_describe(top)}; which one?",
-            f"{name} in {top[0].name}",
+            cands.append(_cand(place, ev, kinds[aid].kind))
+        return _decide(m, query, cands, o, "", lref.other)
+    direct = o.kinds.kinds_named(stems)
+    cues = o.prior.cues_in(stems)
+    scored: list[Candidate] = []
+    for a in leaves:
+        ev = [Evidence(src, w, wt) for src, w, wt in word_evidence(words, a)]
+        k = kinds[a.id].kind
+        if k in direct:
+            ev.append(Evidence("kind", f"{direct[k][1]} -> {o.kinds.label(k)}", KIND_WEIGHT))
+        else:
+            ev.extend(_best_prior(cues, a, k, o.kinds))
+        if ev:
+            place = Place("area", query, (a.id,), None, a.level, None, a.label)
+            scored.append(_cand(place, ev, k))
+    if o.ranker is not None:
+        scored = _lm_rank(
+            text, scored, leaves, o.ranker, lambda a: _cand_for(query, a, kinds[a.id])
         )
     if not scored:
         names = {a.name for a in m.areas.values() if a.name} | set(m.object_index)
@@ -338,18 +522,92 @@ def _phrase(m: OsmAGMap, query: str, ref: str, level: str | None) -> Grounding:
         return _unknown(
             query,
             "no_match",
-            f"nothing on the map matches {query!r}; name a room or an object in a room{hint}",
+            f"nothing on the map{where} matches {query!r}; name a room or an object in a room"
+            + hint,
         )
-    cands = []
-    for aid, ev in scored.items():
-        a = m.areas[aid]
-        place = Place("area", query, (aid,), None, a.level, None, a.label)
-        cands.append(Candidate(place, sum(e.weight for e in ev), tuple(ev)))
-    best = max(c.score for c in cands)
-    top = [c.place for c in cands if c.score == best]
-    return _ranked(
-        query, cands, f"{query!r} matches {_describe(top)}; which one?", f"area {top[0].name}"
+    what = ", ".join(
+        dict.fromkeys(e.detail for e in max(scored, key=lambda c: c.score).evidence
+                      if e.source in ("kind", "prior"))
+    )  # fmt: skip
+    return _decide(m, query, scored, o, what, lref.other)
+
+
+def _cand_for(query: str, a: Area, k: AreaKind) -> Candidate:
+    return Candidate(
+        Place("area", query, (a.id,), None, a.level, None, a.label), 0.0, (), kind=k.kind
     )
+
+
+def _cand(place: Place, ev: list[Evidence], kind: str) -> Candidate:
+    # Rounded so that equal evidence ties exactly whatever order the weights were added in.
+    return Candidate(place, round(sum(e.weight for e in ev), 6), tuple(ev), kind=kind)
+
+
+def _best_prior(cues: list[Cue], a: Area, kind: str, table: KindTable) -> list[Evidence]:
+    """The strongest prior evidence of each sort (kind, name word, object) for one area."""
+    name_stems = {stem(p) for p in name_parts(a.name or "")}
+    objects = {o.casefold() for o in a.objects}
+    best: dict[str, Evidence] = {}
+
+    def note(sort: str, ev: Evidence) -> None:
+        if sort not in best or ev.weight > best[sort].weight:
+            best[sort] = ev
+
+    for c in cues:
+        w = c.entry.kinds.get(kind)
+        if w:
+            note("kind", Evidence("prior", f"{c.cue} -> {table.label(kind)}", PRIOR_WEIGHT * w))
+        for word, w in c.entry.words.items():
+            if word in name_stems:
+                note(
+                    "word", Evidence("prior", f"{c.cue} -> {word!r} in the name", PRIOR_WEIGHT * w)
+                )
+        for obj, w in c.entry.objects.items():
+            if obj in objects:
+                note("object", Evidence("prior", f"{c.cue} -> {obj}", PRIOR_WEIGHT * w))
+    return list(best.values())
+
+
+def _lm_rank(
+    request: str,
+    scored: list[Candidate],
+    leaves: Sequence[Area],
+    ranker: Ranker,
+    make: Callable[[Area], Candidate],
+) -> list[Candidate]:
+    """``scored`` with the ranker's evidence added (all named rooms where ``scored`` is empty).
+
+    Instances of one kind get the same weight (their best), so the ranker never decides
+    between two restrooms: that is the route cost's job.
+    """
+    pool = scored or [
+        make(a) for a in leaves if a.name and a.area_type == "room" and not a.is_vertical
+    ]
+    if not pool:
+        return scored
+    names = list(dict.fromkeys(c.place.name for c in pool))
+    raw = list(ranker.score(request, names))
+    if len(raw) != len(names):
+        raise ValueError(f"ranker gave {len(raw)} scores for {len(names)} names")
+    top = max(raw)
+    exp = [math.exp(r - top) for r in raw]
+    total = sum(exp)
+    prob = {n: e / total for n, e in zip(names, exp, strict=True)}
+    by_kind: dict[str, float] = {}
+    for c in pool:
+        if c.kind:
+            by_kind[c.kind] = max(by_kind.get(c.kind, 0.0), prob[c.place.name])
+    out = []
+    for c in pool:
+        p = (
+            by_kind.get(c.kind or "", prob[c.place.name])
+            if c.kind != "room"
+            else prob[c.place.name]
+        )
+        w = round(LM_WEIGHT * p, 2)
+        ev = Evidence("lm", f"p={p:.2f}", w)
+        out.append(replace(c, score=round(c.score + w, 6), evidence=(*c.evidence, ev)))
+    return out
 
 
 RouteCost = Callable[[str], "float | None"]
@@ -359,7 +617,10 @@ RouteCost = Callable[[str], "float | None"]
 def _with_costs(g: Grounding, route_cost: RouteCost | None) -> Grounding:
     if route_cost is None or not g.candidates:
         return g
-    cands = tuple(replace(c, cost_m=route_cost(c.place.area_id)) for c in g.candidates)
+    cands = tuple(
+        c if c.cost_m is not None else replace(c, cost_m=route_cost(c.place.area_id))
+        for c in g.candidates
+    )
     return replace(g, candidates=cands)
 
 
@@ -369,6 +630,10 @@ def ground(
     *,
     tolerance_m: float = 0.5,
     route_cost: RouteCost | None = None,
+    here: str | None = None,
+    prior: Prior | None = None,
+    kinds: KindTable | None = None,
+    ranker: Ranker | None = None,
 ) -> Grounding:
     """Ground ``query`` in the map.
 
@@ -380,12 +645,30 @@ def ground(
         tolerance_m: How far outside every polygon a point may lie and still ground to the
             nearest area.
         route_cost: Route cost from the robot to an area id; when given, each candidate
-            carries its ``cost_m``.
+            carries its ``cost_m`` and a generic facility ("the toilet") grounds to its
+            nearest reachable instance.
+        here: The area the robot is in, for "this floor", "upstairs" and "the other ...".
+        prior: The commonsense prior (default: the shipped ``prior.toml``).
+        kinds: The room-kind vocabulary (default: the shipped ``osmag/kinds.toml``).
+        ranker: An optional likelihood ranker (a language model) for the phrase stage.
     """
-    return _with_costs(_ground(m, query, tolerance_m), route_cost)
+    cost = _memo(route_cost) if route_cost is not None else None
+    opts = _Opts(cost, here, prior or default_prior(), kinds or default_kinds(), ranker)
+    return _with_costs(_ground(m, query, tolerance_m, opts), cost)
 
 
-def _ground(m: OsmAGMap, query: str, tolerance_m: float) -> Grounding:
+def _memo(route_cost: RouteCost) -> RouteCost:
+    seen: dict[str, float | None] = {}
+
+    def cost(area_id: str) -> float | None:
+        if area_id not in seen:
+            seen[area_id] = route_cost(area_id)
+        return seen[area_id]
+
+    return cost
+
+
+def _ground(m: OsmAGMap, query: str, tolerance_m: float, opts: _Opts) -> Grounding:
     raw = query.strip()
     if not raw:
         return _unknown(
@@ -425,4 +708,4 @@ def _ground(m: OsmAGMap, query: str, tolerance_m: float) -> Grounding:
         if level is not None and area.level != level:
             return _unknown(raw, "no_match", f"no area {ref!r} on level {level!r}")
         return _area_grounding(m, area, raw, ev)
-    return _phrase(m, raw, ref, level)
+    return _phrase(m, raw, ref, level, opts)

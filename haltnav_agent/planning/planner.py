@@ -206,16 +206,18 @@ class Planner:
 
     # ---- queries -----------------------------------------------------------------------------
 
-    def place(self, where: PlaceLike) -> Place:
+    def place(self, where: PlaceLike, *, as_start: bool = False) -> Place:
         """A place to route from or to; a grounded :class:`Place` is used as it is.
 
-        Text and ``(x, y[, level])`` tuples go through the grounder; an object that several
-        areas hold becomes one place whose nearest holder the route picks.
+        Text and ``(x, y[, level])`` tuples go through the grounder. For a goal, an object
+        that several areas hold (or any instance of a facility) becomes one place whose nearest
+        holder the route picks; a start must be one place (``as_start``), so several are
+        ambiguous, as in ``run``.
         """
         if isinstance(where, Place):
             return where
         if isinstance(where, str):
-            return ground(self.map, where).require(any_holder=True)
+            return ground(self.map, where).require(any_holder=not as_start)
         if isinstance(where, tuple) and len(where) in (2, 3):
             level = where[2] if len(where) == 3 else None
             return ground_point(self.map, float(where[0]), float(where[1]), level).require()
@@ -237,7 +239,7 @@ class Planner:
             NoRoute: Nothing connects them; the message says what is cut off.
             UnknownArea, AmbiguousArea, UserError: A place cannot be resolved.
         """
-        sp, gp = self.place(start), self.place(goal)
+        sp, gp = self.place(start, as_start=True), self.place(goal)
         starts, goals = self._ends(sp), self._ends(gp)
         blocked_goals = [e for e in goals if self._area_blocked[e.area]]
         goals_ok = [e for e in goals if not self._area_blocked[e.area]]
@@ -298,7 +300,7 @@ class Planner:
         """Route cost in metres from ``start`` to every passage it can reach."""
         from haltnav_agent.planning.reach import passage_costs
 
-        starts = self._ends(self.place(start))
+        starts = self._ends(self.place(start, as_start=True))
         return passage_costs(self.graph, self._enter_blocked, self._pair_blocked, starts)
 
     def closed_passages(self) -> tuple[str, ...]:

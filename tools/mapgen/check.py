@@ -41,8 +41,11 @@ def cycle_rank(m: BuiltMap) -> int:
     return int(g.number_of_edges() - g.number_of_nodes() + nx.number_connected_components(g))
 
 
-def check(m: BuiltMap) -> None:
-    """Raise :class:`MapGenError` naming the first inconsistency of ``m``."""
+def check(m: BuiltMap, *, objects: bool = True) -> None:
+    """Raise :class:`MapGenError` naming the first inconsistency of ``m``.
+
+    ``objects=False`` is for maps without object tags (the descriptive grounding maps).
+    """
     shapes = {a.key: Polygon(a.ring) for a in m.areas}
     rings = {a.key: a for a in m.areas}
     all_pts = {(a.key[0], p) for a in m.areas for p in a.ring}
@@ -57,7 +60,7 @@ def check(m: BuiltMap) -> None:
         if a.parent is None:
             continue
         lo, hi = OBJECTS_PER_ROOM
-        if not lo <= len(a.spec.objects) <= hi:
+        if objects and not lo <= len(a.spec.objects) <= hi:
             raise MapGenError(f"{where}: {len(a.spec.objects)} objects, want {lo}-{hi}")
         if a.spec.corridor and not _corridor_width_ok(pg):
             raise MapGenError(f"{where}: corridor width outside {CORRIDOR_WIDTH} m")

@@ -1,0 +1,132 @@
+"""The commonsense prior: needs, activities and objects to room kinds, name words and objects.
+
+The prior is data (``prior.toml`` beside this module), reviewable and extendable: a user's file
+of the same shape is merged with :meth:`Prior.merged`. It is written from general knowledge,
+never from a labelled request set (that would be tuning to the test).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+from haltnav_agent.errors import UserError
+from haltnav_agent.osmag.kinds import name_parts, stem
+
+__all__ = ["Cue", "Prior", "PriorEntry", "default_prior", "load_prior", "query_stems"]
+
+
+# Words a cue may contain that say nothing on their own ("the facilities", "a break").
+_CUE_STOP = frozenset({"the", "a", "an", "to", "my", "of", "i", "me", "some", "for", "in", "on"})
+
+
+def query_stems(text: str) -> list[str]:
+    """The stemmed words of a request (``"Wash my hands"`` -> ``wash``, ``my``, ``hand``)."""
+    return [stem(w) for w in name_parts(text.casefold())]
+
+
+@dataclass(frozen=True)
+class PriorEntry:
+    """One need or activity.
+
+    Attributes:
+        cues: Stemmed cue phrases; the entry applies when every word of one occurs.
+        cue_text: The cues as written, for evidence.
+        kinds: Room kind -> weight.
+        words: Stemmed name word -> weight.
+        objects: Object name (case-folded) -> weight.
+    """
+
+    cues: tuple[frozenset[str], ...]
+    cue_text: tuple[str, ...]
+    kinds: Mapping[str, float]
+    words: Mapping[str, float]
+    objects: Mapping[str, float]
+
+
+@dataclass(frozen=True)
+class Cue:
+    """A prior entry a request met, and the cue that met it."""
+
+    entry: PriorEntry
+    cue: str
+
+
+@dataclass(frozen=True)
+class Prior:
+    """The prior's entries."""
+
+    entries: tuple[PriorEntry, ...]
+
+    def cues_in(self, stems: list[str]) -> list[Cue]:
+        """The entries whose cue occurs in ``stems``, each with its longest cue met."""
+        have = set(stems)
+        out = []
+        for e in self.entries:
+            met = [(len(c), t) for c, t in zip(e.cues, e.cue_text, strict=True) if c <= have]
+            if met:
+                out.append(Cue(e, max(met)[1]))
+        return out
+
+    def merged(self, other: Prior) -> Prior:
+        """This prior with ``other``'s entries added."""
+        return Prior(self.entries + other.entries)
+
+
+def _weights(raw: object, where: str, key: str) -> dict[str, float]:
+    if not isinstance(raw, dict):
+        raise UserError(f"{where}: {key} must be a table of name = weight")
+    out = {}
+    for k, v in raw.items():
+        if not isinstance(v, int | float) or not 0 < float(v) <= 1:
+            raise UserError(f"{where}: {key}.{k} = {v!r}: a weight must be a number in (0, 1]")
+        out[str(k)] = float(v)
+    return out
+
+
+def _parse(data: Mapping[str, object], where: str) -> Prior:
+    raw_entries = data.get("entry", [])
+    if not isinstance(raw_entries, list):
+        raise UserError(f"{where}: use [[entry]] tables")
+    entries = []
+    for i, raw in enumerate(raw_entries):
+        at = f"{where}: entry {i + 1}"
+        if not isinstance(raw, dict) or not isinstance(raw.get("cues"), list) or not raw["cues"]:
+            raise UserError(f"{at}: needs a non-empty list of cues")
+        cue_text = tuple(str(c) for c in raw["cues"])
+        cues = tuple(frozenset(query_stems(c)) - _CUE_STOP for c in cue_text)
+        if not all(cues):
+            raise UserError(f"{at}: a cue has no words")
+        words = {stem(k): w for k, w in _weights(raw.get("words", {}), at, "words").items()}
+        objects = {
+            k.casefold(): w for k, w in _weights(raw.get("objects", {}), at, "objects").items()
+        }
+        entries.append(
+            PriorEntry(cues, cue_text, _weights(raw.get("kinds", {}), at, "kinds"), words, objects)
+        )
+    return Prior(tuple(entries))
+
+
+def load_prior(path: str | Path) -> Prior:
+    """A prior from a TOML file of ``prior.toml``'s shape.
+
+    Raises:
+        UserError: The file cannot be read or is not of that shape (the message names it).
+    """
+    p = Path(path)
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise UserError(f"cannot read prior file {p}: {exc}") from exc
+    return _parse(data, str(p))
+
+
+@lru_cache(maxsize=1)
+def default_prior() -> Prior:
+    """The prior shipped with the package."""
+    text = resources.files("haltnav_agent.grounding").joinpath("prior.toml").read_text("utf-8")
+    return _parse(tomllib.loads(text), "prior.toml")
