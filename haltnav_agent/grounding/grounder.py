@@ -505,7 +505,9 @@ def _phrase(m: OsmAGMap, query: str, ref: str, level: str | None, o: _Opts) -> G
         ev = [Evidence(src, w, wt) for src, w, wt in word_evidence(words, a)]
         k = kinds[a.id].kind
         if k in direct:
-            ev.append(Evidence("kind", f"{direct[k][1]} -> {o.kinds.label(k)}", KIND_WEIGHT))
+            # A kind named in several words ("nurse's office") weighs as that many words.
+            n, phrase = direct[k]
+            ev.append(Evidence("kind", f"{phrase} -> {o.kinds.label(k)}", KIND_WEIGHT * n))
         else:
             ev.extend(_best_prior(cues, a, k, o.kinds))
         if ev:

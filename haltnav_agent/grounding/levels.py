@@ -81,20 +81,19 @@ def parse_level(text: str, levels: tuple[str, ...], here_level: str | None = Non
         raw = mt["num"]
         n = int(raw) if raw.isdigit() else _NUMBERS[raw]
         level = str(n) if str(n) in levels else _nth(levels, n)
-    elif mt := _REL_RE.search(low):
-        # Without the robot's level the words still go: they say where, not what.
-        phrase = mt.group(0)
-        found = here_level in levels
-        i = levels.index(here_level) if here_level in levels else 0
+    elif (mt := _REL_RE.search(low)) and here_level in levels:
+        # "Upstairs" names a level only where there is one; otherwise the word stays in the
+        # request for what it says about stairs and lifts.
+        i = levels.index(here_level) if here_level is not None else 0
         rel = mt["rel"].replace(" ", "")
-        if not found:
-            level = None
-        elif rel.startswith("up"):
+        if rel.startswith("up"):
             level = levels[i + 1] if i + 1 < len(levels) else None
         elif rel.startswith("down"):
             level = levels[i - 1] if i >= 1 else None
         else:
             level = here_level
+        if level is not None:
+            found, phrase = True, mt.group(0)
     if phrase:
         low = low.replace(phrase, " ")
     return LevelRef(level, phrase.strip(), found and level is None, other, " ".join(low.split()))

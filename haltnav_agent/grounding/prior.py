@@ -97,7 +97,10 @@ def _parse(data: Mapping[str, object], where: str) -> Prior:
         at = f"{where}: entry {i + 1}"
         if not isinstance(raw, dict) or not isinstance(raw.get("cues"), list) or not raw["cues"]:
             raise UserError(f"{at}: needs a non-empty list of cues")
-        cue_text = tuple(str(c) for c in raw["cues"])
+        # An object that serves the need names it too ("where's the oven" -> cooking).
+        objects_raw = raw.get("objects", {})
+        named_objects = list(objects_raw) if isinstance(objects_raw, dict) else []
+        cue_text = tuple(dict.fromkeys([*(str(c) for c in raw["cues"]), *named_objects]))
         cues = tuple(frozenset(query_stems(c)) - _CUE_STOP for c in cue_text)
         if not all(cues):
             raise UserError(f"{at}: a cue has no words")

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 
+from haltnav_agent.osmag.kinds import stem
 from haltnav_agent.osmag.model import Area
 from haltnav_agent.osmag.text import area_kind
 
@@ -18,6 +19,10 @@ _STOP = {
     "the", "a", "an", "to", "me", "take", "go", "goto", "please", "bring", "get", "find",
     "navigate", "drive", "move", "towards", "toward", "room", "of", "my", "i", "want", "need",
     "can", "you", "would", "like", "head", "walk", "into", "at", "is", "where", "there",
+    "and", "or", "with", "for", "some", "somewhere", "something", "here", "around", "this",
+    "that", "it", "in", "on", "do", "does", "have", "has", "am", "are", "be", "let", "us", "we",
+    "our", "your", "nearest", "closest", "just", "s", "d", "ll", "m", "re", "ve", "any", "how",
+    "what", "which", "show", "need", "needs", "go", "going", "get", "got",
 }  # fmt: skip
 
 SYNONYMS: dict[str, tuple[str, ...]] = {
@@ -70,12 +75,15 @@ def area_words(a: Area) -> set[str]:
 
 
 def word_evidence(words: list[str], a: Area) -> list[tuple[str, str, float]]:
-    """``(source, word, weight)`` for each query word the area carries or has a synonym of."""
-    aw = area_words(a)
+    """``(source, word, weight)`` for each query word the area carries or has a synonym of.
+
+    Words meet by their stems ("teacher's" meets "Teachers", "toilets" meets "toilet").
+    """
+    aw = {stem(w) for w in area_words(a)}
     out: list[tuple[str, str, float]] = []
-    for w in words:
-        if w in aw:
+    for w in dict.fromkeys(words):
+        if stem(w) in aw:
             out.append(("word", w, WORD_WEIGHT))
-        elif any(x in aw for x in SYNONYMS.get(w, (w,))):
+        elif any(stem(x) in aw for x in SYNONYMS.get(w, (w,))):
             out.append(("synonym", w, SYNONYM_WEIGHT))
     return out

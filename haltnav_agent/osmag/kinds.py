@@ -33,6 +33,9 @@ __all__ = [
     "stem",
 ]
 
+# The shortest kind word a compound may end with ("shop" in "Bookshop"; not "bar" in "crowbar").
+_COMPOUND_MIN = 4
+
 ROOM = "room"
 """The kind of an area nothing more is known about (a numbered room, say)."""
 
@@ -120,16 +123,32 @@ class KindTable:
         return bool(s and s.generic)
 
     def kinds_named(self, stems: list[str]) -> dict[str, tuple[int, str]]:
-        """Kinds whose words occur in ``stems``: kind -> (phrase length, the phrase)."""
-        out: dict[str, tuple[int, str]] = {}
+        """Kinds whose words occur in ``stems``: kind -> (phrase length, the phrase).
+
+        A phrase inside a longer one that names another kind does not count ("nurse's office"
+        is a first-aid room, not an office). A compound counts by its last part
+        ("Bookshop", "photocopier").
+        """
+        spans: list[tuple[int, int, str, str]] = []  # start, end, kind, phrase
+        exact = {p[0] for s in self.specs.values() for p in s.words if len(p) == 1}
         for s in self.specs.values():
             for phrase in s.words:
                 n = len(phrase)
-                longer = n > out.get(s.kind, (0, ""))[0]
-                if longer and any(
-                    tuple(stems[i : i + n]) == phrase for i in range(len(stems) - n + 1)
-                ):
-                    out[s.kind] = (n, " ".join(phrase))
+                for i in range(len(stems) - n + 1):
+                    if tuple(stems[i : i + n]) == phrase:
+                        spans.append((i, i + n, s.kind, " ".join(phrase)))
+                if n == 1 and len(phrase[0]) >= _COMPOUND_MIN:
+                    for i, w in enumerate(stems):
+                        if w not in exact and len(w) > len(phrase[0]) + 2 and w.endswith(phrase[0]):
+                            spans.append((i, i + 1, s.kind, w))
+        out: dict[str, tuple[int, str]] = {}
+        for a, b, kind, phrase in spans:
+            inside = any(
+                a2 <= a and b <= b2 and (b2 - a2) > (b - a) and k2 != kind
+                for a2, b2, k2, _ in spans
+            )
+            if not inside and (b - a) > out.get(kind, (0, ""))[0]:
+                out[kind] = (b - a, phrase)
         return out
 
     def merged(self, other: KindTable) -> KindTable:
