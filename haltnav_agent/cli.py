@@ -15,6 +15,7 @@ from haltnav_agent import __version__
 COMMAND_MODULES = (
     "haltnav_agent.commands.maps",
     "haltnav_agent.commands.plan",
+    "haltnav_agent.commands.ground",
     "haltnav_agent.commands.sim",
     "haltnav_agent.commands.policy",
     "haltnav_agent.commands.agent",

@@ -55,6 +55,7 @@ __all__ = [
     "GridWorldBackend",
     "ScriptedPolicy",
     "ScriptedScorer",
+    "ScriptedRanker",
     "check_monitor",
     "check_scorer",
     "Wall",
@@ -330,6 +331,30 @@ class FunctionMonitor:
 # ---- scorers and conformance checks (RVH) ------------------------------------------------------
 
 ScoreFn = Callable[[Snippet, Pose, int], "float | TraversabilityScore"]
+
+
+class ScriptedRanker:
+    """A grounding ranker (``grounding.Ranker``) with scripted scores per room name.
+
+    Args:
+        scores: Room name -> score; names not listed score ``default``.
+        default: The score of any other name.
+
+    Attributes:
+        calls: ``(request, names)`` of every call, for assertions.
+    """
+
+    __test__ = False
+
+    def __init__(self, scores: Mapping[str, float], *, default: float = 0.0) -> None:
+        self.scores = dict(scores)
+        self.default = default
+        self.calls: list[tuple[str, tuple[str, ...]]] = []
+
+    def score(self, request: str, names: Sequence[str]) -> list[float]:
+        """The scripted score of each name."""
+        self.calls.append((request, tuple(names)))
+        return [self.scores.get(n, self.default) for n in names]
 
 
 class ScriptedScorer:

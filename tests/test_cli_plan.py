@@ -109,3 +109,13 @@ def test_point_in_a_duplicated_corridor_plans_from_the_copy_references_use(run) 
     assert res.exit_code == 0, res.output
     route = json.loads(res.stdout)
     assert route["areas"][0] == "-125429" and "-125430" not in route["areas"]
+
+
+def test_a_start_that_several_rooms_hold_is_ambiguous_as_in_run(run) -> None:  # type: ignore[no-untyped-def]
+    # Issue 13 item 8: plan --from used to pick one holder silently; a start must be one place.
+    res = run("office_floor", "--from", "whiteboard", "--to", "kitchenette")
+    assert res.exit_code == 2
+    assert "whiteboard" in res.stderr and "meeting_room_a" in res.stderr
+    # As a goal, any holder will do: the route takes the nearest.
+    ok = run("office_floor", "--from", "kitchenette", "--to", "whiteboard", "--json")
+    assert ok.exit_code == 0, ok.output

@@ -184,3 +184,105 @@ def test_route_cost_is_carried_by_every_candidate(townhouse) -> None:
     # Nearest instance: the one that cannot be reached is listed, but last.
     assert g.status == "resolved" and g.candidates[-1].place.area_id == unreachable
     assert all(c.cost_m is None for c in ground(townhouse, "toilet").candidates)
+
+
+# ---- nearest instance, levels, ordinals, ranking ----------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def school():
+    return load_map(bundled_map("school"), strict=True)
+
+
+@pytest.fixture(scope="module")
+def hotel():
+    return load_map(bundled_map("hotel_floor"), strict=True)
+
+
+def _costs(m, by_label: dict[str, float]):
+    """A route cost by ``NAME@LEVEL`` (None for anything not listed)."""
+
+    def cost(area_id: str) -> float | None:
+        a = m.areas[area_id]
+        return by_label.get(f"{a.label}@{a.level}")
+
+    return cost
+
+
+def _id(m, name: str, level: str) -> str:
+    return next(a.id for a in m.areas.values() if a.name == name and a.level == level)
+
+
+def test_a_generic_facility_grounds_to_the_nearest_and_says_why(school) -> None:
+    cost = _costs(school, {"Toilets@2": 12.0, "Boys Toilets@1": 40.0, "Girls Toilets@1": 42.0})
+    g = ground(
+        school, "take me to the restroom", route_cost=cost, here=_id(school, "Classroom 3", "2")
+    )
+    assert g.status == "resolved" and g.place is not None and g.place.name == "Toilets"
+    assert g.message.startswith("the nearest restroom, Toilets, 12 m, on this floor")
+    assert "Boys Toilets 40 m" in g.message  # the alternatives are listed
+    assert [c.cost_m for c in g.candidates[:3]] == [12.0, 40.0, 42.0]
+    # Without costs the grounder cannot know the nearest: it asks, and routes may take any.
+    blind = ground(school, "take me to the restroom")
+    assert blind.status == "ambiguous" and blind.interchangeable
+    assert set(blind.require(any_holder=True).area_ids) == {c.place.area_id for c in blind.top}
+
+
+def test_near_equal_instances_on_different_floors_are_a_real_choice(school) -> None:
+    cost = _costs(school, {"Toilets@2": 30.0, "Boys Toilets@1": 31.0, "Girls Toilets@1": 50.0})
+    g = ground(school, "the toilet", route_cost=cost)
+    assert g.status == "ambiguous" and "about as near" in g.message
+    assert "Toilets (30 m" in g.message and "Boys Toilets (31 m" in g.message
+
+
+def test_one_shaft_on_two_floors_is_no_choice(school) -> None:
+    cost = _costs(school, {"Lift@1": 9.0, "Lift@2": 9.0})
+    g = ground(school, "the elevator", route_cost=cost, here=_id(school, "Classroom 3", "2"))
+    assert g.status == "resolved" and g.place is not None and g.place.level == "2"
+
+
+def test_named_rooms_are_asked_back_even_with_costs(office) -> None:
+    cost = _costs(
+        office, {f"{a.label}@{a.level}": 5.0 + i for i, a in enumerate(office.leaf_areas())}
+    )
+    g = ground(office, "the office", route_cost=cost)
+    assert g.status == "ambiguous" and "which one" in g.message and not g.interchangeable
+
+
+def test_levels_and_the_other_one(hotel) -> None:
+    g = ground(hotel, "the laundry on the second floor")
+    assert g.place is not None and g.place.name == "Guest Laundry" and g.place.level == "2"
+    g = ground(hotel, "the laundry downstairs", here=_id(hotel, "Room 201", "2"))
+    assert g.place is not None and g.place.name == "Laundry" and g.place.level == "1"
+    assert ground(hotel, "the other meeting room").status == "ambiguous"
+    g = ground(hotel, "the other meeting room", here=_id(hotel, "Meeting Room Oak", "1"))
+    assert g.place is not None and g.place.name == "Meeting Room Pine"
+    g = ground(hotel, "the gym on the fifth floor")
+    assert g.status == "unknown" and g.problem == "no_level" and "fifth floor" in g.message
+
+
+def test_kinds_ground_coded_names_on_real_maps() -> None:
+    from planning_support import REAL_MAPS
+
+    for f in ("shanghaitech_merge_2.fixid.osm", "shanghaitech_merge_v1.semantic.osm"):
+        m = load_map(REAL_MAPS / f)
+        g = ground(m, "take me to the toilet")
+        assert g.interchangeable and g.top, f
+        assert all(c.place.name.endswith(("-WR", "-MR")) for c in g.top), f
+        assert all(any(e.source == "kind" for e in c.evidence) for c in g.top)
+
+
+def test_a_ranker_orders_what_the_offline_stages_leave_level(hotel) -> None:
+    from haltnav_agent.testing import ScriptedRanker
+
+    # Offline nothing matches treadmills; the ranker alone ranks the named rooms.
+    text = "where are the treadmills"
+    assert ground(hotel, text).status == "unknown"
+    r = ScriptedRanker({"Gym": 3.0, "Bar": 1.0})
+    g = ground(hotel, text, ranker=r)
+    assert g.status == "resolved" and g.place is not None and g.place.name == "Gym"
+    assert g.candidates[0].evidence[-1].source == "lm"
+    # It never splits instances of one facility: that is the route cost's job.
+    r2 = ScriptedRanker({"Guest Toilets": 1.0})
+    assert ground(hotel, "the toilet", ranker=r2).candidates[0].place.name == "Guest Toilets"
+    assert r2.calls == []  # one facility, nothing to rank

@@ -440,7 +440,7 @@ def _decide(
         return Grounding(
             "ambiguous", query, None, tuple(ranked),
             f"{len(top)} {_plural(label)} match {query!r}: {_describe([c.place for c in top])}; "
-            "the nearest depends on where the robot is (give a start)",
+            "say which one (with a start, the nearest is taken)",
             interchangeable=True,
         )  # fmt: skip
     return Grounding(
@@ -515,7 +515,12 @@ def _phrase(m: OsmAGMap, query: str, ref: str, level: str | None, o: _Opts) -> G
             scored.append(_cand(place, ev, k))
     if o.ranker is not None:
         scored = _lm_rank(
-            text, scored, leaves, o.ranker, lambda a: _cand_for(query, a, kinds[a.id])
+            text,
+            scored,
+            leaves,
+            o.ranker,
+            lambda a: _cand_for(query, a, kinds[a.id]),
+            o.kinds.is_generic,
         )
     if not scored:
         names = {a.name for a in m.areas.values() if a.name} | set(m.object_index)
@@ -570,24 +575,36 @@ def _best_prior(cues: list[Cue], a: Area, kind: str, table: KindTable) -> list[E
     return list(best.values())
 
 
+LM_MAX_NAMES = 8
+"""The most room names a ranker scores for one request where the offline stages found some."""
+
+
 def _lm_rank(
     request: str,
     scored: list[Candidate],
     leaves: Sequence[Area],
     ranker: Ranker,
     make: Callable[[Area], Candidate],
+    generic: Callable[[str], bool],
 ) -> list[Candidate]:
     """``scored`` with the ranker's evidence added (all named rooms where ``scored`` is empty).
 
-    Instances of one kind get the same weight (their best), so the ranker never decides
-    between two restrooms: that is the route cost's job.
+    Only candidates the ranker could lift to the top are scored (within :data:`LM_WEIGHT`
+    of the best). Instances of one generic kind get the same weight (their best), so the
+    ranker never decides between two restrooms: that is the route cost's job.
     """
-    pool = scored or [
-        make(a) for a in leaves if a.name and a.area_type == "room" and not a.is_vertical
-    ]
+    if scored:
+        best = max(c.score for c in scored)
+        near = sorted((c for c in scored if c.score >= best - LM_WEIGHT), key=lambda c: -c.score)
+        names = list(dict.fromkeys(c.place.name for c in near))[:LM_MAX_NAMES]
+        pool = [c for c in scored if c.place.name in names]
+        if len({c.kind if generic(c.kind or "") else c.place.name for c in pool}) < 2:
+            return scored  # nothing for the ranker to decide
+    else:
+        pool = [make(a) for a in leaves if a.name and a.area_type == "room" and not a.is_vertical]
+        names = list(dict.fromkeys(c.place.name for c in pool))
     if not pool:
         return scored
-    names = list(dict.fromkeys(c.place.name for c in pool))
     raw = list(ranker.score(request, names))
     if len(raw) != len(names):
         raise ValueError(f"ranker gave {len(raw)} scores for {len(names)} names")
@@ -597,19 +614,17 @@ def _lm_rank(
     prob = {n: e / total for n, e in zip(names, exp, strict=True)}
     by_kind: dict[str, float] = {}
     for c in pool:
-        if c.kind:
+        if c.kind and generic(c.kind):
             by_kind[c.kind] = max(by_kind.get(c.kind, 0.0), prob[c.place.name])
-    out = []
+    lifted = {}
     for c in pool:
-        p = (
-            by_kind.get(c.kind or "", prob[c.place.name])
-            if c.kind != "room"
-            else prob[c.place.name]
-        )
+        p = by_kind.get(c.kind or "", prob[c.place.name])
         w = round(LM_WEIGHT * p, 2)
         ev = Evidence("lm", f"p={p:.2f}", w)
-        out.append(replace(c, score=round(c.score + w, 6), evidence=(*c.evidence, ev)))
-    return out
+        lifted[id(c)] = replace(c, score=round(c.score + w, 6), evidence=(*c.evidence, ev))
+    if not scored:
+        return list(lifted.values())
+    return [lifted.get(id(c), c) for c in scored]
 
 
 RouteCost = Callable[[str], "float | None"]
