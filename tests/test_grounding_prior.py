@@ -49,7 +49,9 @@ def test_a_user_prior_extends_the_shipped_one(tmp_path) -> None:
     assert ground(office, "I need to defragment the mainframe").status == "unknown"
     f = tmp_path / "mine.toml"
     f.write_text('[[entry]]\ncues = ["defragment"]\nkinds = { server_room = 1.0 }\n')
-    g = ground(office, "I need to defragment the mainframe", prior=default_prior().merged(load_prior(f)))
+    g = ground(
+        office, "I need to defragment the mainframe", prior=default_prior().merged(load_prior(f))
+    )
     assert g.place is not None and g.place.name == "server_room"
 
 

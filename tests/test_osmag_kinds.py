@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import pytest
+from planning_support import REAL_MAPS as REAL
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.osmag.kinds import area_kinds, classify_kind, default_kinds, load_kinds
 from haltnav_agent.osmag.model import Area
 from haltnav_agent.osmag.parse import load_map
-
-from planning_support import REAL_MAPS as REAL
 
 
 def _area(name: str, **tags: str) -> Area:

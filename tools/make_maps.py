@@ -212,7 +212,13 @@ def _row(f, rooms: list[tuple[str, float]], y0: float, y1: float, corridor: str)
     """Rooms side by side from x = 0 between y0 and y1, each with a door to ``corridor``."""
     x = 0.0
     for name, width in rooms:
-        kind = "stairs" if "Stair" in name else "elevator" if ("Lift" in name or "Elevator" in name) else "room"
+        kind = (
+            "stairs"
+            if "Stair" in name
+            else "elevator"
+            if ("Lift" in name or "Elevator" in name)
+            else "room"
+        )
         f.room(name, rect(x, y0, x + width, y1), "", kind=kind)
         f.door(corridor, name)
         x += width
@@ -231,16 +237,34 @@ def hospital_ward() -> Building:
     b = Building("hospital_ward")
     f = b.floor("1", "Ward 7", 3.0)
     south = [
-        ("Patient Room 1", 5), ("Patient Room 2", 5), ("Patient Room 3", 5), ("Patient Room 4", 5),
-        ("Accessible Toilet", 3), ("Shower Room", 3), ("Nurses Station", 6),
-        ("Medication Room", 4), ("Clean Utility", 4), ("Dirty Utility", 4), ("Family Lounge", 6),
-        ("Patient Room 5", 5), ("Patient Room 6", 5),
+        ("Patient Room 1", 5),
+        ("Patient Room 2", 5),
+        ("Patient Room 3", 5),
+        ("Patient Room 4", 5),
+        ("Accessible Toilet", 3),
+        ("Shower Room", 3),
+        ("Nurses Station", 6),
+        ("Medication Room", 4),
+        ("Clean Utility", 4),
+        ("Dirty Utility", 4),
+        ("Family Lounge", 6),
+        ("Patient Room 5", 5),
+        ("Patient Room 6", 5),
     ]
     north = [
-        ("Ward Reception", 6), ("Waiting Area", 6), ("Visitor Toilet", 3),
-        ("Consultation Room", 5), ("Treatment Room", 5), ("Staff Room", 6), ("Staff Changing", 4),
-        ("Linen Store", 4), ("Ward Kitchen", 5), ("Day Room", 6), ("Doctors Office", 5),
-        ("Lift", 3), ("Stairwell", 2),
+        ("Ward Reception", 6),
+        ("Waiting Area", 6),
+        ("Visitor Toilet", 3),
+        ("Consultation Room", 5),
+        ("Treatment Room", 5),
+        ("Staff Room", 6),
+        ("Staff Changing", 4),
+        ("Linen Store", 4),
+        ("Ward Kitchen", 5),
+        ("Day Room", 6),
+        ("Doctors Office", 5),
+        ("Lift", 3),
+        ("Stairwell", 2),
     ]
     _corridor_floor(f, 60, "Ward Corridor", south, north)
     return b

@@ -105,7 +105,10 @@ class GroundingEval:
     def category_accuracy(self) -> dict[str, float]:
         """Accuracy per category (only the categories present)."""
         out = {}
-        for cat in (*CATEGORIES, *sorted({r.item.category for r in self.results} - set(CATEGORIES))):
+        for cat in (
+            *CATEGORIES,
+            *sorted({r.item.category for r in self.results} - set(CATEGORIES)),
+        ):
             rs = [r for r in self.results if r.item.category == cat]
             if rs:
                 out[cat] = sum(r.ok for r in rs) / len(rs)

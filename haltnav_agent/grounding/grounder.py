@@ -450,7 +450,9 @@ def _decide(
 
 
 def _plural(word: str) -> str:
-    return word if word.endswith("s") else f"{word}es" if word.endswith(("sh", "ch")) else f"{word}s"
+    return (
+        word if word.endswith("s") else f"{word}es" if word.endswith(("sh", "ch")) else f"{word}s"
+    )
 
 
 def _why(c: Candidate, what: str) -> str:

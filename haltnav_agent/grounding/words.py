@@ -22,7 +22,7 @@ _STOP = {
     "and", "or", "with", "for", "some", "somewhere", "something", "here", "around", "this",
     "that", "it", "in", "on", "do", "does", "have", "has", "am", "are", "be", "let", "us", "we",
     "our", "your", "nearest", "closest", "just", "s", "d", "ll", "m", "re", "ve", "any", "how",
-    "what", "which", "show", "need", "needs", "go", "going", "get", "got",
+    "what", "which", "show", "needs", "going", "got",
 }  # fmt: skip
 
 SYNONYMS: dict[str, tuple[str, ...]] = {
