@@ -286,3 +286,15 @@ def test_a_ranker_orders_what_the_offline_stages_leave_level(hotel) -> None:
     r2 = ScriptedRanker({"Guest Toilets": 1.0})
     assert ground(hotel, "the toilet", ranker=r2).candidates[0].place.name == "Guest Toilets"
     assert r2.calls == []  # one facility, nothing to rank
+
+
+def test_a_ranker_never_picks_between_rooms_of_one_kind(hotel) -> None:
+    from haltnav_agent.testing import ScriptedRanker
+
+    # Two meeting rooms are a choice for the person, whatever a model thinks of their names.
+    r = ScriptedRanker({"Meeting Room Pine": 5.0, "Meeting Room Oak": 0.0})
+    g = ground(hotel, "the conference room", ranker=r)
+    assert g.status == "ambiguous" and {c.place.name for c in g.top} == {
+        "Meeting Room Oak",
+        "Meeting Room Pine",
+    }

@@ -375,7 +375,7 @@ def _decide(
     cands = [replace(c, cost_m=o.cost(c.place.area_id)) if o.cost else c for c in cands]
     ranked = sorted(cands, key=lambda c: -c.score)  # stable: ties keep map order
     top = [c for c in ranked if c.score == ranked[0].score]
-    here_level = m.areas[o.here].level if o.here in m.areas else None
+    here_level = m.areas[o.here].level if o.here is not None and o.here in m.areas else None
     if other and len(top) > 1:
         # "The other meeting room": not the one the robot is in (or, failing that, the nearest).
         drop = next((c for c in top if c.place.area_id == o.here), None)
@@ -396,7 +396,9 @@ def _decide(
     # a real choice.
     generic = same_object or all(o.kinds.is_generic(k or "") for k in kinds)
     first_kind = top[0].kind or ""
-    label = next(iter(objs)) if same_object else o.kinds.label(first_kind) if generic else ""
+    label = (
+        (next(iter(objs)) or "") if same_object else o.kinds.label(first_kind) if generic else ""
+    )
     if generic and o.cost is not None:
         # Equal costs: the instance on the robot's floor (one shaft's stairs on two levels).
         reach = sorted(
@@ -464,7 +466,7 @@ def _why(c: Candidate, what: str) -> str:
 
 
 def _phrase(m: OsmAGMap, query: str, ref: str, level: str | None, o: _Opts) -> Grounding:
-    here_level = m.areas[o.here].level if o.here in m.areas else None
+    here_level = m.areas[o.here].level if o.here is not None and o.here in m.areas else None
     lref = parse_level(ref, m.levels, here_level)
     if lref.missing:
         return _unknown(
@@ -522,7 +524,6 @@ def _phrase(m: OsmAGMap, query: str, ref: str, level: str | None, o: _Opts) -> G
             leaves,
             o.ranker,
             lambda a: _cand_for(query, a, kinds[a.id]),
-            o.kinds.is_generic,
         )
     if not scored:
         names = {a.name for a in m.areas.values() if a.name} | set(m.object_index)
@@ -587,20 +588,19 @@ def _lm_rank(
     leaves: Sequence[Area],
     ranker: Ranker,
     make: Callable[[Area], Candidate],
-    generic: Callable[[str], bool],
 ) -> list[Candidate]:
     """``scored`` with the ranker's evidence added (all named rooms where ``scored`` is empty).
 
     Only candidates the ranker could lift to the top are scored (within :data:`LM_WEIGHT`
-    of the best). Instances of one generic kind get the same weight (their best), so the
-    ranker never decides between two restrooms: that is the route cost's job.
+    of the best). Rooms of one kind get the same weight (their best), so the ranker never
+    decides between two restrooms (the route cost's job) or two meeting rooms (the person's).
     """
     if scored:
         best = max(c.score for c in scored)
         near = sorted((c for c in scored if c.score >= best - LM_WEIGHT), key=lambda c: -c.score)
         names = list(dict.fromkeys(c.place.name for c in near))[:LM_MAX_NAMES]
         pool = [c for c in scored if c.place.name in names]
-        if len({c.kind if generic(c.kind or "") else c.place.name for c in pool}) < 2:
+        if len({c.kind if c.kind not in (None, "room") else c.place.name for c in pool}) < 2:
             return scored  # nothing for the ranker to decide
     else:
         pool = [make(a) for a in leaves if a.name and a.area_type == "room" and not a.is_vertical]
@@ -614,9 +614,11 @@ def _lm_rank(
     exp = [math.exp(r - top) for r in raw]
     total = sum(exp)
     prob = {n: e / total for n, e in zip(names, exp, strict=True)}
+    # One weight per kind: the ranker judges what kind of room serves the request, not which
+    # of two meeting rooms (a real choice, asked back) or two restrooms (the nearest).
     by_kind: dict[str, float] = {}
     for c in pool:
-        if c.kind and generic(c.kind):
+        if c.kind and c.kind != "room":
             by_kind[c.kind] = max(by_kind.get(c.kind, 0.0), prob[c.place.name])
     lifted = {}
     for c in pool:

@@ -188,7 +188,7 @@ def _parse(data: Mapping[str, object], where: str) -> KindTable:
             str(raw.get("label", kind.replace("_", " "))),
             tuple(w for w in words if w),
             abbrev,
-            frozenset((k.strip(), v.strip().lower()) for k, v in tags),  # type: ignore[misc]
+            frozenset((k.strip(), v.strip().lower()) for k, v in tags),
             bool(raw.get("generic", False)),
         )
     return KindTable(specs)
