@@ -10,6 +10,7 @@ import importlib
 import click
 
 from haltnav_agent import __version__
+from haltnav_agent.commands.common import EXIT_STATUS_HELP
 
 # Command modules, each exposing ``register(cli: click.Group) -> None``.
 COMMAND_MODULES = (
@@ -24,7 +25,7 @@ COMMAND_MODULES = (
 )
 
 
-@click.group()
+@click.group(epilog=EXIT_STATUS_HELP)
 @click.version_option(__version__, prog_name="haltnav")
 def cli() -> None:
     """HaltNav: robust goal-oriented navigation over an osmAG map."""

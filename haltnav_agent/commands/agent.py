@@ -9,7 +9,12 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import click
 
 from haltnav_agent.commands.choices import RegistryChoice
-from haltnav_agent.commands.common import exit_after_writes, fail, snippet_budget_options
+from haltnav_agent.commands.common import (
+    episode_exit_code,
+    exit_after_writes,
+    fail,
+    snippet_budget_options,
+)
 from haltnav_agent.errors import HaltnavError
 from haltnav_agent.registry import LLMS, MONITORS, POLICIES, SCORERS
 
@@ -109,7 +114,11 @@ def run_cmd(
     write_map: str | None,
     as_json: bool,
 ) -> None:
-    """Run one navigation episode in the built-in simulator."""
+    """Run one navigation episode in the built-in simulator.
+
+    Exit status: 0 succeeded, 1 any other ending, 2 bad usage, 3 the episode ended no_route,
+    4 --write-map could not be written.
+    """
     from haltnav_agent.agent.context import SNIPPET_STEP_BUDGET
     from haltnav_agent.agent.runner import run_episode
     from haltnav_agent.planning.budget import StepBudget
@@ -130,7 +139,7 @@ def run_cmd(
         fail(exc)
     if as_json:
         click.echo(json.dumps(run.episode.summary(), indent=2))
-    exit_after_writes(run.output, 0 if run.episode.success else 1)
+    exit_after_writes(run.output, episode_exit_code(run.episode.status))
 
 
 @click.command("tools")
@@ -160,7 +169,7 @@ def demo_cmd(out_dir: str) -> None:
         result = run_demo(Path(out_dir), echo=click.echo)
     except HaltnavError as exc:
         fail(exc)
-    exit_after_writes(result.output, 0 if result.episode.success else 1)
+    exit_after_writes(result.output, episode_exit_code(result.episode.status))
 
 
 @click.command("chat")

@@ -6,7 +6,8 @@ Exit statuses of ``haltnav`` (README, "Exit status"):
 - 1: the command ran but its result is a failure (episode failed, map has errors, prompts
   differ, did not arrive);
 - 2: bad usage or input (an unknown map, place or option value; click's own usage errors);
-- 3: ``plan`` found no route;
+- 3: no route between the places asked for, whichever command planned it (``plan``,
+  ``sim drive``, ``render --from/--to``, and ``run``/``demo`` when the episode ends ``no_route``);
 - 4: a result could not be written (the result itself is printed first where there is one).
 """
 
@@ -25,7 +26,9 @@ __all__ = [
     "EXIT_NO_ROUTE",
     "EXIT_OK",
     "EXIT_OUTPUT",
+    "EXIT_STATUS_HELP",
     "EXIT_USAGE",
+    "episode_exit_code",
     "exit_after_writes",
     "fail",
     "snippet_budget_options",
@@ -37,8 +40,25 @@ EXIT_USAGE = 2
 EXIT_NO_ROUTE = 3
 EXIT_OUTPUT = 4
 
+EXIT_STATUS_HELP = f"""\b
+Exit status (every command):
+  {EXIT_OK}  done (episode succeeded, route found, map usable, ...)
+  {EXIT_FAILED}  ran, but the result is a failure (episode failed, did not arrive, ...)
+  {EXIT_USAGE}  bad usage or input (unknown map, place or option value)
+  {EXIT_NO_ROUTE}  no route (plan, sim drive, render --from/--to; run, demo: episode no_route)
+  {EXIT_OUTPUT}  a result could not be written"""
+"""The table ``haltnav --help`` ends with (README, "Exit status")."""
+
 
 F = TypeVar("F", bound=Callable[..., Any])
+
+
+def episode_exit_code(status: str) -> int:
+    """The exit status of a command that ran one episode which ended with ``status``."""
+    if status == "succeeded":
+        return EXIT_OK
+    # An episode that found no route ends like ``plan`` with no route, not like any failure.
+    return EXIT_NO_ROUTE if status == "no_route" else EXIT_FAILED
 
 
 def snippet_budget_options(fn: F) -> F:

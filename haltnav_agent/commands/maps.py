@@ -8,8 +8,8 @@ from pathlib import Path
 
 import click
 
-from haltnav_agent.commands.common import fail
-from haltnav_agent.errors import HaltnavError, OutputError, UserError
+from haltnav_agent.commands.common import EXIT_NO_ROUTE, fail
+from haltnav_agent.errors import HaltnavError, NoRoute, OutputError, UserError
 
 
 def _map_path(ref: str) -> Path | None:
@@ -143,7 +143,11 @@ def render(
     scale: float | None,
     title: str | None,
 ) -> None:
-    """Draw one level of an osmAG MAP to a PNG, optionally with a planned route."""
+    """Draw one level of an osmAG MAP to a PNG, optionally with a planned route.
+
+    Exit status: 0 drawn, 1 a bad map or level, 2 bad usage, 3 no route, 4 the PNG could not
+    be written.
+    """
     from haltnav_agent.osmag.parse import load_map
     from haltnav_agent.osmag.render import render_map
 
@@ -169,8 +173,8 @@ def render(
             title=title,
             scale_px_per_m=scale,
         )
-    except OutputError as exc:
-        fail(exc)
+    except (OutputError, NoRoute) as exc:
+        fail(exc, EXIT_NO_ROUTE)
     except HaltnavError as exc:
         raise click.ClickException(exc.message) from None
     levels = sorted({str(p[2]) for p in polyline or [] if p[2] is not None})

@@ -10,8 +10,8 @@ import math
 import click
 
 from haltnav_agent.commands.choices import RegistryChoice
-from haltnav_agent.commands.common import fail, snippet_budget_options
-from haltnav_agent.errors import HaltnavError, OutputError, UserError
+from haltnav_agent.commands.common import EXIT_FAILED, EXIT_NO_ROUTE, fail, snippet_budget_options
+from haltnav_agent.errors import HaltnavError, NoRoute, OutputError, UserError
 from haltnav_agent.registry import POLICIES
 
 __all__ = ["parse_pose", "register", "sim_group"]
@@ -162,7 +162,7 @@ def drive_cmd(
 ) -> None:
     """Drive the planner's route snippet by snippet, with no monitor and no LLM (the baseline).
 
-    Exit status: 0 arrived, 1 did not arrive, 2 bad arguments or map.
+    Exit status: 0 arrived, 1 did not arrive, 2 bad arguments or map, 3 no route.
     """
     import json
 
@@ -175,11 +175,13 @@ def drive_cmd(
         budget = StepBudget.from_options(snippet_steps, snippet_factor)
         m = load_map(bundled_map(map_ref))
         result = drive_route(m, start, goal, obstacle, policy, seed=seed, budget=budget)
+    except NoRoute as exc:
+        fail(exc, EXIT_NO_ROUTE)
     except HaltnavError as exc:
         raise _UsageFailure(exc.message) from None
     click.echo(json.dumps(result.to_json(), indent=2) if as_json else result.summary(m))
     if result.status != "arrived":
-        raise SystemExit(1)
+        raise SystemExit(EXIT_FAILED)
 
 
 def register(cli: click.Group) -> None:
