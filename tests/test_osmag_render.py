@@ -11,7 +11,7 @@ import pytest
 from haltnav_agent.errors import OutputError, UnknownArea, UnknownPassage, UserError
 from haltnav_agent.osmag import OsmAGMap, load_map, parse_osm, render_map
 from haltnav_agent.osmag.projection import LocalProjection
-from haltnav_agent.osmag.render import render_image
+from haltnav_agent.osmag.render import label_layout, render_image
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "maps" / "real"
 PROJ = LocalProjection(31.17947960453, 121.59139728492)
@@ -171,3 +171,74 @@ def test_real_maps_render(name: str, level: str, tmp_path: Path) -> None:
     # Area fills cover a real share of the picture, and the closed passage is red at its midpoint.
     non_white = (img < 250).any(axis=2).mean()
     assert non_white > 0.15
+
+
+def _ring_map() -> OsmAGMap:
+    """A ring-shaped corridor around a 8 m courtyard, open by a 0.5 m slit in the south."""
+    from tests.osm_support import area_tags, node, osm, way
+
+    ring = [(10.25, 0), (20, 0), (20, 20), (0, 20), (0, 0), (9.75, 0), (9.75, 6), (6, 6)]
+    ring += [(6, 14), (14, 14), (14, 6), (10.25, 6)]
+    nodes = [
+        node(f"-{i + 1}", x, y, "root='true'" if i == 0 else "") for i, (x, y) in enumerate(ring)
+    ]
+    refs = [f"-{i + 1}" for i in range(len(ring))] + ["-1"]
+    tags = area_tags("Ring-Corridor", "1", kind="corridor")
+    return parse_osm(osm(*nodes, way("-100", refs, tags)))
+
+
+def test_ring_corridor_label_is_drawn_on_the_ring() -> None:
+    m = _ring_map()
+    a = next(iter(m.areas.values()))
+    assert not a.contains(*a.centroid)  # the centroid is in the courtyard
+    (lb,) = label_layout(m, scale_px_per_m=SCALE)
+    assert lb.status == "placed" and lb.anchor is not None and a.contains(*lb.anchor)
+    img = render_image(m, scale_px_per_m=SCALE)
+    bare = render_image(m, scale_px_per_m=SCALE, labels=False)
+    changed = (img != bare).any(axis=2)
+    inside = np.zeros(changed.shape, np.uint8)
+    x0, _, _, y1 = a.bounds  # the canvas' corner: the map's origin is the root node, not (0, 0)
+    poly = [
+        [round((x - x0) * SCALE + MARGIN), round((y1 - y) * SCALE + MARGIN + TOP)]
+        for x, y in a.polygon
+    ]
+    cv2.fillPoly(inside, [np.array(poly, np.int32)], 1)
+    inside = cv2.dilate(inside, np.ones((5, 5), np.uint8)) > 0  # anti-aliased glyph edges
+    assert changed.sum() > 50
+    assert not (changed & ~inside).any()
+
+
+@pytest.mark.parametrize(
+    "name", ["shanghaitech_merge_2.fixid.osm", "shanghaitech_merge_v1.semantic.osm"]
+)
+def test_real_map_labels_do_not_overlap(name: str) -> None:
+    m = load_map(REAL / name)
+    crowded = 0
+    for level in m.levels:
+        layout = label_layout(m, level=level)
+        placed = [lb for lb in layout if lb.status == "placed"]
+        boxes = [lb.box for lb in placed if lb.box is not None]
+        overlapping = sum(
+            b[0] < c[2] and c[0] < b[2] and b[1] < c[3] and c[1] < b[3]
+            for i, b in enumerate(boxes)
+            for c in boxes[i + 1 :]
+        )
+        assert overlapping == 0, (name, level)
+        # Most names still get a place, and every one left out says why.
+        assert len(placed) >= 0.5 * len(layout), (name, level, len(placed), len(layout))
+        assert all(lb.box is None for lb in layout if lb.status != "placed")
+        crowded += sum(lb.status == "crowded" for lb in layout)
+        crowded += sum(lb.scale < max(lb2.scale for lb2 in placed) for lb in placed)
+    # These maps are dense enough that some labels had to shrink or give way.
+    assert crowded > 0
+
+
+def test_rendered_labels_are_the_layout() -> None:
+    m = load_map(REAL / "shanghaitech_merge_v1.semantic.osm")
+    level = m.levels[-1]
+    img = render_image(m, level=level)
+    for lb in label_layout(m, level=level):
+        if lb.status == "placed":
+            assert lb.box is not None
+            u0, v0, u1, v1 = lb.box
+            assert (img[v0:v1, u0:u1] < 90).all(axis=2).any(), lb.text  # dark glyph pixels

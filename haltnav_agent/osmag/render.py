@@ -4,23 +4,33 @@ Areas are filled by type (rooms, corridors, stairs, elevators; structures as out
 are coloured segments (closed ones red with an X, links between floors purple), and a route
 polyline, a driven path, start/goal markers, a legend, a scale bar and a title go on top. The
 overlays are plain arguments so that demos can redraw a frame as the belief changes.
+
+Area names are laid out greedily, larger areas first (:func:`label_layout`): each goes at its
+polygon's pole of inaccessibility (the inner point farthest from its edges, so a ring-shaped
+corridor is labelled on the ring, not in its courtyard), shrunk until it fits the polygon and
+clears the labels and floor-link markers already placed, and is left out where no size does.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import cv2
 import numpy as np
+import shapely
+from shapely.geometry import Polygon, box
+from shapely.ops import polylabel
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.osmag.classify import is_corridor
 from haltnav_agent.osmag.model import Area, OsmAGMap, Passage
 from haltnav_agent.outputs import write_image
 
-__all__ = ["PathPoint", "pick_level", "render_image", "render_map"]
+__all__ = ["LabelBox", "PathPoint", "label_layout", "pick_level", "render_image", "render_map"]
 
 PathPoint = tuple[float, float] | tuple[float, float, str | None]
 
@@ -50,6 +60,13 @@ _SHIFT = 4  # sub-pixel bits for OpenCV drawing
 _MARGIN = 30
 _LEGEND_W = 190
 _MAX_SIDE_PX = 12000
+# Labels: smallest readable font scale, shrink step, share of the text box that must lie inside
+# its area, and the gap (px) kept between two labels or a label and a floor-link marker.
+_MIN_LABEL_SCALE = 0.22
+_LABEL_SHRINK = 0.85
+_LABEL_INSIDE = 0.7
+_LABEL_GAP_PX = 2
+_HALO_PX = 2
 
 
 def pick_level(
@@ -101,6 +118,13 @@ class _Canvas:
     def ipx(self, x: float, y: float) -> tuple[int, int]:
         u, v = self.px(x, y)
         return (u >> _SHIFT, v >> _SHIFT)
+
+    def metres(self, u: float, v: float) -> tuple[float, float]:
+        """The metric point at image pixel ``(u, v)`` (the inverse of :meth:`ipx`)."""
+        return (
+            (u - _MARGIN) / self.s + self.min_x,
+            self.max_y - (v - _MARGIN - self.top) / self.s,
+        )
 
     def poly(self, pts: Iterable[tuple[float, float]]) -> np.ndarray:
         return np.array([self.px(x, y) for x, y in pts], np.int32).reshape(-1, 1, 2)
@@ -155,29 +179,111 @@ def _hatch(cv: _Canvas, a: Area) -> None:
     cv.img[hatch] = lines[hatch]
 
 
-def _label(cv: _Canvas, a: Area, avoid: Sequence[tuple[int, int]] = ()) -> None:
-    text = _ascii(a.name or "")
-    if not text:
-        return
-    x0, y0, x1, y1 = a.bounds
-    box_w, box_h = (x1 - x0) * cv.s, (y1 - y0) * cv.s
-    scale = min(0.45, max(0.25, cv.s / 40.0))
-    (tw, th), _ = cv2.getTextSize(text, _FONT, scale, 1)
-    if tw > box_w * 1.15 or th > box_h * 0.9:
-        scale *= min(box_w * 1.15 / max(tw, 1), box_h * 0.9 / max(th, 1))
-        if scale < 0.22:
-            return  # unreadable: leave the room unlabelled rather than smear it
-        (tw, th), _ = cv2.getTextSize(text, _FONT, scale, 1)
-    cx, cy = a.centroid
-    if not a.contains(cx, cy):
-        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-    u, v = cv.ipx(cx, cy)
-    if any(abs(au - u) <= tw // 2 + 8 and abs(av - v) <= th + 8 for au, av in avoid):
-        v += th + 12  # step below a floor-link marker instead of covering it
-    org = (u - tw // 2, v + th // 2)
+@dataclass(frozen=True)
+class LabelBox:
+    """Where an area's name goes on a rendered level, or why it is left out.
+
+    Attributes:
+        area_id: The area.
+        text: The name as drawn (its ASCII part).
+        status: ``placed``; ``too_small`` (no readable size fits the polygon) or ``crowded``
+            (every size that fits collides with a label or marker placed before it).
+        scale: Font scale drawn at (0 when left out).
+        box: ``(left, top, right, bottom)`` image pixels of the text with its halo (placed only).
+        anchor: The point of the polygon the label is centred on, in metres.
+        org: The text's baseline origin in image pixels, as ``cv2.putText`` takes it (placed only).
+    """
+
+    area_id: str
+    text: str
+    status: Literal["placed", "too_small", "crowded"]
+    scale: float = 0.0
+    box: tuple[int, int, int, int] | None = None
+    anchor: tuple[float, float] | None = None
+    org: tuple[int, int] | None = None
+
+
+def _footprint(a: Area) -> shapely.Geometry | None:
+    poly = Polygon(a.polygon)
+    if not poly.is_valid:
+        poly = shapely.make_valid(poly)
+    pieces = [g for g in getattr(poly, "geoms", [poly]) if isinstance(g, Polygon) and g.area > 0]
+    return max(pieces, key=lambda g: g.area) if pieces else None
+
+
+def _label_anchor(a: Area, fp: shapely.Geometry | None) -> tuple[float, float]:
+    """The point a label is centred on: inside the polygon, as far from its edges as can be."""
+    if fp is None:
+        return a.centroid
+    x0, y0, x1, y1 = fp.bounds
+    # A fiftieth of the short side: close enough to the best point, cheap on long corridors.
+    p = polylabel(fp, tolerance=max(min(x1 - x0, y1 - y0) / 50.0, 0.01))
+    return (float(p.x), float(p.y))
+
+
+def _overlaps(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def _layout_labels(
+    cv: _Canvas, areas: Sequence[Area], markers: Sequence[tuple[int, int]]
+) -> list[LabelBox]:
+    """Greedy label placement, larger areas first: each at the largest size that fits and clears."""
+    taken = [(u - 9, v - 9, u + 9, v + 9) for u, v in markers]
+    out: list[LabelBox] = []
+    for a in sorted(areas, key=lambda x: (-x.area_m2, x.id)):
+        text = _ascii(a.name or "")
+        if not text or a.area_type == "structure":
+            continue
+        fp = _footprint(a)
+        anchor = _label_anchor(a, fp)
+        u, v = cv.ipx(*anchor)
+        scale = min(0.45, max(0.25, cv.s / 40.0))
+        fits_somewhere = False
+        placed: LabelBox | None = None
+        while scale >= _MIN_LABEL_SCALE and placed is None:
+            (tw, th), base = cv2.getTextSize(text, _FONT, scale, 1)
+            org = (u - tw // 2, v + th // 2)
+            rect = (
+                org[0] - _HALO_PX,
+                org[1] - th - _HALO_PX,
+                org[0] + tw + _HALO_PX,
+                org[1] + base + _HALO_PX,
+            )
+            if fp is None or _inside_share(cv, fp, rect) >= _LABEL_INSIDE:
+                fits_somewhere = True
+                padded = (
+                    rect[0] - _LABEL_GAP_PX,
+                    rect[1] - _LABEL_GAP_PX,
+                    rect[2] + _LABEL_GAP_PX,
+                    rect[3] + _LABEL_GAP_PX,
+                )
+                if not any(_overlaps(padded, t) for t in taken):
+                    placed = LabelBox(a.id, text, "placed", scale, rect, anchor, org)
+                    taken.append(rect)
+                    break
+            scale *= _LABEL_SHRINK
+        if placed is None:
+            placed = LabelBox(
+                a.id, text, "crowded" if fits_somewhere else "too_small", 0.0, None, anchor
+            )
+        out.append(placed)
+    return out
+
+
+def _inside_share(cv: _Canvas, fp: shapely.Geometry, rect: tuple[int, int, int, int]) -> float:
+    """Share of a pixel rectangle that lies inside the area's polygon."""
+    x0, y1 = cv.metres(rect[0], rect[1])
+    x1, y0 = cv.metres(rect[2], rect[3])
+    r = box(x0, y0, x1, y1)
+    return float(fp.intersection(r).area / r.area) if r.area > 0 else 0.0
+
+
+def _draw_label(cv: _Canvas, lb: LabelBox) -> None:
+    assert lb.org is not None
     # A white halo keeps names readable over passages and markers drawn underneath.
-    cv2.putText(cv.img, text, org, _FONT, scale, _BG, 3, cv2.LINE_AA)
-    cv2.putText(cv.img, text, org, _FONT, scale, _TEXT, 1, cv2.LINE_AA)
+    cv2.putText(cv.img, lb.text, lb.org, _FONT, lb.scale, _BG, 3, cv2.LINE_AA)
+    cv2.putText(cv.img, lb.text, lb.org, _FONT, lb.scale, _TEXT, 1, cv2.LINE_AA)
 
 
 def _draw_passages(cv: _Canvas, osm_map: OsmAGMap, level: str | None, closed: set[str]) -> None:
@@ -278,6 +384,52 @@ def _scale_bar(cv: _Canvas) -> None:
     cv2.putText(cv.img, label, (x0 + length + 6, y0), _FONT, 0.45, _TEXT, 1, cv2.LINE_AA)
 
 
+def _frame(
+    osm_map: OsmAGMap,
+    level: str | None,
+    route: Sequence[PathPoint],
+    driven: Sequence[PathPoint],
+    scale_px_per_m: float | None,
+) -> tuple[str | None, list[Area], _Canvas]:
+    """The level drawn, its areas and the canvas, as :func:`render_image` sets them up."""
+    lvl = pick_level(osm_map, level, route or driven)
+    areas = [a for a in osm_map.areas.values() if lvl is None or a.level in (lvl, None)]
+    on_level = [[p for p in path if _on_level(p, lvl)] for path in (route, driven)]
+    bounds = _level_bounds([a for a in areas if a.level is not None] or areas, on_level)
+    span = max(bounds[2] - bounds[0], bounds[3] - bounds[1])
+    scale = scale_px_per_m or min(80.0, max(3.0, 1600.0 / span))
+    if span * scale > _MAX_SIDE_PX:
+        raise UserError(f"scale {scale:g} px/m makes an image over {_MAX_SIDE_PX} px; lower it")
+    return lvl, areas, _Canvas(bounds, scale, top=34)
+
+
+def _link_markers(cv: _Canvas, osm_map: OsmAGMap, lvl: str | None) -> list[tuple[int, int]]:
+    # The diamonds of floor links on this level: labels keep clear of them.
+    return [
+        cv.ipx(*p.midpoint)
+        for p in osm_map.passages.values()
+        if p.vertical and lvl in {osm_map.areas[x].level for x in p.areas}
+    ]
+
+
+def label_layout(
+    osm_map: OsmAGMap,
+    *,
+    level: str | None = None,
+    route_polyline: Sequence[PathPoint] | None = None,
+    driven_path: Sequence[PathPoint] | None = None,
+    scale_px_per_m: float | None = None,
+) -> tuple[LabelBox, ...]:
+    """Where :func:`render_image` puts each area name of a level, for the same arguments.
+
+    Raises:
+        UserError: Bad level or a too-large image.
+    """
+    route, driven = list(route_polyline or []), list(driven_path or [])
+    lvl, areas, cv = _frame(osm_map, level, route, driven, scale_px_per_m)
+    return tuple(_layout_labels(cv, areas, _link_markers(cv, osm_map, lvl)))
+
+
 def render_image(
     osm_map: OsmAGMap,
     *,
@@ -301,26 +453,14 @@ def render_image(
         osm_map.area(aid)
     route = list(route_polyline or [])
     driven = list(driven_path or [])
-    lvl = pick_level(osm_map, level, route or driven)
-    areas = [a for a in osm_map.areas.values() if lvl is None or a.level in (lvl, None)]
-    on_level = [[p for p in path if _on_level(p, lvl)] for path in (route, driven)]
-    bounds = _level_bounds([a for a in areas if a.level is not None] or areas, on_level)
-    span = max(bounds[2] - bounds[0], bounds[3] - bounds[1])
-    scale = scale_px_per_m or min(80.0, max(3.0, 1600.0 / span))
-    if max(bounds[2] - bounds[0], bounds[3] - bounds[1]) * scale > _MAX_SIDE_PX:
-        raise UserError(f"scale {scale:g} px/m makes an image over {_MAX_SIDE_PX} px; lower it")
-    cv = _Canvas(bounds, scale, top=34)
+    lvl, areas, cv = _frame(osm_map, level, route, driven, scale_px_per_m)
+    scale = cv.s
     _draw_areas(cv, areas, blocked)
     _draw_passages(cv, osm_map, lvl, closed)
     if labels:
-        avoid = [
-            cv.ipx(*p.midpoint)
-            for p in osm_map.passages.values()
-            if p.vertical and lvl in {osm_map.areas[x].level for x in p.areas}
-        ]
-        for a in areas:
-            if a.area_type != "structure":
-                _label(cv, a, avoid)
+        for lb in _layout_labels(cv, areas, _link_markers(cv, osm_map, lvl)):
+            if lb.status == "placed":
+                _draw_label(cv, lb)
     if route:
         _draw_path(cv, route, lvl, _ROUTE, max(2, min(4, round(scale * 0.3))), dashed=False)
     if driven:
