@@ -103,3 +103,45 @@ def test_blocked_start() -> None:
     free[0, 0] = False
     assert astar(free, (0, 0), (3, 3)).status == "no_path"
     assert np.isinf(octile_fields(free, [(0, 0)])).all()
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_descend_memo_gives_the_same_paths(seed: int) -> None:
+    rng = np.random.default_rng(100 + seed)
+    free = rng.random((30, 40)) > 0.3
+    cells = [(int(r), int(c)) for r, c in np.argwhere(free)]
+    sources = [cells[i] for i in rng.integers(0, len(cells), 2)]
+    fields = octile_fields(free, sources)
+    for k in range(len(sources)):
+        memo: dict[tuple[int, int], tuple[int, int]] = {}
+        targets = [cells[i] for i in rng.integers(0, len(cells), 40)]
+        for target in targets:
+            # Paths that meet earlier ones follow them: exactly the path found without memo.
+            assert descend(fields[k], free, target, memo) == descend(fields[k], free, target)
+        assert memo  # the memo was used (most of these targets are reachable)
+
+
+def _one_row_offsets(free_row: np.ndarray, big: float) -> tuple[np.ndarray, np.ndarray]:
+    """The per-row formula octile_fields' offsets were first computed with (one row span)."""
+    idx = np.arange(free_row.shape[0], dtype=np.float64)
+    return -idx - big * np.cumsum(~free_row), -idx - big * np.cumsum((~free_row)[::-1])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_all_row_offsets_match_the_one_row_formula_bit_for_bit(seed: int) -> None:
+    from haltnav_agent.planning.astar import _all_segment_offsets
+
+    rng = np.random.default_rng(seed)
+    fr = rng.random((25, 60)) > rng.uniform(0.2, 0.9)
+    fr[3] = False  # a row with no free cell
+    big = 2.0 * (float(fr.sum()) * SQRT2 + fr.shape[1]) + 4.0
+    fwd, bwd = _all_segment_offsets(fr, big)
+    cols = fr.shape[1]
+    for r in range(fr.shape[0]):
+        nz = np.flatnonzero(fr[r])
+        if nz.size == 0:
+            continue
+        lo, hi = int(nz[0]), int(nz[-1]) + 1
+        want_f, want_b = _one_row_offsets(fr[r, lo:hi], big)
+        got_f, got_b = fwd[r, lo:hi], bwd[r, cols - hi : cols - lo]
+        assert got_f.tobytes() == want_f.tobytes() and got_b.tobytes() == want_b.tobytes()

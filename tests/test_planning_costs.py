@@ -396,3 +396,44 @@ def _point_segment(p: Any, a: Any, b: Any) -> float:
     n2 = float(d @ d)
     t = 0.0 if n2 == 0 else min(1.0, max(0.0, float((p - a) @ d) / n2))
     return float(np.hypot(*(p - (a + t * d))))
+
+
+def _simplify_reference(
+    pts: list[tuple[float, float]], tolerance: float
+) -> list[tuple[float, float]]:
+    """Douglas-Peucker as first written (min/max clamp, one loop), to pin the faster one."""
+    n = len(pts)
+    if n <= 2:
+        return list(pts)
+    keep = [False] * n
+    keep[0] = keep[-1] = True
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        ax, ay = pts[i]
+        dx, dy = pts[j][0] - ax, pts[j][1] - ay
+        n2 = dx * dx + dy * dy
+        best, arg = -1.0, i
+        for k in range(i + 1, j):
+            qx, qy = pts[k][0] - ax, pts[k][1] - ay
+            u = 0.0 if n2 == 0 else min(1.0, max(0.0, (qx * dx + qy * dy) / n2))
+            fx, fy = qx - u * dx, qy - u * dy
+            if fx * fx + fy * fy > best:
+                best, arg = fx * fx + fy * fy, k
+        if best > tolerance * tolerance:
+            keep[arg] = True
+            stack += [(arg, j), (i, arg)]
+    return [p for p, k in zip(pts, keep, strict=True) if k]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_simplify_is_the_reference_douglas_peucker(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    for n in (3, 10, 47, 49, 120, 400):  # both sides of the numpy threshold
+        walk = np.cumsum(rng.integers(-1, 2, (n, 2)), axis=0) * 0.1
+        pts = [(float(x), float(y)) for x, y in walk]
+        pts[n // 2] = pts[0]  # a closed loop: a chord of length 0
+        for tol in (0.05, 0.3):
+            assert simplify_polyline(pts, tol) == _simplify_reference(pts, tol)

@@ -152,3 +152,14 @@ def test_level_grid_has_a_budget_too() -> None:
     assert rasterise_level(m, "1", max_cells=lg.free.size).free.shape == lg.free.shape
     with pytest.raises(MapError, match="level 1 spans"):
         rasterise_level(m, "1", max_cells=lg.free.size - 1)
+
+
+def test_one_point_fixed_is_the_array_version() -> None:
+    from haltnav_agent.planning.grid import _Canvas
+
+    rng = np.random.default_rng(7)
+    cv = _Canvas((-12.3, 4.05), 0.1, (100, 100))
+    pts = [(float(x), float(y)) for x, y in rng.uniform(-20, 20, (500, 2))]
+    pts += [(-12.3 + 0.1 * k / 32, 4.05 + 0.1 * k / 32) for k in range(64)]  # half-steps: ties
+    want = cv.fixed(pts).tolist()
+    assert [list(cv.fixed1(p)) for p in pts] == want

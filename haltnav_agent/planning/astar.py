@@ -131,17 +131,28 @@ def astar(free: BoolGrid, start: Cell, goal: Cell) -> GridPath:
     return GridPath("ok", tuple(out), g[t], expanded)
 
 
-def _segment_offsets(free_row: BoolGrid, big: float) -> tuple[FloatArr, FloatArr]:
-    """Offsets turning a min-plus scan along one row into a plain cumulative minimum.
+def _all_segment_offsets(fr: BoolGrid, big: float) -> tuple[FloatArr, FloatArr]:
+    """Offsets turning a min-plus scan along each row's span into a plain cumulative minimum.
 
-    ``d[c] = min(d[c], d[c-1] + 1)`` inside runs of free cells becomes
-    ``cummin(d - c - big*run) + c + big*run``: values carried across an obstacle pick up at least
-    ``big`` and are thrown away afterwards. The second array serves the reversed row.
+    Inside a span ``lo:hi`` of row ``r``, ``d[c] = min(d[c], d[c-1] + 1)`` within runs of free
+    cells becomes ``cummin(d + fwd) - fwd`` with ``fwd = -k - big * walls`` (``k`` the position
+    in the span, ``walls`` the blocked cells from its start up to ``k``): values carried across
+    an obstacle pick up at least ``big`` and are thrown away afterwards. Row ``r``'s forward
+    offsets are ``fwd[r, lo:hi]``; ``bwd[r, cols - hi : cols - lo]`` serves the reversed span.
+    All rows at once, in the float operations of a one-row ``np.arange``/``np.cumsum`` version.
     """
-    n = free_row.shape[0]
-    idx = np.arange(n, dtype=np.float64)
-    fwd = -idx - big * np.cumsum(~free_row)
-    bwd = -idx - big * np.cumsum((~free_row)[::-1])
+    rows, cols = fr.shape
+    blocked = ~fr
+    col = np.arange(cols)
+    lo = fr.argmax(axis=1)[:, None]
+    cs = np.cumsum(blocked, axis=1)
+    # Walls before the span (none inside it before its first free cell) are not counted.
+    base = np.where(lo > 0, np.take_along_axis(cs, np.maximum(lo - 1, 0), axis=1), 0)
+    fwd = -(col[None, :] - lo).astype(np.float64) - big * (cs - base)
+    start = cols - (cols - fr[:, ::-1].argmax(axis=1))[:, None]  # cols - hi, in reversed columns
+    rcs = np.cumsum(blocked[:, ::-1], axis=1)
+    rbase = np.where(start > 0, np.take_along_axis(rcs, np.maximum(start - 1, 0), axis=1), 0)
+    bwd = -(col[None, :] - start).astype(np.float64) - big * (rcs - rbase)
     return fwd, bwd
 
 
@@ -160,15 +171,18 @@ class _Sweeper:
         # Each row only touches its span of free columns (plus one either side for diagonals).
         self.span: list[tuple[int, int] | None] = []
         self.offs: list[tuple[FloatArr, FloatArr]] = []
+        fwd, bwd = _all_segment_offsets(fr, self.big)
+        any_free = fr.any(axis=1).tolist()
+        los = fr.argmax(axis=1).tolist()
+        his = (cols - fr[:, ::-1].argmax(axis=1)).tolist()
         for r in range(rows):
-            nz = np.flatnonzero(fr[r])
-            if nz.size == 0:
+            if not any_free[r]:
                 self.span.append(None)
                 self.offs.append((np.empty(0), np.empty(0)))
                 continue
-            lo, hi = int(nz[0]), int(nz[-1]) + 1
+            lo, hi = los[r], his[r]
             self.span.append((lo, hi))
-            self.offs.append(_segment_offsets(fr[r, lo:hi], self.big))
+            self.offs.append((fwd[r, lo:hi], bwd[r, cols - hi : cols - lo]))
         self.tmp = np.empty((n_src, cols))
 
     def scan(self, r: int) -> None:
@@ -318,36 +332,57 @@ def parent_field(
     return arg
 
 
-def descend(field: FloatArr, free: BoolGrid, start: Cell) -> list[Cell]:
+def descend(
+    field: FloatArr, free: BoolGrid, start: Cell, memo: dict[Cell, Cell] | None = None
+) -> list[Cell]:
     """The cells from ``start`` down ``field`` to its source; empty if ``start`` is unreached.
 
     Follows, at each cell, a neighbour whose distance plus the step cost equals the cell's own
     distance. Cheaper than :func:`parent_field` when only a few paths are needed.
+
+    Args:
+        field: One distance field from :func:`octile_fields`.
+        free: The grid it was computed on.
+        start: Where the path starts.
+        memo: Shared by calls on the same field and grid: each cell's next step, filled in as
+            paths are found. The step from a cell depends on nothing else, so a path that meets
+            an earlier one follows it to the source unchanged; paths from the doors of an area
+            to one door share most of their cells near it.
     """
     rows, cols = field.shape
     r, c = start
     if not (0 <= r < rows and 0 <= c < cols) or not math.isfinite(float(field[r, c])):
         return []
+    value, ok = field.item, free.item  # bound once: this loop runs for every cell of a path
     out = [(r, c)]
     here = float(field[r, c])
     while here > 0.0:
+        if memo is not None and (r, c) in memo:
+            cell = memo[(r, c)]
+            while cell is not None:
+                out.append(cell)
+                cell = memo.get(cell)
+            return out
         step = None
         for dr, dc, cost in _MOVES:
             rr, cc = r + dr, c + dc
-            if not (0 <= rr < rows and 0 <= cc < cols):
+            if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
                 continue
             # The field is exact to ~1e-7; a valid predecessor matches to well within 1e-5.
-            if abs(field.item(rr, cc) + cost - here) > 1e-5:
+            if abs(value(rr, cc) + cost - here) > 1e-5:
                 continue
-            if dr and dc and not (free.item(rr, c) and free.item(r, cc)):
+            if dr and dc and not (ok(rr, c) and ok(r, cc)):
                 continue
             step = (rr, cc)
             break
         if step is None:  # cannot happen on a converged field; fail safe rather than loop
             return []
         r, c = step
-        here = field.item(r, c)
+        here = value(r, c)
         out.append(step)
+    if memo is not None:
+        # Only a path that reached the source is remembered: every chain in memo ends there.
+        memo.update(zip(out[:-1], out[1:], strict=True))
     return out
 
 

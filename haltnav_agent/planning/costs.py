@@ -50,6 +50,7 @@ import numpy as np
 from haltnav_agent.osmag.model import Area, OsmAGMap, Passage, Point
 from haltnav_agent.planning.astar import descend, octile_fields
 from haltnav_agent.planning.grid import AreaGrid, GridParams, rasterise_area, snap_point
+from haltnav_agent.planning.workers import parallel_build
 
 __all__ = [
     "COSTS_VERSION",
@@ -162,6 +163,7 @@ class CostTable:
         areas: Area id to its costs.
         seconds: Time taken to build or load.
         cache_path: The cache file read or written, if any.
+        workers: Processes that computed a built table (1: this one; see ``build_costs``).
     """
 
     status: Literal["built", "cached"]
@@ -170,6 +172,7 @@ class CostTable:
     areas: Mapping[str, AreaCosts]
     seconds: float = 0.0
     cache_path: str | None = None
+    workers: int = 1
 
     @property
     def unattached(self) -> list[tuple[str, str]]:
@@ -236,13 +239,15 @@ def simplify_polyline(pts: Sequence[Point], tolerance: float) -> list[Point]:
     keep[0] = keep[-1] = True
     tol2 = tolerance * tolerance
     xy = np.asarray(pts, dtype=np.float64) if n > _DP_NUMPY else None
+    xs = [p[0] for p in pts]
+    ys = [p[1] for p in pts]
     stack = [(0, n - 1)]
     while stack:
         i, j = stack.pop()
         if j - i < 2:
             continue
-        ax, ay = pts[i]
-        dx, dy = pts[j][0] - ax, pts[j][1] - ay
+        ax, ay = xs[i], ys[i]
+        dx, dy = xs[j] - ax, ys[j] - ay
         n2 = dx * dx + dy * dy
         if xy is not None and j - i > _DP_NUMPY:
             # The same operations in the same order as the loop below, elementwise.
@@ -258,8 +263,14 @@ def simplify_polyline(pts: Sequence[Point], tolerance: float) -> list[Point]:
         else:
             best, arg = -1.0, i
             for k in range(i + 1, j):
-                qx, qy = pts[k][0] - ax, pts[k][1] - ay
-                u = 0.0 if n2 == 0 else min(1.0, max(0.0, (qx * dx + qy * dy) / n2))
+                qx, qy = xs[k] - ax, ys[k] - ay
+                if n2 == 0:
+                    u = 0.0
+                else:
+                    # min(1.0, max(0.0, u)) without two calls per point (NaN gives 0.0 alike).
+                    u = (qx * dx + qy * dy) / n2
+                    u = u if u > 0.0 else 0.0
+                    u = u if u < 1.0 else 1.0
                 fx, fy = qx - u * dx, qy - u * dy
                 d2 = fx * fx + fy * fy
                 if d2 > best:
@@ -355,6 +366,7 @@ def compute_area_costs(
             pi = ps[i]
             ci = grid.doors[pi.id].cell
             assert ci is not None
+            steps: dict[tuple[int, int], tuple[int, int]] = {}  # shared by the paths to door i
             for j in anchored:
                 if j <= i:
                     continue
@@ -367,7 +379,7 @@ def compute_area_costs(
                 dist = float(fields[k][cj])
                 if not math.isfinite(dist):
                     continue
-                cells_ji = descend(fields[k], grid.free, cj)
+                cells_ji = descend(fields[k], grid.free, cj, steps)
                 cells_ji.reverse()
                 snap = math.dist(mids[i], grid.centre(ci)) + math.dist(mids[j], grid.centre(cj))
                 pairs[(i, j)] = PairPath(
@@ -558,6 +570,7 @@ def build_costs(
     cache_dir: str | Path | None = None,
     use_cache: bool = True,
     grids: dict[str, AreaGrid] | None = None,
+    workers: int | str | None = None,
 ) -> CostTable:
     """Costs for all leaf areas of ``m``, from the cache when it is valid.
 
@@ -567,9 +580,16 @@ def build_costs(
         cache_dir: Cache folder (default :func:`default_cache_dir`).
         use_cache: Read and write the cache; False always computes and writes nothing.
         grids: If given, receives the grids rasterised during a build (for reuse).
+        workers: Processes for a build of a large map: a count or ``"auto"`` (default
+            ``$HALTNAV_PLAN_WORKERS``, else 1); see :mod:`haltnav_agent.planning.workers`.
+            The table is the same whatever the count.
 
     Returns:
         The cost table; ``status`` says whether it was built or read from the cache.
+
+    Raises:
+        UserError: ``workers`` (or ``$HALTNAV_PLAN_WORKERS``) is neither a count nor ``auto``.
+        MapError: An area's grid would be over the cell budget.
     """
     params = params or GridParams()
     t0 = time.perf_counter()
@@ -587,11 +607,11 @@ def build_costs(
                 RuntimeWarning,
                 stacklevel=2,
             )
+    todo = [aid for aid in m.leaf_ids if m.passages_of(aid)]
+    done, n_workers = parallel_build(m, todo, params, workers)
     built: dict[str, AreaCosts] = {}
-    for aid in m.leaf_ids:
-        if not m.passages_of(aid):
-            continue
-        ac, grid = compute_area_costs(m, aid, params)
+    for aid in todo:  # the map's order, whoever computed the area
+        ac, grid = done[aid] if aid in done else compute_area_costs(m, aid, params)
         built[aid] = ac
         if grids is not None:
             grids[aid] = grid
@@ -604,4 +624,5 @@ def build_costs(
             warnings.warn(
                 f"cannot write planner cache {path} ({exc})", RuntimeWarning, stacklevel=2
             )
-    return CostTable("built", key, params, built, time.perf_counter() - t0, written)
+    seconds = time.perf_counter() - t0
+    return CostTable("built", key, params, built, seconds, written, workers=n_workers)

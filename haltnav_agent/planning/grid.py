@@ -286,14 +286,21 @@ class _Canvas:
         py = ((arr[:, 1] - self.oy) / self.res - 0.5) * _SCALE
         return np.round(np.stack([px, py], axis=1)).astype(np.int32)
 
+    def fixed1(self, p: Point) -> tuple[int, int]:
+        """:meth:`fixed` of one point, in plain Python for the many two-point drawing calls.
+
+        The same operations; ``round`` is half-to-even like ``np.round``.
+        """
+        return (
+            round(((p[0] - self.ox) / self.res - 0.5) * _SCALE),
+            round(((p[1] - self.oy) / self.res - 0.5) * _SCALE),
+        )
+
     def blank(self) -> npt.NDArray[np.uint8]:
         return np.zeros(self.shape, dtype=np.uint8)
 
     def line(self, img: npt.NDArray[np.uint8], a: Point, b: Point, thickness: int = 1) -> None:
-        p = self.fixed([a, b])
-        cv2.line(
-            img, tuple(map(int, p[0])), tuple(map(int, p[1])), 1, thickness, cv2.LINE_8, _SHIFT
-        )
+        cv2.line(img, self.fixed1(a), self.fixed1(b), 1, thickness, cv2.LINE_8, _SHIFT)
 
     def carve4(self, img: npt.NDArray[np.uint8], a: Point, b: Point) -> None:
         """Mark the cells a segment passes through, 4-connected.
@@ -333,14 +340,18 @@ class _Canvas:
         dx, dy = b[0] - a[0], b[1] - a[1]
         n2 = dx * dx + dy * dy
         px, py = xs[None, :], ys[:, None]
-        t = np.clip((px * dx + py * dy) / n2, 0.0, 1.0) if n2 > 0 else np.zeros((1, 1))
+        # minimum(maximum()) is np.clip's result for finite values, with less call overhead.
+        t = (
+            np.minimum(np.maximum((px * dx + py * dy) / n2, 0.0), 1.0)
+            if n2 > 0
+            else np.zeros((1, 1))
+        )
         d2 = (px - t * dx) ** 2 + (py - t * dy) ** 2
         mask[r0:r1, c0:c1] |= d2 < radius * radius
 
     def disc(self, img: npt.NDArray[np.uint8], c: Point, radius_m: float) -> None:
-        p = self.fixed([c])[0]
         r = max(int(round(radius_m / self.res * _SCALE)), 1)
-        cv2.circle(img, (int(p[0]), int(p[1])), r, 1, -1, cv2.LINE_8, _SHIFT)
+        cv2.circle(img, self.fixed1(c), r, 1, -1, cv2.LINE_8, _SHIFT)
 
 
 def _snap_target(
