@@ -149,7 +149,7 @@ def _all_segment_offsets(fr: BoolGrid, big: float) -> tuple[FloatArr, FloatArr]:
     # Walls before the span (none inside it before its first free cell) are not counted.
     base = np.where(lo > 0, np.take_along_axis(cs, np.maximum(lo - 1, 0), axis=1), 0)
     fwd = -(col[None, :] - lo).astype(np.float64) - big * (cs - base)
-    start = cols - (cols - fr[:, ::-1].argmax(axis=1))[:, None]  # cols - hi, in reversed columns
+    start = fr[:, ::-1].argmax(axis=1)[:, None]  # cols - hi: where the span starts reversed
     rcs = np.cumsum(blocked[:, ::-1], axis=1)
     rbase = np.where(start > 0, np.take_along_axis(rcs, np.maximum(start - 1, 0), axis=1), 0)
     bwd = -(col[None, :] - start).astype(np.float64) - big * (rcs - rbase)
@@ -346,8 +346,8 @@ def descend(
         start: Where the path starts.
         memo: Shared by calls on the same field and grid: each cell's next step, filled in as
             paths are found. The step from a cell depends on nothing else, so a path that meets
-            an earlier one follows it to the source unchanged; paths from the doors of an area
-            to one door share most of their cells near it.
+            an earlier one follows it to the source unchanged (paths from an area's doors to
+            one door share the cells near it).
     """
     rows, cols = field.shape
     r, c = start
