@@ -190,7 +190,8 @@ class LabelBox:
             (every size that fits collides with a label or marker placed before it).
         scale: Font scale drawn at (0 when left out).
         box: ``(left, top, right, bottom)`` image pixels of the text with its halo (placed only).
-        anchor: The point of the polygon the label is centred on, in metres.
+        anchor: The inner point of the polygon the label is centred on (or just below or
+            above, off a floor-link marker), in metres.
         org: The text's baseline origin in image pixels, as ``cv2.putText`` takes it (placed only).
     """
 
@@ -243,21 +244,20 @@ def _layout_labels(
         placed: LabelBox | None = None
         while scale >= _MIN_LABEL_SCALE and placed is None:
             (tw, th), base = cv2.getTextSize(text, _FONT, scale, 1)
-            org = (u - tw // 2, v + th // 2)
-            rect = (
-                org[0] - _HALO_PX,
-                org[1] - th - _HALO_PX,
-                org[0] + tw + _HALO_PX,
-                org[1] + base + _HALO_PX,
-            )
-            if fp is None or _inside_share(cv, fp, rect) >= _LABEL_INSIDE:
-                fits_somewhere = True
-                padded = (
-                    rect[0] - _LABEL_GAP_PX,
-                    rect[1] - _LABEL_GAP_PX,
-                    rect[2] + _LABEL_GAP_PX,
-                    rect[3] + _LABEL_GAP_PX,
+            # Centred on the anchor, else just below or above it (off a floor-link marker).
+            for dv in (0, th + 12, -(th + 12)):
+                org = (u - tw // 2, v + dv + th // 2)
+                rect = (
+                    org[0] - _HALO_PX,
+                    org[1] - th - _HALO_PX,
+                    org[0] + tw + _HALO_PX,
+                    org[1] + base + _HALO_PX,
                 )
+                if fp is not None and _inside_share(cv, fp, rect) < _LABEL_INSIDE:
+                    continue
+                fits_somewhere = True
+                g = _LABEL_GAP_PX
+                padded = (rect[0] - g, rect[1] - g, rect[2] + g, rect[3] + g)
                 if not any(_overlaps(padded, t) for t in taken):
                     placed = LabelBox(a.id, text, "placed", scale, rect, anchor, org)
                     taken.append(rect)
