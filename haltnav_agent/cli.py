@@ -6,14 +6,11 @@ Each command group lives in ``haltnav_agent/commands/<group>.py`` and registers 
 from __future__ import annotations
 
 import importlib
-import os
 
 import click
 
 from haltnav_agent import __version__
 from haltnav_agent.commands.common import EXIT_STATUS_HELP
-
-PLAN_WORKERS_ENV = "HALTNAV_PLAN_WORKERS"
 
 # Command modules, each exposing ``register(cli: click.Group) -> None``.
 COMMAND_MODULES = (
@@ -40,9 +37,6 @@ for _name in COMMAND_MODULES:
 
 def main() -> None:
     """Entry point of the ``haltnav`` script."""
-    # The command's main module is guarded, so worker processes are safe here (see
-    # planning/workers.py, ENV_PLAN_WORKERS; not imported: that would load the planner first).
-    os.environ.setdefault(PLAN_WORKERS_ENV, "auto")
     cli()
 
 

@@ -2,13 +2,9 @@
 
 from __future__ import annotations
 
-import os
-import sys
-
 import numpy as np
 import pytest
 
-from haltnav_agent import cli as cli_module
 from haltnav_agent.errors import MapError, UserError
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.planning import costs as costs_module
@@ -62,17 +58,3 @@ def test_worker_count_from_argument_and_environment(monkeypatch: pytest.MonkeyPa
             plan_workers()
     with pytest.raises(UserError, match="workers=0"):
         plan_workers(0)
-
-
-def test_the_haltnav_command_defaults_to_auto(monkeypatch: pytest.MonkeyPatch) -> None:
-    assert cli_module.PLAN_WORKERS_ENV == ENV_PLAN_WORKERS
-    monkeypatch.setenv(ENV_PLAN_WORKERS, "")
-    monkeypatch.delenv(ENV_PLAN_WORKERS)  # recorded, so the test leaves the variable as it was
-    monkeypatch.setattr(sys, "argv", ["haltnav", "--version"])
-    with pytest.raises(SystemExit):
-        cli_module.main()
-    assert os.environ[ENV_PLAN_WORKERS] == "auto"
-    monkeypatch.setenv(ENV_PLAN_WORKERS, "1")
-    with pytest.raises(SystemExit):
-        cli_module.main()
-    assert os.environ[ENV_PLAN_WORKERS] == "1"  # a user's setting is kept

@@ -10,8 +10,8 @@ folder its cold run filled. Times are wall time and the child's CPU time (user +
 busy machine wall time includes waiting for a core, so compare CPU times across runs. Without
 ``--map``, both maps in ``../shared/maps/real/`` are measured with two rooms on different wings.
 Each row also gives the route's cost, which must not change between planner versions.
-``--workers`` sets ``HALTNAV_PLAN_WORKERS`` for the runs (default: the command's own, ``auto``);
-CPU time includes the worker processes.
+``--workers`` sets ``HALTNAV_PLAN_WORKERS`` for the runs (default: unset, a serial build); CPU
+time includes the worker processes.
 """
 
 from __future__ import annotations
@@ -107,7 +107,7 @@ def main() -> None:
         return
     print(
         f"load average at start: {load0:.2f} on {os.cpu_count()} CPUs; medians of "
-        f"{args.repeat}; HALTNAV_PLAN_WORKERS={args.workers or '(the command default)'}"
+        f"{args.repeat}; HALTNAV_PLAN_WORKERS={args.workers or '(unset)'}"
     )
     print(f"{'map':38} {'cold wall':>9} {'cold cpu':>9} {'warm wall':>9} {'warm cpu':>9} cost")
     for r in rows:

@@ -7,11 +7,11 @@ table (and its cache file) is byte-identical to a serial build.
 
 Workers are opt-in: ``$HALTNAV_PLAN_WORKERS`` (or ``workers=`` of
 :func:`~haltnav_agent.planning.costs.build_costs`) is a count or ``auto`` (the CPUs this process
-may use, at most :data:`MAX_AUTO_WORKERS`). Unset means serial, because worker processes are
-started with ``spawn``, which imports the caller's main module again: a script without an
-``if __name__ == "__main__":`` guard would run twice. The ``haltnav`` command sets ``auto``.
-Small maps are always built serially (:data:`MIN_PARALLEL_WORK`): starting a worker costs about
-as much as a second of work.
+may use, at most :data:`MAX_AUTO_WORKERS`). Unset means serial: worker processes are started
+with ``spawn``, which imports the caller's main module again (a script without an
+``if __name__ == "__main__":`` guard would run twice), and each imports the planner, about a
+second of CPU that a loaded machine does not win back (tools/bench_first_plan.py --workers).
+Small maps are always built serially (:data:`MIN_PARALLEL_WORK`).
 """
 
 from __future__ import annotations
