@@ -172,7 +172,7 @@ class _Sweeper:
         self.span: list[tuple[int, int] | None] = []
         self.offs: list[tuple[FloatArr, FloatArr]] = []
         fwd, bwd = _all_segment_offsets(fr, self.big)
-        any_free = fr.any(axis=1).tolist()
+        any_free: list[bool] = np.any(fr, axis=1).tolist()
         los = fr.argmax(axis=1).tolist()
         his = (cols - fr[:, ::-1].argmax(axis=1)).tolist()
         for r in range(rows):
@@ -358,10 +358,10 @@ def descend(
     here = float(field[r, c])
     while here > 0.0:
         if memo is not None and (r, c) in memo:
-            cell = memo[(r, c)]
-            while cell is not None:
-                out.append(cell)
-                cell = memo.get(cell)
+            known: Cell | None = memo[(r, c)]
+            while known is not None:
+                out.append(known)
+                known = memo.get(known)
             return out
         step = None
         for dr, dc, cost in _MOVES:
