@@ -17,9 +17,11 @@ if TYPE_CHECKING:
     from haltnav_agent.types import (
         ActionSpace,
         Decision,
+        DepthImage,
         Observation,
         PerturbResult,
         Pose,
+        RGBImage,
         Snippet,
         TraversabilityScore,
     )
@@ -78,11 +80,7 @@ class Scorer(Protocol):
     name: str
 
     def score(
-        self,
-        rgb: npt.NDArray[np.uint8],
-        depth: npt.NDArray[np.float32] | None,
-        snippet: Snippet,
-        pose: Pose,
+        self, rgb: RGBImage, depth: DepthImage | None, snippet: Snippet, pose: Pose
     ) -> TraversabilityScore:
         """A score in [0, 1] (1 = free) with a short explanation."""
         ...
@@ -96,8 +94,8 @@ class Inpainter(Protocol):
 
     def inpaint(
         self,
-        rgb: npt.NDArray[np.uint8],
-        depth: npt.NDArray[np.float32] | None,
+        rgb: RGBImage,
+        depth: DepthImage | None,
         mask: npt.NDArray[np.bool_] | None,
     ) -> PerturbResult:
         """Put an obstacle on the floor ahead (inside ``mask`` when given)."""

@@ -30,9 +30,11 @@ from haltnav_agent.types import (
     ActionSpace,
     Continue,
     Decision,
+    DepthImage,
     Halt,
     Observation,
     Pose,
+    RGBImage,
     Snippet,
     Target,
     TraversabilityScore,
@@ -354,11 +356,7 @@ class ScriptedScorer:
         self.calls: list[tuple[int, Pose]] = []
 
     def score(
-        self,
-        rgb: npt.NDArray[np.uint8],
-        depth: npt.NDArray[np.float32] | None,
-        snippet: Snippet,
-        pose: Pose,
+        self, rgb: RGBImage, depth: DepthImage | None, snippet: Snippet, pose: Pose
     ) -> TraversabilityScore:
         """The next scripted score."""
         del rgb, depth

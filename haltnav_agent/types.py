@@ -14,7 +14,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Any, Literal
+from typing import Any, Literal, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
@@ -28,11 +28,13 @@ __all__ = [
     "ActionSpace",
     "Continue",
     "Decision",
+    "DepthImage",
     "Halt",
     "HaltKind",
     "Observation",
     "PerturbResult",
     "Pose",
+    "RGBImage",
     "ScoreStatus",
     "Snippet",
     "SnippetResult",
@@ -44,6 +46,11 @@ __all__ = [
 
 HaltKind = Literal["collision", "visual"]
 ScoreStatus = Literal["ok", "unavailable", "error"]
+
+RGBImage: TypeAlias = npt.NDArray[np.uint8]
+"""A camera frame: ``uint8`` of shape ``(H, W, 3)``."""
+DepthImage: TypeAlias = npt.NDArray[np.float32]
+"""Depth in metres, ``float32`` of shape ``(H, W)``; 0 where nothing is in range."""
 
 
 class Action(IntEnum):
@@ -125,8 +132,8 @@ class Observation:
         info: Backend-specific extras (never needed by the core).
     """
 
-    rgb: npt.NDArray[np.uint8]
-    depth: npt.NDArray[np.float32]
+    rgb: RGBImage
+    depth: DepthImage
     pose: Pose
     collided: bool = False
     step: int = 0

@@ -44,3 +44,31 @@ def test_importing_rvh_loads_no_heavy_module() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_every_scorer_keeps_the_protocols_score_signature() -> None:
+    # The scorers spell the protocol's signature with the shared image aliases of
+    # haltnav_agent.types; a drifted name, order or annotation breaks the monitor's positional call.
+    import inspect
+
+    from haltnav_agent.protocols import Scorer
+    from haltnav_agent.rvh.head_scorer import HaltingHeadScorer
+    from haltnav_agent.rvh.lora_scorer import LoraHaltingModel
+    from haltnav_agent.rvh.vlm_scorer import VLMScorer
+    from haltnav_agent.testing import ScriptedScorer
+
+    want = inspect.signature(Scorer.score)
+    assert str(want) == (
+        "(self, rgb: 'RGBImage', depth: 'DepthImage | None', snippet: 'Snippet', pose: 'Pose')"
+        " -> 'TraversabilityScore'"
+    )
+    for cls in (
+        DepthGeometryScorer,
+        PeopleClutterScorer,
+        OpenAIVisionScorer,
+        VLMScorer,
+        HaltingHeadScorer,
+        LoraHaltingModel,
+        ScriptedScorer,
+    ):
+        assert inspect.signature(cls.score) == want, cls.__name__

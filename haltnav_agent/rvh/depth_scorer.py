@@ -29,7 +29,7 @@ import numpy.typing as npt
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.rvh.geometry import CameraModel, PassageView, passage_view
-from haltnav_agent.types import Pose, Snippet, TraversabilityScore
+from haltnav_agent.types import DepthImage, Pose, RGBImage, Snippet, TraversabilityScore
 
 __all__ = ["DepthGeometryScorer"]
 
@@ -140,11 +140,7 @@ class DepthGeometryScorer:
         return self.robot_width_m + self.margin_m
 
     def score(
-        self,
-        rgb: npt.NDArray[np.uint8],
-        depth: npt.NDArray[np.float32] | None,
-        snippet: Snippet,
-        pose: Pose,
+        self, rgb: RGBImage, depth: DepthImage | None, snippet: Snippet, pose: Pose
     ) -> TraversabilityScore:
         """Score the way to ``snippet``'s target passage from ``depth``; ``rgb`` is unused."""
         del rgb

@@ -19,7 +19,7 @@ import numpy.typing as npt
 
 from haltnav_agent.errors import DependencyMissing, UserError
 from haltnav_agent.rvh.geometry import passage_geometry
-from haltnav_agent.types import Pose, Snippet, TraversabilityScore
+from haltnav_agent.types import DepthImage, Pose, RGBImage, Snippet, TraversabilityScore
 
 if TYPE_CHECKING:
     from haltnav_agent.rvh.head_net import HaltingHeadNet, HeadConfig
@@ -170,11 +170,7 @@ class HaltingHeadScorer:
         return float(torch.sigmoid(logit)[0])
 
     def score(
-        self,
-        rgb: npt.NDArray[np.uint8],
-        depth: npt.NDArray[np.float32] | None,
-        snippet: Snippet,
-        pose: Pose,
+        self, rgb: RGBImage, depth: DepthImage | None, snippet: Snippet, pose: Pose
     ) -> TraversabilityScore:
         """Score the way to ``snippet``'s target passage as seen from ``pose``."""
         seg = snippet.passage_segment

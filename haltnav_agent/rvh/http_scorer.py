@@ -36,7 +36,7 @@ import numpy.typing as npt
 
 from haltnav_agent.errors import BackendError, UserError
 from haltnav_agent.rvh.prompting import DEFAULT_PROMPT, load_prompt, render_question
-from haltnav_agent.types import Pose, Snippet, TraversabilityScore
+from haltnav_agent.types import DepthImage, Pose, RGBImage, Snippet, TraversabilityScore
 
 __all__ = ["OpenAIVisionScorer", "encode_png_data_url", "parse_verdict"]
 
@@ -188,11 +188,7 @@ class OpenAIVisionScorer:
         return body
 
     def score(
-        self,
-        rgb: npt.NDArray[np.uint8],
-        depth: npt.NDArray[np.float32] | None,
-        snippet: Snippet,
-        pose: Pose,
+        self, rgb: RGBImage, depth: DepthImage | None, snippet: Snippet, pose: Pose
     ) -> TraversabilityScore:
         """Ask the server; on any failure return the neutral score with ``status="error"``."""
         del depth

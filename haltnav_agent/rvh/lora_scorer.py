@@ -20,7 +20,7 @@ import numpy.typing as npt
 from haltnav_agent.errors import BackendError, DependencyMissing, UserError
 from haltnav_agent.rvh.geometry import passage_geometry
 from haltnav_agent.rvh.prompting import ANSWERS, halting_question
-from haltnav_agent.types import Pose, Snippet, TraversabilityScore
+from haltnav_agent.types import DepthImage, Pose, RGBImage, Snippet, TraversabilityScore
 
 __all__ = [
     "ADAPTER_META",
@@ -146,11 +146,7 @@ class LoraHaltingModel:
         return e["halt"] / sum(e.values())
 
     def score(
-        self,
-        rgb: npt.NDArray[np.uint8],
-        depth: npt.NDArray[np.float32] | None,
-        snippet: Snippet,
-        pose: Pose,
+        self, rgb: RGBImage, depth: DepthImage | None, snippet: Snippet, pose: Pose
     ) -> TraversabilityScore:
         """Score 1 - P(halt) with the prompt built from the snippet (depth is not used)."""
         del depth

@@ -41,7 +41,7 @@ import numpy.typing as npt
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.rvh.geometry import CameraModel, PassageView, passage_view
-from haltnav_agent.types import Pose, Snippet, TraversabilityScore
+from haltnav_agent.types import DepthImage, Pose, RGBImage, Snippet, TraversabilityScore
 
 __all__ = ["Detection", "PeopleClutterScorer", "hog_people_detector"]
 
@@ -195,11 +195,7 @@ class PeopleClutterScorer:
         self.detector_pad_px = detector_pad_px
 
     def score(
-        self,
-        rgb: npt.NDArray[np.uint8],
-        depth: npt.NDArray[np.float32] | None,
-        snippet: Snippet,
-        pose: Pose,
+        self, rgb: RGBImage, depth: DepthImage | None, snippet: Snippet, pose: Pose
     ) -> TraversabilityScore:
         """Score people and clutter in the way to ``snippet``'s passage.
 

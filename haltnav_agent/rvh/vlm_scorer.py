@@ -16,11 +16,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from haltnav_agent.errors import DependencyMissing, UserError
 from haltnav_agent.rvh.prompting import DEFAULT_PROMPT, load_prompt, render_question
-from haltnav_agent.types import Pose, Snippet, TraversabilityScore
+from haltnav_agent.types import DepthImage, Pose, RGBImage, Snippet, TraversabilityScore
 
 __all__ = ["VLMScorer", "answer_token_ids"]
 
@@ -123,11 +122,7 @@ class VLMScorer:
         return f"USER: {self._image_token}\n{question} ASSISTANT:"
 
     def score(
-        self,
-        rgb: npt.NDArray[np.uint8],
-        depth: npt.NDArray[np.float32] | None,
-        snippet: Snippet,
-        pose: Pose,
+        self, rgb: RGBImage, depth: DepthImage | None, snippet: Snippet, pose: Pose
     ) -> TraversabilityScore:
         """One forward pass; the score is P(yes) / (P(yes) + P(no)) of the first answer token."""
         del depth
