@@ -36,3 +36,15 @@ def test_belief_round_trip(strip: Planner) -> None:
         )
     with pytest.raises(UnknownPassage):
         fresh.set_belief(BeliefState.from_dict({"version": 1, "closed": {"zz": {"at": 1}}}))
+
+
+def test_a_saved_history_may_hold_every_event_kind() -> None:
+    from typing import get_args
+
+    from haltnav_agent.planning.belief import EventKind
+
+    kinds = get_args(EventKind)
+    assert "reset" in kinds and len(kinds) == 7
+    history = [{"kind": k, "target": "t", "reason": "", "at": i} for i, k in enumerate(kinds)]
+    back = BeliefState.from_dict({"version": 1, "history": history})
+    assert tuple(e.kind for e in back.history) == kinds

@@ -174,3 +174,14 @@ def test_synth_modules_import_nothing_heavy() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_an_image_too_small_for_the_obstacle_comes_back_unchanged_as_copies() -> None:
+    rgb = np.full((12, 12, 3), 100, np.uint8)
+    depth = np.full((12, 12), 2.0, np.float32)
+    res = CvCompositor(seed=1).inpaint(rgb, depth, kind="box")
+    assert (res.status, res.message) == ("unchanged", "obstacle falls outside the image")
+    assert res.kind == "box" and res.mask.shape == (12, 12) and not res.mask.any()
+    assert res.rgb is not rgb and np.array_equal(res.rgb, rgb)
+    assert res.depth is not None and res.depth is not depth and np.array_equal(res.depth, depth)
+    assert CvCompositor(seed=1).inpaint(rgb, None, kind="box").depth is None

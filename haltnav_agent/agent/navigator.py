@@ -232,17 +232,6 @@ class Navigator:
     ) -> Episode:
         """End an episode opened with :meth:`open_context`: keep the pose, build the Episode."""
         self.observation = ctx.observation
-        return self._episode(ctx, start, goal, status, message, loop)
-
-    def _episode(
-        self,
-        ctx: NavContext,
-        start: Pose,
-        goal: str,
-        status: EpisodeStatus,
-        message: str,
-        loop: LoopResult | None,
-    ) -> Episode:
         lr = loop
         trajectory: list[Pose] = [start]
         for r in ctx.snippet_results:

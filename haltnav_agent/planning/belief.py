@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from haltnav_agent.errors import UserError
 
@@ -19,15 +19,6 @@ __all__ = ["BeliefEvent", "BeliefState", "Blocked", "PairKey", "pair_key"]
 PairKey = tuple[str, str, str]
 """``(area, passage, passage)`` with the two passages in sorted order."""
 
-_EVENT_KINDS = (
-    "close_passage",
-    "open_passage",
-    "block_pair",
-    "unblock_pair",
-    "block_area",
-    "unblock_area",
-    "reset",
-)
 EventKind = Literal[
     "close_passage",
     "open_passage",
@@ -37,6 +28,8 @@ EventKind = Literal[
     "unblock_area",
     "reset",
 ]
+# A loaded log is checked against the type itself, so the two cannot drift apart.
+_EVENT_KINDS: tuple[str, ...] = get_args(EventKind)
 
 
 def pair_key(area: str, p1: str, p2: str) -> PairKey:

@@ -21,7 +21,7 @@ import numpy.typing as npt
 from haltnav_agent.camera import focal_px, principal_point
 from haltnav_agent.errors import UserError
 from haltnav_agent.synth.sprites import SPRITE_KINDS, SPRITE_SIZE_M, draw_sprite
-from haltnav_agent.types import PerturbResult
+from haltnav_agent.types import DepthImage, PerturbResult, RGBImage
 
 __all__ = [
     "DEFAULT_CAMERA",
@@ -172,6 +172,18 @@ def _luma(img: npt.NDArray[np.uint8]) -> npt.NDArray[np.float32]:
     return (0.299 * img[..., 0] + 0.587 * img[..., 1] + 0.114 * img[..., 2]).astype(np.float32)
 
 
+def _unchanged(rgb: RGBImage, depth: DepthImage | None, kind: str, message: str) -> PerturbResult:
+    """The input again (copies, no mask): the obstacle could not be drawn, for ``message``."""
+    return PerturbResult(
+        rgb.copy(),
+        None if depth is None else depth.copy(),
+        np.zeros(rgb.shape[:2], bool),
+        kind,
+        status="unchanged",
+        message=message,
+    )
+
+
 class CvCompositor:
     """Procedural obstacle sprites cloned onto the floor ahead (the built-in ``Inpainter``).
 
@@ -237,31 +249,16 @@ class CvCompositor:
         x0, y0 = pl.u - pl.width_px // 2, pl.v - pl.height_px + 1
         cx0, cy0 = max(x0, _MARGIN), max(y0, _MARGIN)
         cx1, cy1 = min(x0 + pl.width_px, w - _MARGIN), min(y0 + pl.height_px, h - _MARGIN)
-        empty = np.zeros((h, w), bool)
         if cx1 - cx0 < 2 or cy1 - cy0 < 2:
-            return PerturbResult(
-                rgb.copy(),
-                None if depth is None else depth.copy(),
-                empty,
-                kind,
-                status="unchanged",
-                message="obstacle falls outside the image",
-            )
+            return _unchanged(rgb, depth, kind, "obstacle falls outside the image")
         s_rgb = sprite.rgb[cy0 - y0 : cy1 - y0, cx0 - x0 : cx1 - x0]
         s_alpha = sprite.alpha[cy0 - y0 : cy1 - y0, cx0 - x0 : cx1 - x0]
         if int(np.count_nonzero(s_alpha > 127)) < 8:
-            return PerturbResult(
-                rgb.copy(),
-                None if depth is None else depth.copy(),
-                empty,
-                kind,
-                status="unchanged",
-                message="too little of the obstacle is visible",
-            )
+            return _unchanged(rgb, depth, kind, "too little of the obstacle is visible")
         out = self._shadow(rgb, pl, (cx0, cx1))
         s_rgb = self._light(out, s_rgb, s_alpha, (cx0, cy0, cx1, cy1))
         out = self._clone(out, s_rgb, s_alpha, (cx0, cy0))
-        cover = empty.copy()
+        cover = np.zeros((h, w), bool)
         cover[cy0:cy1, cx0:cx1] = s_alpha > 127
         new_depth = None
         if depth is not None:
