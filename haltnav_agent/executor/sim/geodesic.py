@@ -254,6 +254,20 @@ class GeodesicGrid:
         return float(f.metres[s])
 
 
+def _relax(
+    dist: npt.NDArray[np.float64],
+    nb: npt.NDArray[np.int64],
+    nd: npt.NDArray[np.float64],
+    found: list[npt.NDArray[np.int64]],
+) -> None:
+    """Lower ``dist`` at the cells ``nb`` to ``nd`` where that is shorter; note those cells."""
+    better = nd < dist[nb]
+    if better.any():
+        nb = nb[better]
+        np.minimum.at(dist, nb, nd[better])
+        found.append(nb)
+
+
 def _dijkstra(lay: _Layout, source: int) -> npt.NDArray[np.float64]:
     """Octile distances in cells from ``source`` over the free cells and the portals."""
     free = lay.free.reshape(-1)
@@ -276,34 +290,19 @@ def _dijkstra(lay: _Layout, source: int) -> npt.NDArray[np.float64]:
         pend = pend[~sel]
         queued[cur] = False
         dc = dist[cur]
-        found = []
+        found: list[npt.NDArray[np.int64]] = []
         for off, w in straight:
             nb = cur + off
             ok = free[nb]
-            nb, nd = nb[ok], dc[ok] + w
-            better = nd < dist[nb]
-            if better.any():
-                nb, nd = nb[better], nd[better]
-                np.minimum.at(dist, nb, nd)
-                found.append(nb)
+            _relax(dist, nb[ok], dc[ok] + w, found)
         for off, ox, oy in diagonal:
             nb = cur + off
             ok = free[nb] & free[cur + ox] & free[cur + oy]
-            nb, nd = nb[ok], dc[ok] + _SQRT2
-            better = nd < dist[nb]
-            if better.any():
-                nb, nd = nb[better], nd[better]
-                np.minimum.at(dist, nb, nd)
-                found.append(nb)
+            _relax(dist, nb[ok], dc[ok] + _SQRT2, found)
         if has_portals:
             hit = np.isin(p_src, cur)
             if hit.any():
-                nb = p_dst[hit]
-                nd = dist[p_src[hit]] + lay.portal_w[hit]
-                better = nd < dist[nb]
-                nb, nd = nb[better], nd[better]
-                np.minimum.at(dist, nb, nd)
-                found.append(nb)
+                _relax(dist, p_dst[hit], dist[p_src[hit]] + lay.portal_w[hit], found)
         if found:
             new = np.unique(np.concatenate(found))
             new = new[~queued[new]]
