@@ -254,3 +254,17 @@ def test_run_through_a_duplicated_corridor(tmp_path, monkeypatch) -> None:  # ty
     assert out.exit_code == 0, out.output
     data = json.loads(out.output)
     assert data["status"] == "succeeded" and data["goal_area"] == "-125333"
+
+
+@pytest.mark.parametrize(
+    "cmd", [["run", "home_apartment", "--goal", "study"], ["chat", "office_floor"]]
+)
+def test_run_and_chat_hand_the_shared_options_to_the_session(cmd: list[str]) -> None:
+    # The scorer options reach the scorer's constructor, and a bad one is a clear usage error.
+    out = CliRunner().invoke(cli, [*cmd, "--scorer", "depth", "--scorer-arg", "width=3"], input="")
+    assert out.exit_code == 2
+    assert "bad arguments for scorer 'depth'" in out.output and "'width'" in out.output
+    out = CliRunner().invoke(cli, [*cmd, "--scorer-arg", "nokey"], input="")
+    assert out.exit_code == 2 and "--scorer-arg 'nokey' must look like KEY=VALUE" in out.output
+    out = CliRunner().invoke(cli, [*cmd, "--obstacle", "zz"], input="")
+    assert out.exit_code == 2 and "no passage with id 'zz'" in out.output

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Callable
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
@@ -20,8 +22,44 @@ SWITCH = ("auto", "on", "off")
 F = TypeVar("F", bound=Callable[..., Any])
 
 
-def _episode_options(fn: F) -> F:
+@dataclass(frozen=True)
+class EpisodeOptions:
     """The options ``run`` and ``chat`` share: dispatcher, world and monitor."""
+
+    llm: str
+    model: str | None
+    base_url: str | None
+    obstacle: tuple[str, ...]
+    monitor: str
+    scorer: str | None
+    scorer_args: tuple[str, ...]
+    guided: Switch
+    enums: Switch
+    timeout_s: float | None
+    max_tokens: int | None
+
+    def kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`run_episode` and :func:`open_chat`.
+
+        Raises:
+            UserError: A ``--scorer-arg`` is not ``KEY=VALUE``.
+        """
+        from haltnav_agent.registry import parse_options
+
+        out = asdict(self)
+        out["obstacles"] = out.pop("obstacle")
+        out["scorer_options"] = parse_options(out.pop("scorer_args"), what="--scorer-arg")
+        return out
+
+
+def _episode_options(fn: F) -> F:
+    """Add the :class:`EpisodeOptions`; the command gets them as one argument, ``episode``."""
+
+    @functools.wraps(fn)
+    def command(**kwargs: Any) -> Any:
+        shared = {name: kwargs.pop(name) for name in EpisodeOptions.__dataclass_fields__}
+        return fn(episode=EpisodeOptions(**shared), **kwargs)
+
     options = [
         click.option(
             "--llm", type=RegistryChoice(LLMS), default="route", show_default=True,
@@ -66,9 +104,10 @@ def _episode_options(fn: F) -> F:
             default=None, show_envvar=True, help="Completion token cap per turn (default 512).",
         ),
     ]  # fmt: skip
+    out: Any = command
     for opt in reversed(options):
-        fn = opt(fn)
-    return fn
+        out = opt(out)
+    return out
 
 
 @click.command("run")
@@ -91,17 +130,7 @@ def run_cmd(
     map_ref: str,
     goal: str,
     start: str | None,
-    llm: str,
-    model: str | None,
-    base_url: str | None,
-    obstacle: tuple[str, ...],
-    monitor: str,
-    scorer: str | None,
-    scorer_args: tuple[str, ...],
-    guided: Switch,
-    enums: Switch,
-    timeout_s: float | None,
-    max_tokens: int | None,
+    episode: EpisodeOptions,
     policy: str,
     seed: int,
     snippet_steps: int | None,
@@ -113,18 +142,15 @@ def run_cmd(
     from haltnav_agent.agent.context import SNIPPET_STEP_BUDGET
     from haltnav_agent.agent.runner import run_episode
     from haltnav_agent.planning.budget import StepBudget
-    from haltnav_agent.registry import parse_options
 
     try:
         budget = StepBudget.from_options(
             snippet_steps, snippet_factor, min_steps=SNIPPET_STEP_BUDGET
         )
         run = run_episode(
-            map_ref, goal, start=start, llm=llm, model=model, base_url=base_url,
-            obstacles=obstacle, monitor=monitor, policy=policy, seed=seed,
+            map_ref, goal, start=start, policy=policy, seed=seed,
             echo=None if as_json else click.echo, write_map=write_map, snippet_budget=budget,
-            guided=guided, enums=enums, timeout_s=timeout_s, max_tokens=max_tokens,
-            scorer=scorer, scorer_options=parse_options(scorer_args, what="--scorer-arg"),
+            **episode.kwargs(),
         )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)
@@ -170,29 +196,13 @@ def demo_cmd(out_dir: str) -> None:
 def chat_cmd(
     map_ref: str,
     start: str | None,
-    llm: str,
-    model: str | None,
-    base_url: str | None,
-    obstacle: tuple[str, ...],
-    monitor: str,
-    scorer: str | None,
-    scorer_args: tuple[str, ...],
-    guided: Switch,
-    enums: Switch,
-    timeout_s: float | None,
-    max_tokens: int | None,
+    episode: EpisodeOptions,
 ) -> None:
     """Chat with the robot: type goals in plain words, follow-ups, or 'quit'."""
     from haltnav_agent.agent.chat import open_chat, tolerant_input
-    from haltnav_agent.registry import parse_options
 
     try:
-        chat = open_chat(
-            map_ref, start=start, llm=llm, model=model, base_url=base_url,
-            obstacles=obstacle, monitor=monitor, echo=click.echo, guided=guided, enums=enums,
-            timeout_s=timeout_s, max_tokens=max_tokens, scorer=scorer,
-            scorer_options=parse_options(scorer_args, what="--scorer-arg"),
-        )  # fmt: skip
+        chat = open_chat(map_ref, start=start, echo=click.echo, **episode.kwargs())
     except HaltnavError as exc:
         fail(exc)
     for line in chat.greeting().lines:
