@@ -403,3 +403,12 @@ def test_execute_without_a_placed_robot_is_an_error_result() -> None:
     assert started.status == "ok" and started.goal_area is not None
     bad = s.start_episode("the moon")
     assert bad.status == "error"
+
+
+def test_progress_events_live_with_the_events_and_keep_their_old_import() -> None:
+    from haltnav_agent.agent import events
+    from haltnav_agent.embed import session
+
+    assert session.PROGRESS_EVENTS is events.PROGRESS_EVENTS
+    kinds = {cls.kind for cls in events.PROGRESS_EVENTS}
+    assert kinds == {"snippet_dispatched", "snippet_ended", "replanned", "map_updated", "finished"}

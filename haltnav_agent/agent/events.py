@@ -18,6 +18,7 @@ __all__ = [
     "HaltRaised",
     "LLMCalled",
     "MapUpdated",
+    "PROGRESS_EVENTS",
     "Replanned",
     "SnippetDispatched",
     "SnippetEnded",
@@ -138,6 +139,9 @@ Event = (
     | LLMCalled
     | EpisodeFinished
 )
+
+PROGRESS_EVENTS = (SnippetDispatched, SnippetEnded, Replanned, MapUpdated, EpisodeFinished)
+"""The events that mark an episode's progress: not steps, tool or model calls, nor halts."""
 
 
 @dataclass

@@ -25,15 +25,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from haltnav_agent.agent.episode import Episode, EpisodeStatus
-from haltnav_agent.agent.events import (
-    EpisodeFinished,
-    Event,
-    HaltRaised,
-    MapUpdated,
-    Replanned,
-    SnippetDispatched,
-    SnippetEnded,
-)
+from haltnav_agent.agent.events import PROGRESS_EVENTS, Event, HaltRaised
 from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
 from haltnav_agent.agent.toolkit import Tool, ToolBox
 from haltnav_agent.agent.tools import set_goal
@@ -64,9 +56,6 @@ BELIEF_FORMAT = "haltnav-belief"
 
 MAX_BELIEF_BYTES = 16 * 2**20
 """The largest belief file :meth:`NavSession.load_belief` reads (about 150 000 updates)."""
-
-PROGRESS_EVENTS = (SnippetDispatched, SnippetEnded, Replanned, MapUpdated, EpisodeFinished)
-"""The events ``on_progress`` callbacks receive (halts go to ``on_halt``, steps to neither)."""
 
 
 class NavSession:
