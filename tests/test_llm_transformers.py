@@ -7,6 +7,7 @@ in a few seconds; the SmolLM2 tests are marked slow and share one session-scoped
 from __future__ import annotations
 
 import importlib.metadata
+import json
 from pathlib import Path
 from typing import Any
 
@@ -145,6 +146,9 @@ def test_tiny_constrained_calls_are_always_valid(tiny: TransformersLLM) -> None:
         (call,) = resp.message.tool_calls
         assert call.id == f"call_{turn + 1}" and resp.finish_reason == "tool_calls"
         assert_valid(call)
+        # The wire text of a constrained call is the compact JSON of its arguments.
+        compact = json.dumps(call.arguments, ensure_ascii=False, separators=(",", ":"))
+        assert call.raw_arguments == compact
         assert resp.usage.prompt_tokens > 100 and resp.usage.completion_tokens > 5
         history += [resp.message, ToolResultMessage(tool_call_id=call.id, name=call.name,
                                                     content="ok")]  # fmt: skip

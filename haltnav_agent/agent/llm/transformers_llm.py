@@ -24,7 +24,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from haltnav_agent.agent.codecs.common import dump_arguments, next_call_index, with_allowed_values
+from haltnav_agent.agent.codecs.common import next_call_index, parse_tool_call, with_allowed_values
 from haltnav_agent.agent.codecs.hermes import messages_to_template, parse_tool_calls
 from haltnav_agent.agent.codecs.openai import tools_to_openai
 from haltnav_agent.agent.llm.constrained import SchemaDecoder
@@ -35,7 +35,6 @@ from haltnav_agent.messages import (
     LLMResponse,
     LLMSettings,
     Message,
-    ToolCall,
     ToolSpec,
     Usage,
 )
@@ -429,12 +428,7 @@ class TransformersLLM:
                 allowed_values=settings.allowed_values,
                 tool_choice=settings.tool_choice,
             )
-            tool_call = ToolCall(
-                id=f"call_{first}",
-                name=call.name,
-                arguments=call.arguments,
-                raw_arguments=dump_arguments(call.arguments),
-            )
+            tool_call = parse_tool_call(f"call_{first}", call.name, call.arguments)
             return LLMResponse(
                 message=AssistantMessage(tool_calls=(tool_call,)),
                 usage=Usage(prompt_tokens=len(ids), completion_tokens=call.tokens),
