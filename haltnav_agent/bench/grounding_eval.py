@@ -221,6 +221,7 @@ def _accepts(expect: Sequence[str], got: str) -> bool:
 
 
 def _grade(m: OsmAGMap, item: GoalItem, g: Grounding) -> GoalResult:
+    got: tuple[str, ...]
     if g.status == "resolved" and g.place is not None:
         got = (_label(m, g.place.area_id),)
         ok = item.status == "resolved" and _accepts(item.expect, got[0])

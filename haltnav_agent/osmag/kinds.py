@@ -142,13 +142,13 @@ class KindTable:
                         if w not in exact and len(w) > len(phrase[0]) + 2 and w.endswith(phrase[0]):
                             spans.append((i, i + 1, s.kind, w))
         out: dict[str, tuple[int, str]] = {}
-        for a, b, kind, phrase in spans:
+        for a, b, kind, text in spans:
             inside = any(
                 a2 <= a and b <= b2 and (b2 - a2) > (b - a) and k2 != kind
                 for a2, b2, k2, _ in spans
             )
             if not inside and (b - a) > out.get(kind, (0, ""))[0]:
-                out[kind] = (b - a, phrase)
+                out[kind] = (b - a, text)
         return out
 
     def merged(self, other: KindTable) -> KindTable:

@@ -66,8 +66,8 @@ class LMRanker:
 
                 folder = TransformersLLM.from_smollm2().ensure_converted()
             try:
-                tok = transformers.AutoTokenizer.from_pretrained(folder)
-                model = transformers.AutoModelForCausalLM.from_pretrained(folder)
+                tok: Any = transformers.AutoTokenizer.from_pretrained(folder)
+                model: Any = transformers.AutoModelForCausalLM.from_pretrained(folder)
             except (OSError, ValueError) as exc:
                 raise LLMError(f"cannot load ranking model {folder}: {exc}") from exc
             model.to(self.device).eval()
