@@ -150,3 +150,57 @@ def move_one_vertex(
     node.set("lon", repr(lon))
     tree.write(str(dst), xml_declaration=True, encoding="UTF-8")
     return aid, nid
+
+
+def two_floor_map(*, elevator: bool = True, narrow_lift_door: bool = False) -> OsmAGMap:
+    """Two floors, each a 10 m x 4 m hall H with a 4 m x 4 m room R north of its east end.
+
+    Stairs S (east end, next to the rooms) and, with ``elevator``, a lift E (west end) join
+    the floors through vertical links ``s12`` and ``e12``, so the shortest way between floors
+    is the stairs. Doors: ``r1`` R1-H1 and ``r2`` R2-H2, ``s1``/``s2`` into the stairs,
+    ``e1``/``e2`` into the lift (0.6 m wide with ``narrow_lift_door``, else 1 m). The rooms
+    hold a sofa (R1) and a desk (R2).
+    """
+    nodes: dict[str, Node] = {}
+    areas: dict[str, Area] = {}
+    passages: dict[str, Passage] = {}
+
+    def node(p: Pt, level: str) -> str:
+        nid = str(-(len(nodes) + 1))
+        nodes[nid] = Node(nid, p[0], p[1], 0.0, 0.0)
+        return nid
+
+    def area(aid: str, poly: Sequence[Pt], level: str, kind: str, objects: str = "") -> None:
+        ids = tuple(node(p, level) for p in poly)
+        tags = {"osmAG:type": "area", "name": aid, "level": level}
+        if objects:
+            tags["haltnav:objects"] = objects
+        areas[aid] = Area(aid, aid, level, kind, tuple(poly), (*ids, ids[0]), None, tags)  # type: ignore[arg-type]
+
+    def door(
+        pid: str, a: str, b: str, p0: Pt, p1: Pt, level: str, *, vertical: bool = False
+    ) -> None:
+        passages[pid] = Passage(
+            pid, (a, b), (node(p0, level), node(p1, level)), (p0, p1), level, pid, vertical=vertical
+        )
+
+    lift_w = 0.6 if narrow_lift_door else 1.0
+    for lv in ("1", "2"):
+        area(f"H{lv}", [(0, 0), (10, 0), (10, 4), (0, 4)], lv, "room")
+        area(
+            f"R{lv}",
+            [(6, 4), (10, 4), (10, 8), (6, 8)],
+            lv,
+            "room",
+            "sofa" if lv == "1" else "desk",
+        )
+        area(f"S{lv}", [(10, 0), (12, 0), (12, 4), (10, 4)], lv, "stairs")
+        door(f"r{lv}", f"R{lv}", f"H{lv}", (8, 4), (9, 4), lv)
+        door(f"s{lv}", f"S{lv}", f"H{lv}", (10, 1.5), (10, 2.5), lv)
+        if elevator:
+            area(f"E{lv}", [(-2, 0), (0, 0), (0, 4), (-2, 4)], lv, "elevator")
+            door(f"e{lv}", f"E{lv}", f"H{lv}", (0, 2 - lift_w / 2), (0, 2 + lift_w / 2), lv)
+    door("s12", "S1", "S2", (11, 2), (11, 2), "2", vertical=True)
+    if elevator:
+        door("e12", "E1", "E2", (-1, 2), (-1, 2), "2", vertical=True)
+    return OsmAGMap(areas, passages, nodes, (0.0, 0.0))

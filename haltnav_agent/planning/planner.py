@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 from haltnav_agent.errors import NoRoute, UnknownPassage, UserError
@@ -17,15 +18,45 @@ from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.assemble import assemble_route, describe_no_route
 from haltnav_agent.planning.attach import Attacher, Attachment
 from haltnav_agent.planning.belief import BeliefState, Blocked, pair_key
+from haltnav_agent.planning.constraints import (
+    PROFILES,
+    RobotProfile,
+    RouteConstraints,
+    RoutePlan,
+    Unmet,
+    area_has_kind,
+    area_kind,
+)
 from haltnav_agent.planning.costs import CostTable, build_costs
 from haltnav_agent.planning.graph import PassageGraph
 from haltnav_agent.planning.grid import GridParams
-from haltnav_agent.planning.route import PlaceLike, Route
+from haltnav_agent.planning.route import PlaceLike, Route, chain_routes
 from haltnav_agent.planning.search import End, search
 
 __all__ = ["PlaceLike", "Planner"]
 
 MAP_CLOSED = "closed in the map file"
+
+
+@dataclass(frozen=True)
+class _Cut:
+    """What one constraint takes out of a search, and how to say so.
+
+    Attributes:
+        label: The constraint (``avoid stairs``, ``profile wheelchair``).
+        head: The start of its no-route reason.
+        noun: What it avoids, before names in the reason (``stairs``, ``door``).
+        areas: Area indices it keeps the route out of.
+        passages: Passage indices it closes.
+        relax: Whether a dispatcher may drop it.
+    """
+
+    label: str
+    head: str
+    noun: str
+    areas: frozenset[int] = frozenset()
+    passages: frozenset[int] = frozenset()
+    relax: bool = True
 
 
 class Planner:
@@ -39,6 +70,8 @@ class Planner:
         use_cache: Read/write the cost cache.
         max_grid_cells: Refuse areas whose grid would have more cells (default
             ``$HALTNAV_MAX_GRID_CELLS`` or 4,000,000); see :class:`GridParams`.
+        profile: What the robot can pass (stairs, door width); every route honours it. It
+            changes no cost, so it may be replaced between queries.
 
     Raises:
         MapError: An area's grid would be over the cell budget.
@@ -48,6 +81,7 @@ class Planner:
         params: Grid parameters.
         costs: The per-area cost table (``costs.status`` says whether it came from the cache).
         graph: The passage graph.
+        profile: The robot profile routes honour.
     """
 
     def __init__(
@@ -59,8 +93,10 @@ class Planner:
         cache_dir: str | Path | None = None,
         use_cache: bool = True,
         max_grid_cells: int | None = None,
+        profile: RobotProfile | None = None,
     ) -> None:
         self.map = map
+        self.profile = profile or PROFILES["default"]
         extra = {} if max_grid_cells is None else {"max_cells": max_grid_cells}
         self.params = GridParams(resolution=resolution, robot_radius=robot_radius, **extra)
         self._attacher = Attacher(map, self.params)
@@ -230,46 +266,227 @@ class Planner:
             out.append(End(self.graph.aindex[aid], pt, links))
         return out
 
-    def route(self, start: PlaceLike, goal: PlaceLike) -> Route:
+    def route(
+        self, start: PlaceLike, goal: PlaceLike, constraints: RouteConstraints | None = None
+    ) -> Route:
         """The cheapest route from ``start`` to ``goal`` under the current belief.
 
+        Args:
+            start: Where the route starts.
+            goal: Where it ends.
+            constraints: Places to pass and areas to avoid (see :meth:`plan`); the robot's
+                :attr:`profile` applies in any case.
+
         Raises:
-            NoRoute: Nothing connects them; the message says what is cut off.
+            NoRoute: Nothing connects them, or no route meets the constraints; the message
+                says what is cut off.
             UnknownArea, AmbiguousArea, UserError: A place cannot be resolved.
         """
+        plan = self.plan(start, goal, constraints)
+        if plan.route is None:
+            raise NoRoute(
+                plan.message,
+                start=self._text(start),
+                goal=self._text(goal),
+                blocked=tuple(self._belief.closed),
+                reachable_areas=plan.reachable_areas,
+            )
+        return plan.route
+
+    @staticmethod
+    def _text(where: PlaceLike) -> str:
+        return where.text if isinstance(where, Place) else str(where)
+
+    def plan(
+        self, start: PlaceLike, goal: PlaceLike, constraints: RouteConstraints | None = None
+    ) -> RoutePlan:
+        """The cheapest route that meets the constraints, or which constraint cannot be met.
+
+        The route passes the ``via`` places in order (it reaches each one's point, as it
+        reaches a goal; leading ones the start is already in are passed) and never enters an
+        avoided area, an area of an avoided kind, stairs the :attr:`profile` does not take or a
+        door narrower than it. Costs are the same per-passage costs as for any route.
+
+        Raises:
+            UnknownArea, AmbiguousArea, UserError: A place or an avoided area cannot be
+                resolved.
+        """
+        c = constraints or RouteConstraints()
         sp, gp = self.place(start), self.place(goal)
-        starts, goals = self._ends(sp), self._ends(gp)
+        vias = [self.place(v) for v in c.via]
+        while vias and vias[0].kind == "area" and set(vias[0].area_ids) & set(sp.area_ids):
+            vias.pop(0)  # already there: a place passed by starting in it
+        cuts = self._cuts(c)
+        stops = [*vias, gp]
+        ends = self._ends(sp)
+        here = sp
+        routes: list[Route] = []
+        reached: list[str] = []
+        for i, stop in enumerate(stops):
+            leg = self._plan_leg(here, ends, stop, cuts, via=i < len(vias))
+            if isinstance(leg, RoutePlan):
+                return leg
+            route, end = leg
+            routes.append(route)
+            reached.append(self.graph.aids[end.area])
+            here, ends = stop, [End(end.area, end.point, end.links)]
+        return RoutePlan("ok", route=chain_routes(routes), via_areas=tuple(reached[: len(vias)]))
+
+    def _cuts(self, c: RouteConstraints) -> list[_Cut]:
+        g, m, prof = self.graph, self.map, self.profile
+        cuts: list[_Cut] = []
+
+        def of_kind(kind: str) -> frozenset[int]:
+            return frozenset(i for i, aid in enumerate(g.aids) if area_has_kind(m.areas[aid], kind))
+
+        if not prof.stairs:
+            head = f"the {prof.name} profile never takes stairs"
+            cuts.append(
+                _Cut(f"profile {prof.name}", head, "stairs", of_kind("stairs"), relax=False)
+            )
+        if prof.width_m is not None:
+            narrow = frozenset(
+                i for i, pid in enumerate(g.pids) if prof.too_narrow(m, m.passages[pid])
+            )
+            head = f"the {prof.name} profile needs doors at least {prof.width_m:.2f} m wide"
+            cuts.append(_Cut(f"profile {prof.name}", head, "door", passages=narrow, relax=False))
+        for word in c.avoid:
+            kind = area_kind(word)
+            if kind is not None:
+                cuts.append(
+                    _Cut(f"avoid {kind}", f"no route avoids the {kind}", kind, of_kind(kind))
+                )
+                continue
+            ids = self._avoided_areas(word)
+            label = m.areas[ids[0]].label
+            cuts.append(
+                _Cut(
+                    f"avoid {label}",
+                    f"no route avoids {label}",
+                    "",
+                    frozenset(g.aindex[a] for a in ids),
+                )
+            )
+        return [cut for cut in cuts if cut.areas or cut.passages]
+
+    def _avoided_areas(self, ref: str) -> list[str]:
+        """Leaf areas an avoided name stands for: every area of that name, on any floor."""
+        m = self.map
+        if ref in m.areas or ref in m.duplicates:
+            roots = [m.area(ref).id]
+        else:
+            roots = [a.id for a in m.areas_named(ref)] or list(ground(m, ref).require().area_ids)
+        out: list[str] = []
+        todo = list(roots)
+        while todo:
+            aid = todo.pop()
+            kids = m.children(aid)
+            if kids:
+                todo.extend(kids)
+            elif aid not in out:
+                out.append(aid)
+        return out
+
+    def _mask(self, cuts: Sequence[_Cut]) -> list[bool]:
+        if not cuts:
+            return self._enter_blocked
+        enter = list(self._enter_blocked)
+        for cut in cuts:
+            for ai in cut.areas:
+                for s in self._entering[ai]:
+                    enter[s] = True
+            for i in cut.passages:
+                enter[2 * i] = enter[2 * i + 1] = True
+        return enter
+
+    def _plan_leg(
+        self, sp: Place, start_ends: list[End], gp: Place, cuts: list[_Cut], *, via: bool
+    ) -> tuple[Route, End] | RoutePlan:
+        g = self.graph
+        what = f"on the way to {gp.text!r} (a place to pass)" if via else ""
+        goals = self._ends(gp)
         blocked_goals = [e for e in goals if self._area_blocked[e.area]]
         goals_ok = [e for e in goals if not self._area_blocked[e.area]]
         if not goals_ok:
-            aid = self.graph.aids[blocked_goals[0].area]
+            aid = g.aids[blocked_goals[0].area]
             why = self._belief.blocked_areas[aid].reason
-            raise NoRoute(
-                f"the goal area {self.map.areas[aid].label} is blocked"
-                + (f" ({why})" if why else ""),
-                start=sp.text,
-                goal=gp.text,
-                blocked=tuple(self._belief.closed),
+            kind = "place to pass" if via else "goal"
+            msg = f"the {kind} area {self.map.areas[aid].label} is blocked"
+            return RoutePlan("no_route", message=msg + (f" ({why})" if why else ""))
+        cut_areas = frozenset().union(*(c.areas for c in cuts))
+        free = [e for e in goals_ok if e.area not in cut_areas]
+        if not free:
+            hit = [c for c in cuts if any(e.area in c.areas for e in goals_ok)]
+            unmet = tuple(
+                Unmet(c.label, f"{c.head}: {gp.text!r} is itself {c.noun or 'avoided'}", c.relax)
+                for c in hit
             )
-        starts = self._with_direct(sp, starts, gp, goals_ok)
-        res = search(self.graph, self._enter_blocked, self._pair_blocked, starts, goals_ok)
-        if res.status != "ok":
+            return self._unmet(unmet, 0)
+        starts = self._with_direct(sp, start_ends, gp, free)
+        res = search(g, self._mask(cuts), self._pair_blocked, starts, free)
+        if res.status == "ok":
+            return assemble_route(self, sp, gp, starts, free, res), free[res.goal]
+        base_starts = self._with_direct(sp, start_ends, gp, goals_ok)
+        base = (
+            search(g, self._enter_blocked, self._pair_blocked, base_starts, goals_ok)
+            if cuts
+            else res
+        )
+        if base.status != "ok":
             open_res = search(
-                self.graph,
-                [False] * self.graph.n_states,
-                [False] * len(self.graph.pairs),
-                starts,
-                goals_ok,
+                g, [False] * g.n_states, [False] * len(g.pairs), base_starts, goals_ok
             )
-            msg = describe_no_route(self, sp, gp, res, open_res.status == "ok")
-            raise NoRoute(
-                msg,
-                start=sp.text,
-                goal=gp.text,
-                blocked=tuple(self._belief.closed),
-                reachable_areas=len(res.reached_areas),
+            msg = describe_no_route(self, sp, gp, base, open_res.status == "ok")
+            return RoutePlan(
+                "no_route",
+                message=f"via {gp.text!r}: {msg}" if via else msg,
+                reachable_areas=len(base.reached_areas),
             )
-        return assemble_route(self, sp, gp, starts, goals_ok, res)
+        culprits = [
+            c
+            for c in cuts
+            if search(
+                g, self._mask([d for d in cuts if d is not c]), self._pair_blocked, starts, free
+            ).status
+            == "ok"
+        ] or cuts
+        unmet = tuple(
+            Unmet(c.label, self._why(c, sp, gp, res.reached_areas, what), c.relax) for c in culprits
+        )
+        return self._unmet(unmet, len(res.reached_areas))
+
+    @staticmethod
+    def _unmet(unmet: tuple[Unmet, ...], reachable: int) -> RoutePlan:
+        relaxable = any(u.relaxable for u in unmet)
+        return RoutePlan(
+            "unmet" if relaxable else "no_route",
+            unmet=unmet,
+            message="; ".join(u.reason for u in unmet),
+            reachable_areas=reachable,
+        )
+
+    def _why(self, cut: _Cut, sp: Place, gp: Place, reached: frozenset[int], what: str) -> str:
+        """Name what a cut takes away at the edge of the region the route can still reach."""
+        g, m = self.graph, self.map
+        names: dict[str, None] = {}
+        for ai in sorted(cut.areas):
+            for s in self._entering[ai]:
+                if g.state_area[s ^ 1] in reached and not self._closed[g.state_pass[s]]:
+                    names[m.areas[g.aids[ai]].label] = None
+        for i in sorted(cut.passages):
+            if {g.state_area[2 * i], g.state_area[2 * i + 1]} & reached:
+                names[f"{g.pids[i]} ({m.passages[g.pids[i]].width:.2f} m)"] = None
+        head = f"{cut.head} {what}" if what else cut.head
+        if not names:
+            return f"{head}: every route to {gp.text!r} passes through what it avoids"
+        vertical = all(m.areas[g.aids[ai]].is_vertical for ai in cut.areas) and cut.areas
+        where = (
+            f"level {gp.level}"
+            if vertical and gp.level is not None and gp.level != sp.level
+            else repr(gp.text)
+        )
+        noun = f"{cut.noun} " if cut.noun else ""
+        return f"{head}: {where} is reachable only through {noun}{', '.join(names)}"
 
     def _with_direct(
         self, sp: Place, starts: Sequence[End], gp: Place, goals: Sequence[End]

@@ -2,13 +2,23 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol, runtime_checkable
 
 from haltnav_agent.errors import NoRoute
 from haltnav_agent.grounding import Place
+from haltnav_agent.planning.costs import quantise_cost
 
-__all__ = ["Leg", "PlaceLike", "Route", "RoutePlanner", "RoutePoint", "detour_exists"]
+__all__ = [
+    "Leg",
+    "PlaceLike",
+    "Route",
+    "RoutePlanner",
+    "RoutePoint",
+    "chain_routes",
+    "detour_exists",
+]
 
 PlaceLike = Place | str | tuple[float, float] | tuple[float, float, str | None]
 """A place as route queries take it: a grounded place, text, or a point."""
@@ -73,6 +83,57 @@ class Route:
             "cost_m": round(self.cost_m, 3),
             "polyline": [[round(x, 3), round(y, 3), lv] for x, y, lv in self.polyline],
         }
+
+
+def chain_routes(routes: Sequence[Route]) -> Route:
+    """One route from routes that each start where the one before ends (at a place passed).
+
+    The last leg of one and the first leg of the next lie in the same area; they become one
+    leg from the first's entry to the second's exit through the place's point, so the legs
+    chain as in any route and snippets follow them.
+
+    Raises:
+        ValueError: No routes, or two that do not meet in one area.
+    """
+    if not routes:
+        raise ValueError("chain_routes needs at least one route")
+    if len(routes) == 1:
+        return routes[0]
+    legs = list(routes[0].legs)
+    for r in routes[1:]:
+        last, first = legs[-1], r.legs[0]
+        if last.area != first.area:
+            raise ValueError(
+                f"routes do not meet: one ends in {last.area}, the next starts in {first.area}"
+            )
+        poly = last.polyline + (
+            first.polyline[1:] if first.polyline[:1] == last.polyline[-1:] else first.polyline
+        )
+        legs[-1] = Leg(
+            last.area,
+            last.entry_passage,
+            first.exit_passage,
+            quantise_cost(last.cost_m + first.cost_m),
+            poly,
+            last.fallback or first.fallback,
+        )
+        legs.extend(r.legs[1:])
+    poly_all: list[RoutePoint] = []
+    for leg in legs:
+        for pt in leg.polyline:
+            if not poly_all or poly_all[-1] != pt:
+                poly_all.append(pt)
+    return Route(
+        status="ok",
+        start=routes[0].start,
+        goal=routes[-1].goal,
+        areas=tuple(leg.area for leg in legs),
+        passages=tuple(p for r in routes for p in r.passages),
+        cost_m=quantise_cost(sum(r.cost_m for r in routes)),
+        polyline=tuple(poly_all),
+        legs=tuple(legs),
+        fallback_edges=sum(leg.fallback for leg in legs),
+    )
 
 
 @runtime_checkable
