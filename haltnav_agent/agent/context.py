@@ -30,6 +30,7 @@ __all__ = [
     "EpisodeGoal",
     "HistoryEntry",
     "NavContext",
+    "RouteRequest",
 ]
 
 # The dispatcher's budgets: NavigatorConfig's defaults, and NavContext's for a context built by
@@ -84,6 +85,30 @@ class HistoryEntry:
         return f"{head} -> {self.status}, now in {self.area_after}{note}"
 
 
+@dataclass(frozen=True)
+class RouteRequest:
+    """The constraints routes of this episode follow until a call asks for others.
+
+    Attributes:
+        via: Places to pass, grounded, in order.
+        avoid: Area names, ids or kinds to avoid.
+        since: The history length when ``via`` was asked for: areas entered from then on
+            count as passing them.
+    """
+
+    via: tuple[Place, ...] = ()
+    avoid: tuple[str, ...] = ()
+    since: int = 0
+
+    def via_left(self, entered: list[str | None]) -> tuple[Place, ...]:
+        """The places still to pass after entering ``entered`` (area ids, in order)."""
+        left = list(self.via)
+        for aid in entered:
+            if left and aid in left[0].area_ids:
+                left.pop(0)
+        return tuple(left)
+
+
 FinishStatus = Literal["succeeded", "failed"]
 
 
@@ -103,6 +128,8 @@ class NavContext:
         snippet_budget: Scales a snippet's budget with its leg's planned length.
         max_total_steps: Step budget for the whole episode.
         cancel: Set by the host app to stop the episode cooperatively.
+        route_request: The constraints routes follow (the episode's, then the last
+            ``get_route`` call's).
     """
 
     map: OsmAGMap
@@ -118,6 +145,7 @@ class NavContext:
     )
     max_total_steps: int = EPISODE_MAX_STEPS
     cancel: threading.Event = field(default_factory=threading.Event)
+    route_request: RouteRequest = field(default_factory=RouteRequest)
     history: list[HistoryEntry] = field(default_factory=list)
     snippet_results: list[SnippetResult] = field(default_factory=list)
     halts: list[Halt] = field(default_factory=list)
@@ -194,6 +222,10 @@ class NavContext:
         return (
             self.robot_area() == self.goal.area_id or self.distance_to_goal() <= self.goal_radius_m
         )
+
+    def areas_entered(self, since: int = 0) -> list[str | None]:
+        """The areas the snippets from history entry ``since`` on ended in, and the robot's."""
+        return [h.area_after for h in self.history[since:]] + [self.robot_area()]
 
     def backend_failures(self) -> int:
         """Snippets at the end of the episode that a backend failed, in a row."""

@@ -303,7 +303,8 @@ class Planner:
         """The cheapest route that meets the constraints, or which constraint cannot be met.
 
         The route passes the ``via`` places in order (it reaches each one's point, as it
-        reaches a goal; leading ones the start is already in are passed) and never enters an
+        reaches a goal; leading areas the start is in and trailing ones the goal is in count as
+        passed) and never enters an
         avoided area, an area of an avoided kind, stairs the :attr:`profile` does not take or a
         door narrower than it. Costs are the same per-passage costs as for any route.
 
@@ -316,6 +317,8 @@ class Planner:
         vias = [self.place(v) for v in c.via]
         while vias and vias[0].kind == "area" and set(vias[0].area_ids) & set(sp.area_ids):
             vias.pop(0)  # already there: a place passed by starting in it
+        while vias and vias[-1].kind == "area" and set(vias[-1].area_ids) <= set(gp.area_ids):
+            vias.pop()  # the goal's own area: passed by arriving
         cuts = self._cuts(c)
         stops = [*vias, gp]
         ends = self._ends(sp)
@@ -357,7 +360,7 @@ class Planner:
                     _Cut(f"avoid {kind}", f"no route avoids the {kind}", kind, of_kind(kind))
                 )
                 continue
-            ids = self._avoided_areas(word)
+            ids = self.avoided_areas(word)
             label = m.areas[ids[0]].label
             cuts.append(
                 _Cut(
@@ -369,8 +372,12 @@ class Planner:
             )
         return [cut for cut in cuts if cut.areas or cut.passages]
 
-    def _avoided_areas(self, ref: str) -> list[str]:
-        """Leaf areas an avoided name stands for: every area of that name, on any floor."""
+    def avoided_areas(self, ref: str) -> list[str]:
+        """Leaf areas an avoided name stands for: every area of that name, on any floor.
+
+        Raises:
+            UnknownArea, AmbiguousArea, UserError: ``ref`` names no area.
+        """
         m = self.map
         if ref in m.areas or ref in m.duplicates:
             roots = [m.area(ref).id]

@@ -13,13 +13,25 @@ from typing import Annotated, Any
 
 from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.toolkit import IdOf, Tool
+from haltnav_agent.planning.constraints import AREA_KINDS
 
-__all__ = ["AreaRef", "CenterRef", "GoalRef", "PassageId", "allowed_values", "id_values"]
+__all__ = [
+    "AreaRef",
+    "AvoidRef",
+    "CenterRef",
+    "GoalRef",
+    "PassageId",
+    "PlaceRef",
+    "allowed_values",
+    "id_values",
+]
 
 PassageId = Annotated[str, IdOf("passage")]
 AreaRef = Annotated[str, IdOf("area")]
 CenterRef = Annotated[str, IdOf("area", keywords=("robot",))]
 GoalRef = Annotated[str, IdOf("place", keywords=("goal",))]
+PlaceRef = Annotated[str, IdOf("place")]
+AvoidRef = Annotated[str, IdOf("area", keywords=AREA_KINDS)]
 
 
 def id_values(ctx: NavContext, of: IdOf) -> tuple[str, ...]:

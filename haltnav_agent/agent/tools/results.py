@@ -8,12 +8,19 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import BaseModel, Field
 
 from haltnav_agent.agent.toolkit import ToolOutput
 from haltnav_agent.agent.tools.halt_rule import HALT_RULE
 
-__all__ = ["BeliefOutput", "DispatchOutput", "FinishOutput", "RouteOutput", "SubgraphOutput"]
+__all__ = [
+    "BeliefOutput",
+    "DispatchOutput",
+    "FinishOutput",
+    "RouteOutput",
+    "SubgraphOutput",
+    "UnmetConstraint",
+]
 
 
 class SubgraphOutput(ToolOutput):
@@ -29,10 +36,21 @@ class SubgraphOutput(ToolOutput):
         return self.text
 
 
-class RouteOutput(ToolOutput):
-    """A route from the robot, or why there is none."""
+class UnmetConstraint(BaseModel):
+    """A route constraint no route meets, and why."""
 
-    status: Literal["ok", "no_route", "error"]
+    constraint: str
+    reason: str
+    relaxable: bool = True
+
+
+class RouteOutput(ToolOutput):
+    """A route from the robot, or why there is none.
+
+    ``unmet``: a route exists, but none that meets the constraints listed in ``unmet``.
+    """
+
+    status: Literal["ok", "no_route", "unmet", "error"]
     goal: str = ""
     areas: list[str] = Field(default_factory=list)
     area_names: list[str] = Field(default_factory=list)
@@ -42,9 +60,19 @@ class RouteOutput(ToolOutput):
     next_area: str | None = None
     goal_object: str | None = None
     message: str = ""
+    via: list[str] = Field(default_factory=list)
+    avoid: list[str] = Field(default_factory=list)
+    unmet: list[UnmetConstraint] = Field(default_factory=list)
 
     def to_text(self) -> str:
         """One line: the areas with the passage ids between them, the cost, the next step."""
+        if self.status == "unmet":
+            lift = [u.constraint for u in self.unmet if u.relaxable]
+            return (
+                f"NO ROUTE to {self.goal} meets the constraints: {self.message}; without "
+                f"{' and '.join(lift)} there is one (ask the user, or call get_route with "
+                "that constraint left out)"
+            )
         if self.status != "ok":
             return f"NO ROUTE to {self.goal}: {self.message}"
         parts = [self.area_names[0]] if self.area_names else []
@@ -55,7 +83,10 @@ class RouteOutput(ToolOutput):
             if self.next_passage
             else "next: the goal is in this area; dispatch with goal"
         )
-        return f"route to {self.goal}: {' '.join(parts)}; {self.cost_m:.1f} m; {nxt}"
+        kept = (f"; passing {', '.join(self.via)}" if self.via else "") + (
+            f"; avoiding {', '.join(self.avoid)}" if self.avoid else ""
+        )
+        return f"route to {self.goal}: {' '.join(parts)}; {self.cost_m:.1f} m{kept}; {nxt}"
 
 
 class DispatchOutput(ToolOutput):
