@@ -6,10 +6,12 @@ import pytest
 from planning_support import two_floor_map
 
 from haltnav_agent.agent.context import NavContext
+from haltnav_agent.agent.events import SnippetDispatched
 from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.tools import DispatchOutput, RouteOutput, make_toolbox, set_goal
+from haltnav_agent.errors import UnknownArea
 from haltnav_agent.messages import ToolCall, ToolResultMessage
-from haltnav_agent.planning.constraints import PROFILES
+from haltnav_agent.planning.constraints import PROFILES, RouteConstraints
 from haltnav_agent.testing import ScriptedLLM
 
 BOX = make_toolbox()
@@ -138,3 +140,23 @@ def test_schema_offers_via_and_avoid() -> None:
     props = spec.parameters["properties"]
     assert {"goal", "via", "avoid"} <= set(props)
     assert spec.parameters.get("required") == ["goal"]
+
+
+def test_an_episode_avoiding_stairs_rides_the_elevator() -> None:
+    session = build_sim_session(two_floor_map(), llm="route", monitor="none")
+    ep = session.navigator.run("R2", start="R1", route=RouteConstraints.of(avoid=["stairs"]))
+    assert ep.success
+    went = [e.to_area for e in ep.events if isinstance(e, SnippetDispatched)]
+    assert went[:4] == ["H1", "E1", "E2", "H2"]
+    session.planner.profile = PROFILES["wheelchair"]
+    back = session.navigator.run("R1")
+    assert back.success and "S2" not in [
+        e.to_area for e in back.events if isinstance(e, SnippetDispatched)
+    ]
+
+
+def test_an_episode_request_names_a_bad_area(apartment) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(UnknownArea):
+        apartment.navigator.run(
+            "kitchen", start="study", route=RouteConstraints.of(avoid=["the moon"])
+        )

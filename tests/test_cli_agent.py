@@ -254,3 +254,14 @@ def test_run_through_a_duplicated_corridor(tmp_path, monkeypatch) -> None:  # ty
     assert out.exit_code == 0, out.output
     data = json.loads(out.output)
     assert data["status"] == "succeeded" and data["goal_area"] == "-125333"
+
+
+def test_run_avoid_stairs_on_two_floors_says_why_not() -> None:
+    args = ["run", "home_townhouse", "--goal", "bedroom_2", "--from", "kitchen", "--json"]
+    out = CliRunner().invoke(cli, [*args, "--avoid", "stairs", "--monitor", "none"])
+    assert out.exit_code == 1, out.output
+    data = json.loads(out.output)
+    assert data["status"] == "no_route" and data["snippets"] == 0
+    assert "level 2 is reachable only through stairs ST-1" in data["message"]
+    bad = CliRunner().invoke(cli, [*args, "--profile", "hovercraft"])
+    assert bad.exit_code == 2 and "unknown robot profile" in bad.output

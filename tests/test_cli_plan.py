@@ -109,3 +109,20 @@ def test_point_in_a_duplicated_corridor_plans_from_the_copy_references_use(run) 
     assert res.exit_code == 0, res.output
     route = json.loads(res.stdout)
     assert route["areas"][0] == "-125429" and "-125430" not in route["areas"]
+
+
+def test_via_avoid_and_profile(run) -> None:  # type: ignore[no-untyped-def]
+    res = run("home_townhouse", "--from", "kitchen", "--to", "wc", "--via", "living_room", "--json")
+    assert res.exit_code == 0, res.output
+    m = load_map(Path(__file__).resolve().parents[1] / "maps" / "home_townhouse.osm")
+    names = [m.areas[a].label for a in json.loads(res.stdout)["areas"]]
+    assert names == ["kitchen", "living_room", "hallway", "wc"]
+    res = run("home_townhouse", "--from", "kitchen", "--to", "bedroom_2", "--avoid", "stairs")
+    assert res.exit_code == 3
+    assert "no route avoids the stairs: level 2 is reachable only through stairs ST-1" in res.stderr
+    res = run("home_townhouse", "--from", "kitchen", "--to", "bedroom_2", "--profile", "wheelchair")
+    assert res.exit_code == 3 and "the wheelchair profile never takes stairs" in res.stderr
+    res = run("home_townhouse", "--from", "kitchen", "--to", "wc", "--profile", "hovercraft")
+    assert res.exit_code == 2 and "unknown robot profile 'hovercraft'" in res.stderr
+    res = run("home_townhouse", "--from", "kitchen", "--to", "wc", "--avoid", "the moon")
+    assert res.exit_code == 2 and "the moon" in res.stderr

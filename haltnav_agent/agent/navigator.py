@@ -17,6 +17,7 @@ from haltnav_agent.agent.context import (
     GOAL_RADIUS_M,
     SNIPPET_STEP_BUDGET,
     NavContext,
+    RouteRequest,
 )
 from haltnav_agent.agent.episode import Episode, EpisodeStatus
 from haltnav_agent.agent.events import EpisodeFinished, Event, EventBus, StepTaken
@@ -30,6 +31,7 @@ from haltnav_agent.grounding import Grounding, Place, ground
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.placement import start_pose
 from haltnav_agent.planning.budget import StepBudget
+from haltnav_agent.planning.constraints import RouteConstraints, area_kind
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
 from haltnav_agent.types import Observation, Pose
 
@@ -53,6 +55,8 @@ class NavigatorConfig:
         goal_radius_m: How close to the goal point counts as arrived for ``finish``.
         prompts_dir: Another prompts folder, for prompt experiments.
         keep_step_events: Keep every step in the episode's event log.
+        route: Places every episode's routes pass and areas they avoid, until the dispatcher
+            asks for others (``get_route``'s ``via`` and ``avoid``).
     """
 
     loop: LoopConfig = field(default_factory=LoopConfig)
@@ -64,6 +68,7 @@ class NavigatorConfig:
     goal_radius_m: float = GOAL_RADIUS_M
     prompts_dir: Path | None = None
     keep_step_events: bool = False
+    route: RouteConstraints = field(default_factory=RouteConstraints)
 
 
 class Navigator:
@@ -150,6 +155,7 @@ class Navigator:
         start: Pose | Place | str | None = None,
         on_event: Callable[[Event], None] | None = None,
         cancel: threading.Event | None = None,
+        route: RouteConstraints | None = None,
     ) -> Episode:
         """Navigate to ``goal`` (an area, an object or ``x,y[,level]``) and return the episode.
 
@@ -159,11 +165,14 @@ class Navigator:
             start: Where to start; by default the robot stays where the last run left it.
             on_event: Receives this episode's events as they happen.
             cancel: Set it to stop this episode (default: a fresh event :meth:`cancel` sets).
+            route: Places to pass and areas to avoid (default: the config's).
 
         Raises:
             ExecutorError: No start was given and the robot has never been placed.
+            UnknownArea, AmbiguousArea, UserError: A place to pass or an area to avoid is not
+                in the map.
         """
-        ctx = self.open_context(start=start, on_event=on_event, cancel=cancel)
+        ctx = self.open_context(start=start, on_event=on_event, cancel=cancel, route=route)
         start_pose_ = ctx.pose
         grounding = goal if isinstance(goal, Grounding) else ground(self.map, goal)
         words = goal if isinstance(goal, str) else goal.query
@@ -184,16 +193,21 @@ class Navigator:
         start: Pose | Place | str | None = None,
         on_event: Callable[[Event], None] | None = None,
         cancel: threading.Event | None = None,
+        route: RouteConstraints | None = None,
     ) -> NavContext:
         """A fresh episode context at the robot's pose, its event stream wired to subscribers.
 
         ``run`` uses it; apps whose own model drives the tools (MCP, OpenAI tool calls) use it
         too and then end the episode with :meth:`close_context`. ``cancel`` stops the episode
-        when set; by default it gets a fresh event, which :meth:`cancel` sets.
+        when set; by default it gets a fresh event, which :meth:`cancel` sets. ``route``
+        (default: the config's) is what the episode's routes pass and avoid.
 
         Raises:
             ExecutorError: No start was given and the robot has never been placed.
+            UnknownArea, AmbiguousArea, UserError: A place to pass or an area to avoid is not
+                in the map.
         """
+        request = self.route_request(self.config.route if route is None else route)
         if start is not None:
             self.start_at(start)
         if self.observation is None:
@@ -219,7 +233,20 @@ class Navigator:
             snippet_budget=self.config.snippet_budget,
             max_total_steps=self.config.max_total_steps,
             cancel=self.cancel_event,
+            route_request=request,
         )
+
+    def route_request(self, route: RouteConstraints) -> RouteRequest:
+        """The grounded request an episode starts with.
+
+        Raises:
+            UnknownArea, AmbiguousArea, UserError: A place to pass or an area to avoid is not
+                in the map.
+        """
+        for word in route.avoid:
+            if area_kind(word) is None:
+                self.planner.avoided_areas(word)
+        return RouteRequest(tuple(self.planner.place(v) for v in route.via), route.avoid)
 
     def close_context(
         self,

@@ -18,6 +18,7 @@ from haltnav_agent.grounding import Place, ground
 from haltnav_agent.messages import LLMSettings
 from haltnav_agent.outputs import WriteOutcome, write_each
 from haltnav_agent.planning.budget import StepBudget
+from haltnav_agent.planning.constraints import RobotProfile, RouteConstraints, parse_profile
 from haltnav_agent.protocols import LLMBackend
 
 __all__ = [
@@ -229,6 +230,9 @@ def run_episode(
     max_tokens: int | None = None,
     scorer: str | None = None,
     scorer_options: Mapping[str, Any] | None = None,
+    via: Sequence[str] = (),
+    avoid: Sequence[str] = (),
+    profile: str | RobotProfile = "default",
 ) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
 
@@ -253,7 +257,14 @@ def run_episode(
         max_tokens: Completion token cap per turn.
         scorer: The full monitor's visual scorer by registry name (default: depth geometry).
         scorer_options: Its constructor options (``weights`` for ``halting_head`` ...).
+        via: Places the routes pass, in order.
+        avoid: Areas or area kinds the routes never enter.
+        profile: The robot profile (a :class:`RobotProfile` or text for :func:`parse_profile`).
+
+    Raises:
+        UserError: An unknown profile, or a place to pass or area to avoid not in the map.
     """
+    robot = parse_profile(profile) if isinstance(profile, str) else profile
     d = make_dispatcher(
         llm, model=model, base_url=base_url, guided=guided, enums=enums, timeout_s=timeout_s,
         max_tokens=max_tokens,
@@ -263,6 +274,7 @@ def run_episode(
         policy=policy, seed=seed, config=_with_budget(d.config, snippet_budget), scorer=scorer,
         scorer_options=scorer_options,
     )  # fmt: skip
+    session.planner.profile = robot
     if echo is not None:
         session.navigator.subscribe(LiveReporter(session.map, echo))
     grounded = ground(session.map, goal)
@@ -271,7 +283,7 @@ def run_episode(
         if start
         else default_start(session.map, session.planner, grounded)
     )
-    episode = session.navigator.run(grounded, start=where)
+    episode = session.navigator.run(grounded, start=where, route=RouteConstraints.of(via, avoid))
     if write_map is None:
         return EpisodeRun(episode)
     from haltnav_agent.osmag.write import write_osm

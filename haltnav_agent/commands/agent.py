@@ -9,7 +9,12 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import click
 
 from haltnav_agent.commands.choices import RegistryChoice
-from haltnav_agent.commands.common import exit_after_writes, fail, snippet_budget_options
+from haltnav_agent.commands.common import (
+    exit_after_writes,
+    fail,
+    route_options,
+    snippet_budget_options,
+)
 from haltnav_agent.errors import HaltnavError
 from haltnav_agent.registry import LLMS, MONITORS, POLICIES, SCORERS
 
@@ -82,6 +87,7 @@ def _episode_options(fn: F) -> F:
 )  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True)
 @snippet_budget_options
+@route_options
 @click.option(
     "--write-map", default=None,
     help="Write the map with the belief to this .osm file (after the episode; exit 4 if it fails).",
@@ -106,10 +112,17 @@ def run_cmd(
     seed: int,
     snippet_steps: int | None,
     snippet_factor: float | None,
+    via: tuple[str, ...],
+    avoid: tuple[str, ...],
+    profile: str,
     write_map: str | None,
     as_json: bool,
 ) -> None:
-    """Run one navigation episode in the built-in simulator."""
+    """Run one navigation episode in the built-in simulator.
+
+    Routes pass --via in order and never enter --avoid or what --profile cannot use; when no
+    route can, the episode ends saying why.
+    """
     from haltnav_agent.agent.context import SNIPPET_STEP_BUDGET
     from haltnav_agent.agent.runner import run_episode
     from haltnav_agent.planning.budget import StepBudget
@@ -125,6 +138,7 @@ def run_cmd(
             echo=None if as_json else click.echo, write_map=write_map, snippet_budget=budget,
             guided=guided, enums=enums, timeout_s=timeout_s, max_tokens=max_tokens,
             scorer=scorer, scorer_options=parse_options(scorer_args, what="--scorer-arg"),
+            via=via, avoid=avoid, profile=profile,
         )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)

@@ -54,6 +54,24 @@ def snippet_budget_options(fn: F) -> F:
     )(fn)  # fmt: skip
 
 
+def route_options(fn: F) -> F:
+    """``--via``, ``--avoid`` and ``--profile``: what routes pass, avoid and can use."""
+    fn = click.option(
+        "--profile", default="default", show_default=True, metavar="PROFILE",
+        help="Robot profile: default, wheeled or wheelchair (no stairs; doors at least "
+        "0.6 / 0.8 m), NAME:WIDTH, or a width in metres.",
+    )(fn)  # fmt: skip
+    fn = click.option(
+        "--avoid", "avoid", multiple=True, metavar="AREA|KIND",
+        help="Never enter this area (name or id) or kind (stairs, elevator, corridor). "
+        "Repeatable.",
+    )(fn)  # fmt: skip
+    return click.option(
+        "--via", "via", multiple=True, metavar="PLACE",
+        help="Pass this area or object on the way, in the order given. Repeatable.",
+    )(fn)  # fmt: skip
+
+
 def fail(exc: HaltnavError, code: int = EXIT_USAGE) -> NoReturn:
     """Print ``error: <message>`` on stderr; exit 4 for an :class:`OutputError`, else ``code``."""
     click.echo(f"error: {exc.message}", err=True)

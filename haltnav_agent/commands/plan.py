@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from haltnav_agent.commands.common import EXIT_NO_ROUTE, fail
+from haltnav_agent.commands.common import EXIT_NO_ROUTE, fail, route_options
 from haltnav_agent.errors import HaltnavError, NoRoute
 
 
@@ -38,6 +38,7 @@ def register(cli: click.Group) -> None:
     metavar="AREA",
     help="Make an area impassable (name or id). Repeatable.",
 )
+@route_options
 @click.option("--json", "as_json", is_flag=True, help="Print the route as JSON.")
 @click.option(
     "--resolution", type=float, default=0.1, show_default=True, help="Grid cell size (m)."
@@ -58,6 +59,9 @@ def plan(
     goal: str,
     blocks: tuple[str, ...],
     block_areas: tuple[str, ...],
+    via: tuple[str, ...],
+    avoid: tuple[str, ...],
+    profile: str,
     as_json: bool,
     resolution: float,
     robot_radius: float,
@@ -66,11 +70,14 @@ def plan(
 ) -> None:
     """Plan a route over an osmAG MAP (a file or a bundled map name) from --from to --to.
 
-    --json prints {"areas": [...], "passages": [...], "cost_m": float,
+    --via places are passed in order; --avoid areas and kinds and what --profile cannot use
+    are never entered. --json prints {"areas": [...], "passages": [...], "cost_m": float,
     "polyline": [[x, y, level], ...]} (area and passage ids). Exit status: 0 route found,
-    2 bad usage (unknown map, place, passage or area), 3 no route (the reason is on stderr).
+    2 bad usage (unknown map, place, passage, area or profile), 3 no route, or none that
+    meets the constraints (the reason is on stderr).
     """
     from haltnav_agent.osmag.parse import load_map
+    from haltnav_agent.planning.constraints import RouteConstraints, parse_profile
     from haltnav_agent.planning.planner import Planner
     from haltnav_agent.resources import bundled_map
 
@@ -82,12 +89,13 @@ def plan(
             robot_radius=robot_radius,
             cache_dir=Path(cache_dir) if cache_dir else None,
             use_cache=not no_cache,
+            profile=parse_profile(profile),
         )
         for pid in blocks:
             planner.invalidate_passage(pid, "blocked on the command line")
         for aid in block_areas:
             planner.block_area(aid, "blocked on the command line")
-        route = planner.route(start, goal)
+        route = planner.route(start, goal, RouteConstraints.of(via, avoid))
     except NoRoute as exc:
         fail(exc, EXIT_NO_ROUTE)
     except HaltnavError as exc:
