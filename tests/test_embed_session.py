@@ -403,3 +403,21 @@ def test_execute_without_a_placed_robot_is_an_error_result() -> None:
     assert started.status == "ok" and started.goal_area is not None
     bad = s.start_episode("the moon")
     assert bad.status == "error"
+
+
+def test_go_and_navigate_pass_via_and_honour_the_profile() -> None:
+    s = NavSession.simulated("home_apartment", monitor="none", start="study")
+    ep = s.go("kitchen", via=["bathroom"])
+    entered = [e.to_area for e in ep.events if isinstance(e, SnippetDispatched)]
+    assert ep.success and s.map.find_area("bathroom").id in entered
+    out = s.execute(
+        ToolCall(id="n1", name="navigate", arguments={"goal": "study", "avoid": ["the moon"]})
+    )
+    assert out.is_error and "the moon" in out.content
+    s.profile = "wheelchair"
+    assert s.profile.name == "wheelchair" and s.navigator.planner.profile is s.profile
+    townhouse = NavSession.simulated(
+        "home_townhouse", monitor="none", start="kitchen", profile="wheelchair"
+    )
+    ep = townhouse.go("bedroom_2")
+    assert ep.status == "no_route" and "never takes stairs" in ep.message

@@ -7,6 +7,7 @@ calls and results as a transcript and becomes an :class:`Episode` once ``finish`
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
@@ -108,7 +109,14 @@ class SessionControl(Protocol):
         """Open a tool-driven episode."""
         ...
 
-    def navigate(self, goal: str, start: str | None = None) -> NavigateOutput:
+    def navigate(
+        self,
+        goal: str,
+        start: str | None = None,
+        *,
+        via: Sequence[str] = (),
+        avoid: Sequence[str] = (),
+    ) -> NavigateOutput:
         """Run a whole episode with the session's own dispatcher."""
         ...
 
@@ -128,6 +136,15 @@ class StartArgs(_Args):
 
 class NavigateArgs(StartArgs):
     """Arguments of navigate."""
+
+    via: list[str] = Field(
+        default_factory=list, max_length=6, description="Areas or objects to pass, in order."
+    )
+    avoid: list[str] = Field(
+        default_factory=list,
+        max_length=8,
+        description="Areas (names or ids) or kinds (stairs, elevator, corridor) to avoid.",
+    )
 
 
 class StartOutput(ToolOutput):
@@ -178,7 +195,7 @@ def start_episode(ctx: SessionControl, args: StartArgs) -> StartOutput:
 
 def navigate(ctx: SessionControl, args: NavigateArgs) -> NavigateOutput:
     """Navigate to a goal in one call, letting the robot's own dispatcher choose the snippets."""
-    return ctx.navigate(args.goal, args.start)
+    return ctx.navigate(args.goal, args.start, via=args.via, avoid=args.avoid)
 
 
 SESSION_TOOLS: tuple[Tool[SessionControl], ...] = (

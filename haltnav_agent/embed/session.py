@@ -48,6 +48,7 @@ from haltnav_agent.errors import BeliefFileError, HaltnavError, MapError, UserEr
 from haltnav_agent.grounding import Place, ground
 from haltnav_agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.planning.constraints import RobotProfile, RouteConstraints, parse_profile
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
 from haltnav_agent.types import Pose
 
@@ -119,6 +120,7 @@ class NavSession:
         start: Pose | str | None = None,
         config: NavigatorConfig | None = None,
         seed: int | None = 0,
+        profile: RobotProfile | str = "default",
     ) -> NavSession:
         """A session in the built-in simulator.
 
@@ -132,6 +134,7 @@ class NavSession:
             start: Where to place the robot (an area or a Pose); ``None`` leaves it unplaced.
             config: Episode settings.
             seed: Seed of the built-in policy's noise.
+            profile: What the robot can pass (see :attr:`profile`).
         """
         from haltnav_agent.agent.compose import build_sim_session
 
@@ -140,6 +143,7 @@ class NavSession:
             policy=policy, config=config, seed=seed,
         )  # fmt: skip
         session = cls.from_sim(sim)
+        session.profile = profile
         if start is not None:
             session.place(start)
         return session
@@ -162,6 +166,15 @@ class NavSession:
     def map(self) -> OsmAGMap:
         """The map."""
         return self.navigator.map
+
+    @property
+    def profile(self) -> RobotProfile:
+        """What the robot can pass (stairs, door width); every route of the session honours it."""
+        return self.navigator.planner.profile
+
+    @profile.setter
+    def profile(self, value: RobotProfile | str) -> None:
+        self.navigator.planner.profile = parse_profile(value) if isinstance(value, str) else value
 
     # ---- events ------------------------------------------------------------------------------
 
@@ -203,6 +216,8 @@ class NavSession:
         *,
         start: Pose | str | None = None,
         cancel: threading.Event | None = None,
+        via: Sequence[str] = (),
+        avoid: Sequence[str] = (),
     ) -> Episode:
         """Navigate to ``goal`` with the session's dispatcher model; blocks until it ends.
 
@@ -210,10 +225,13 @@ class NavSession:
             goal: The goal in words the map knows.
             start: Where to place the robot first; by default it stays where it is.
             cancel: Set it (from any thread) to stop this episode; :meth:`cancel` works too.
+            via: Places the routes pass, in order.
+            avoid: Areas or area kinds (stairs, elevator, corridor) the routes never enter.
 
         Raises:
             UserError: Another episode is running or a tool-driven episode is open.
             ExecutorError: The robot was never placed and no ``start`` was given.
+            UnknownArea, AmbiguousArea: A place to pass or an area to avoid is not in the map.
         """
         if not self._busy.acquire(blocking=False):
             raise UserError("an episode is already running in this session; cancel it first")
@@ -222,7 +240,7 @@ class NavSession:
                 raise UserError(
                     "a tool-driven episode is open; finish it (or start_episode anew) first"
                 )
-            return self._run(goal, start, cancel)
+            return self._run(goal, start, cancel, RouteConstraints.of(via, avoid))
         finally:
             self._busy.release()
 
@@ -400,15 +418,23 @@ class NavSession:
             message="episode started",
         )
 
-    def navigate(self, goal: str, start: str | None = None) -> NavigateOutput:
+    def navigate(
+        self,
+        goal: str,
+        start: str | None = None,
+        *,
+        via: Sequence[str] = (),
+        avoid: Sequence[str] = (),
+    ) -> NavigateOutput:
         """Run a whole episode with the session's own dispatcher (the ``navigate`` tool).
 
         Called through :meth:`execute`, the episode stops when that call's cancel event is set.
+        ``via`` and ``avoid`` are as for :meth:`go`.
         """
         with self._busy:
             if self._driven is not None:
                 self._close_driven("cancelled", "superseded by navigate")
-            ep = self._run(goal, start, self._call_cancel)
+            ep = self._run(goal, start, self._call_cancel, RouteConstraints.of(via, avoid))
         return NavigateOutput(
             status=ep.status,
             success=ep.success,
@@ -417,13 +443,19 @@ class NavSession:
             summary=ep.summary(),
         )
 
-    def _run(self, goal: str, start: Pose | str | None, cancel: threading.Event | None) -> Episode:
+    def _run(
+        self,
+        goal: str,
+        start: Pose | str | None,
+        cancel: threading.Event | None,
+        route: RouteConstraints | None = None,
+    ) -> Episode:
         where = self._start(start) if start is not None else None
         event = cancel if cancel is not None else threading.Event()
         self._running = True
         try:
             with self._working(event):
-                episode = self.navigator.run(goal, start=where, cancel=event)
+                episode = self.navigator.run(goal, start=where, cancel=event, route=route)
         finally:
             self._running = False
         self.last_episode = episode
