@@ -208,3 +208,16 @@ def test_parse_profile(text: str, want: RobotProfile) -> None:
 def test_parse_profile_refuses_bad_text(text: str) -> None:
     with pytest.raises(UserError, match="profile"):
         parse_profile(text)
+
+
+def test_a_place_to_pass_cut_off_by_the_belief_is_unmet_not_no_route(tmp_path: Path) -> None:
+    pl = Planner(two_floor_map(), cache_dir=tmp_path)
+    pl.invalidate_passage("r1")
+    plan = pl.plan("H1", "R2", RouteConstraints.of(via=["R1"]))
+    assert plan.status == "unmet"
+    (u,) = plan.unmet
+    assert u.constraint == "via R1" and u.relaxable
+    assert u.reason.startswith("via 'R1': no route from 'H1' to 'R1'")
+    pl.invalidate_passage("s1")
+    pl.invalidate_passage("e1")
+    assert pl.plan("H1", "R2", RouteConstraints.of(via=["R1"])).status == "no_route"

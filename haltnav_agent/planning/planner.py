@@ -328,6 +328,12 @@ class Planner:
         for i, stop in enumerate(stops):
             leg = self._plan_leg(here, ends, stop, cuts, via=i < len(vias))
             if isinstance(leg, RoutePlan):
+                if i < len(vias) and leg.status == "no_route" and not leg.unmet:
+                    # The place to pass is cut off, not the goal: say so, so it can be dropped.
+                    direct = self._plan_leg(here, ends, gp, cuts, via=False)
+                    if not isinstance(direct, RoutePlan):
+                        why = Unmet(f"via {stop.text}", leg.message)
+                        return RoutePlan("unmet", unmet=(why,), message=leg.message)
                 return leg
             route, end = leg
             routes.append(route)

@@ -22,6 +22,7 @@ from haltnav_agent.agent.tools import (
     SubgraphOutput,
     make_toolbox,
 )
+from haltnav_agent.grounding import ground
 from haltnav_agent.messages import (
     AssistantMessage,
     LLMResponse,
@@ -34,8 +35,9 @@ from haltnav_agent.messages import (
     UserMessage,
 )
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.planning.constraints import area_kind
 
-__all__ = ["RouteFollowingLLM"]
+__all__ = ["RouteFollowingLLM", "kinds_to_avoid", "rooms_to_pass"]
 
 # Reads the typed results of the navigation tools (and rebuilds them from ``data`` for a
 # transcript loaded from JSON).
@@ -109,6 +111,7 @@ class RouteFollowingLLM:
 
     def _decide(self, messages: list[Message]) -> tuple[str, dict[str, Any]]:
         goal = _goal(messages)
+        route_call = ("get_route", self._route_args(goal, messages))
         results = [m for m in messages if isinstance(m, ToolResultMessage)]
         calls = {c.id: c for m in messages if isinstance(m, AssistantMessage) for c in m.tool_calls}
         if not results:
@@ -122,18 +125,21 @@ class RouteFollowingLLM:
                 streak += 1
             if streak >= 2:
                 return "finish", {"success": False, "message": f"giving up: {last.content[:300]}"}
-            return "get_route", {"goal": goal}
+            return route_call
         out = _BOX.output_of(last)
         if isinstance(out, SubgraphOutput):
-            return "get_route", {"goal": goal}
+            return route_call
         if isinstance(out, RouteOutput):
+            if out.status == "unmet" and _only_via(out) and route_call[1].get("via"):
+                # Rooms read from the instruction are a wish: drop them rather than fail.
+                return "get_route", {**route_call[1], "via": []}
             return self._follow(out)
         if isinstance(out, BeliefOutput):
             return self.rule.then, {}
         if isinstance(out, DispatchOutput):
             call = calls.get(last.tool_call_id)
-            return self._after_dispatch(out, call, results, calls, goal)
-        return "get_route", {"goal": goal}
+            return self._after_dispatch(out, call, results, calls, route_call)
+        return route_call
 
     def _follow(self, route: RouteOutput) -> tuple[str, dict[str, Any]]:
         if route.status != "ok":
@@ -160,7 +166,7 @@ class RouteFollowingLLM:
         call: ToolCall | None,
         results: list[ToolResultMessage],
         calls: dict[str, ToolCall],
-        goal: str,
+        route_call: tuple[str, dict[str, Any]],
     ) -> tuple[str, dict[str, Any]]:
         args = (call.arguments or {}) if call else {}
         passage = out.passage or args.get("target_passage")
@@ -168,7 +174,7 @@ class RouteFollowingLLM:
             where = out.area_name or "the goal"
             return "finish", {"success": True, "message": f"arrived in {where}"}
         if out.status == "arrived":
-            return "get_route", {"goal": goal}
+            return route_call
         tries = _attempts(results, calls, passage, args.get("goal"))
         if out.status == "halted":
             answer = self.rule.answer(
@@ -194,7 +200,28 @@ class RouteFollowingLLM:
         if passage is None and tries > self.rule.collision_retries:
             msg = f"could not reach the goal: {out.status}"
             return "finish", {"success": False, "message": msg}
-        return "get_route", {"goal": goal}
+        return route_call
+
+    def _route_args(self, goal: str, messages: list[Message]) -> dict[str, Any]:
+        """``get_route``'s arguments: the goal, the rooms to pass and the kinds of area to avoid.
+
+        Rooms are read from the instruction only with a map to ground them in; once a call
+        has dropped them (``via=[]``, after no route could pass them), they stay dropped.
+        """
+        args: dict[str, Any] = {"goal": goal}
+        dropped = any(
+            c.name == "get_route" and (c.arguments or {}).get("via") == []
+            for m in messages
+            if isinstance(m, AssistantMessage)
+            for c in m.tool_calls
+        )
+        via = rooms_to_pass(self.map, goal) if self.map is not None and not dropped else []
+        if via:
+            args["via"] = via
+        avoid = kinds_to_avoid(goal)
+        if avoid:
+            args["avoid"] = avoid
+        return args
 
     def _phrase(self, route: RouteOutput) -> str:
         names = route.area_names
@@ -209,6 +236,76 @@ class RouteFollowingLLM:
         src = names[0] if names else "area"
         dst = names[1] if len(names) > 1 else "next area"
         return f"Leave the {src} through the door into the {dst}."
+
+
+# "go past the A, the B and the C to ...", "through the A", "via the A": a list of rooms.
+_PASS = re.compile(
+    r"\b(?:past|through|via|by way of|passing)\s+(?P<rooms>.+?)"
+    r"(?=\s+(?:to|into|towards?|and stop|and then|then)\b|[.;:!?]|$)",
+    re.IGNORECASE,
+)
+# "... through the door into the A, then ...": the room each door leads into.
+_INTO = re.compile(
+    r"\b(?:door|doorway|opening|passage|entrance|arch(?:way)?)\s+(?:in)?to\s+(?P<rooms>.+?)"
+    r"(?=,|\s+and\b|\s+then\b|[.;:!?]|$)",
+    re.IGNORECASE,
+)
+# What "through" goes through when it is not a room: "through the door into the A".
+_DOOR_WORDS = re.compile(
+    r"^(?:the\s+|a\s+|an\s+)?(?:door|doorway|opening|passage|entrance|arch(?:way)?)s?$",
+    re.IGNORECASE,
+)
+_SPLIT = re.compile(r"\s*,\s*(?:and\s+)?|\s+and\s+", re.IGNORECASE)
+
+
+def rooms_to_pass(m: OsmAGMap, instruction: str) -> list[str]:
+    """Area ids of the rooms an instruction names to pass, in the order it names them.
+
+    Each phrase after "past", "through", "via" (split at commas and "and") or after "the door
+    into" is grounded; only phrases that ground to one area count, so "through the door" or
+    "past the window" add nothing.
+    """
+    hits: list[tuple[int, str]] = []
+    for rx in (_PASS, _INTO):
+        for mt in rx.finditer(instruction):
+            start = mt.start("rooms")
+            for part in _SPLIT.split(mt.group("rooms")):
+                if part.strip() and not _DOOR_WORDS.match(part.strip()):
+                    hits.append((start, part.strip()))
+                start += len(part) + 1
+    out: list[str] = []
+    for _, phrase in sorted(hits):
+        g = ground(m, phrase)
+        if g.status != "resolved" or g.place is None or g.place.kind != "area":
+            continue
+        aid = g.place.area_id
+        if not out or out[-1] != aid:
+            out.append(aid)
+    return out
+
+
+# "avoid the stairs", "without the lift", "not by the elevator"; "take the lift" avoids stairs.
+_AVOID = re.compile(
+    r"\b(?:avoid(?:ing)?|without(?:\s+(?:using|taking))?|no|not\s+(?:using|taking|by)|"
+    r"don'?t\s+(?:use|take))\s+(?:the\s+|any\s+)?(?P<what>[a-z]+)",
+    re.IGNORECASE,
+)
+_TAKE = re.compile(r"\b(?:take|use|by)\s+(?:the\s+)?(?P<what>lift|elevator)\b", re.IGNORECASE)
+
+
+def kinds_to_avoid(instruction: str) -> list[str]:
+    """Area kinds an instruction rules out ("avoid the stairs", "take the lift": stairs)."""
+    out = [k for mt in _AVOID.finditer(instruction) if (k := area_kind(mt.group("what")))]
+    if _TAKE.search(instruction):
+        out.append("stairs")
+    return list(dict.fromkeys(out))
+
+
+def _only_via(out: RouteOutput) -> bool:
+    """True when every constraint a route could not meet is a place to pass."""
+    return bool(out.unmet) and all(
+        u.constraint.startswith("via ") for u in out.unmet if u.relaxable
+    )
 
 
 def _text(m: Message) -> str:
