@@ -42,7 +42,7 @@ class RouteArgs(ToolArgs):
     via: list[PlaceRef] | None = Field(
         None,
         max_length=MAX_VIA,
-        description="Areas or objects to pass, in order; omit to keep the episode's, [] for none",
+        description="Areas or objects to pass, in order; omit to keep the episode's, [] for none.",
     )
     avoid: list[AvoidRef] | None = Field(
         None,
