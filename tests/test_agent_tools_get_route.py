@@ -160,3 +160,15 @@ def test_an_episode_request_names_a_bad_area(apartment) -> None:  # type: ignore
         apartment.navigator.run(
             "kitchen", start="study", route=RouteConstraints.of(avoid=["the moon"])
         )
+
+
+def test_guided_turns_keep_the_constraints_out_of_the_schema(apartment) -> None:  # type: ignore[no-untyped-def]
+    from haltnav_agent.agent.gating import guide_turn
+
+    ctx = context(apartment, "study")
+    set_goal(ctx, "kitchen")
+    g = guide_turn(ctx, [])
+    assert g.tools == ("get_route",) and g.drop == {"get_route": ("via", "avoid")}
+    # Omitted in the guided call, an episode's constraints stay in force.
+    ctx.route_request = apartment.navigator.route_request(RouteConstraints.of(via=["bathroom"]))
+    assert route(ctx, goal="goal").via == ["bathroom"]

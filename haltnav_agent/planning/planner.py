@@ -304,9 +304,9 @@ class Planner:
 
         The route passes the ``via`` places in order (it reaches each one's point, as it
         reaches a goal; leading areas the start is in and trailing ones the goal is in count as
-        passed) and never enters an
-        avoided area, an area of an avoided kind, stairs the :attr:`profile` does not take or a
-        door narrower than it. Costs are the same per-passage costs as for any route.
+        passed) and never enters an avoided area, an area of an avoided kind, stairs the
+        :attr:`profile` does not take or a door narrower than it. Costs are the same
+        per-passage costs as for any route.
 
         Raises:
             UnknownArea, AmbiguousArea, UserError: A place or an avoided area cannot be

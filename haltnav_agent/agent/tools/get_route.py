@@ -158,7 +158,8 @@ def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
         return None
     if isinstance(last, DispatchOutput) and (reached_goal(ctx, last) or last.halted_at):
         return None  # finish, or the halt rule's answers
-    return Offer({"goal": (ctx.goal.query,) if ctx.goal else ()})
+    # The guided default keeps the episode's constraints: omitted via/avoid leave them as they are.
+    return Offer({"goal": (ctx.goal.query,) if ctx.goal else ()}, drop=("via", "avoid"))
 
 
 TOOL: Tool[NavContext] = Tool.from_function(get_route, prepare=prepare)
