@@ -109,6 +109,6 @@ def plan(
     for i, leg in enumerate(route.legs):
         area = m.areas[leg.area]
         level = f" (level {area.level})" if area.level is not None else ""
-        via = f" -> passage {leg.exit_passage}" if leg.exit_passage else " -> goal"
+        out = f" -> passage {leg.exit_passage}" if leg.exit_passage else " -> goal"
         note = " [straight-line fallback]" if leg.fallback else ""
-        click.echo(f"  {i + 1}. {area.label}{level}: {leg.cost_m:.2f} m{via}{note}")
+        click.echo(f"  {i + 1}. {area.label}{level}: {leg.cost_m:.2f} m{out}{note}")

@@ -109,14 +109,19 @@ def route_to(ctx: NavContext, goal: EpisodeGoal) -> RouteOutput:
         (p.x, p.y, p.level), goal.place, RouteConstraints(via=via, avoid=req.avoid)
     )
     route = plan.route
-    kept = {"via": [v.name or v.text for v in via], "avoid": list(req.avoid)}
+    via_names, avoid = [v.name or v.text for v in via], list(req.avoid)
     if route is None:
         ctx.last_route = None
         ctx.no_route_message = plan.message
         unmet = [UnmetConstraint(**dataclasses.asdict(u)) for u in plan.unmet]
         status: Literal["no_route", "unmet"] = "unmet" if plan.status == "unmet" else "no_route"
         return RouteOutput(
-            status=status, goal=goal.query, message=plan.message, unmet=unmet, **kept
+            status=status,
+            goal=goal.query,
+            message=plan.message,
+            unmet=unmet,
+            via=via_names,
+            avoid=avoid,
         )
     ctx.last_route = route
     ctx.no_route_message = ""
@@ -131,7 +136,8 @@ def route_to(ctx: NavContext, goal: EpisodeGoal) -> RouteOutput:
         next_passage=route.passages[0] if route.passages else None,
         next_area=names[1] if len(names) > 1 else None,
         goal_object=goal.object_name,
-        **kept,
+        via=via_names,
+        avoid=avoid,
     )
 
 
