@@ -405,6 +405,15 @@ def test_execute_without_a_placed_robot_is_an_error_result() -> None:
     assert bad.status == "error"
 
 
+def test_progress_events_live_with_the_events_and_keep_their_old_import() -> None:
+    from haltnav_agent.agent import events
+    from haltnav_agent.embed import session
+
+    assert session.PROGRESS_EVENTS is events.PROGRESS_EVENTS
+    kinds = {cls.kind for cls in events.PROGRESS_EVENTS}
+    assert kinds == {"snippet_dispatched", "snippet_ended", "replanned", "map_updated", "finished"}
+
+
 def test_go_and_navigate_pass_via_and_honour_the_profile() -> None:
     s = NavSession.simulated("home_apartment", monitor="none", start="study")
     ep = s.go("kitchen", via=["bathroom"])
