@@ -65,6 +65,8 @@ def test_rooms_to_pass_are_read_from_the_instruction_in_order() -> None:
     assert kinds_to_avoid("take me upstairs, avoid the stairs") == ["stairs"]
     assert kinds_to_avoid("go up by the lift please") == ["stairs"]
     assert kinds_to_avoid("go to the kitchen") == []
+    assert kinds_to_avoid("upstairs, but not by the lift") == ["elevator"]
+    assert kinds_to_avoid("don't take the elevator") == ["elevator"]
 
 
 def _goal_in(m: OsmAGMap, goal: str, instruction: str) -> Grounding:

@@ -290,7 +290,10 @@ _AVOID = re.compile(
     r"don'?t\s+(?:use|take))\s+(?:the\s+|any\s+)?(?P<what>[a-z]+)",
     re.IGNORECASE,
 )
-_TAKE = re.compile(r"\b(?:take|use|by)\s+(?:the\s+)?(?P<what>lift|elevator)\b", re.IGNORECASE)
+_TAKE = re.compile(
+    r"(?<!not )(?<!n't )(?<!nt )\b(?:take|use|by)\s+(?:the\s+)?(?P<what>lift|elevator)\b",
+    re.IGNORECASE,
+)
 
 
 def kinds_to_avoid(instruction: str) -> list[str]:
