@@ -38,6 +38,8 @@ class ToolCall(_Frozen):
         arguments: The parsed arguments, or ``None`` when they could not be parsed.
         raw_arguments: The arguments as the model wrote them (a JSON string on the OpenAI wire).
         parse_error: Why ``raw_arguments`` could not be parsed, if it could not.
+        repair_note: Set when ``raw_arguments`` did not parse but the backend read a valid call
+            from them (``arguments``): what it kept and dropped, for the tool result to say.
     """
 
     kind: Literal["tool_call"] = "tool_call"
@@ -46,6 +48,7 @@ class ToolCall(_Frozen):
     arguments: dict[str, Any] | None = None
     raw_arguments: str = ""
     parse_error: str | None = None
+    repair_note: str | None = None
 
 
 class SystemMessage(_Frozen):

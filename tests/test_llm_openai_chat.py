@@ -388,6 +388,14 @@ def test_bad_base_url_is_a_user_error() -> None:
         OpenAIChatLLM("m", base_url="http://127.0.0.1:9/v1", timeout_s=float("nan"))
 
 
+def test_a_local_server_gets_minutes_by_default() -> None:
+    # A CPU server on this machine needs minutes for a turn; a hosted API gets 60 s.
+    assert OpenAIChatLLM("m", base_url="http://127.0.0.1:8000/v1").timeout_s == 600.0
+    assert OpenAIChatLLM("m", base_url="http://localhost:8000/v1").timeout_s == 600.0
+    assert OpenAIChatLLM("m", base_url="https://api.example.com/v1").timeout_s == 60.0
+    assert OpenAIChatLLM("m", base_url="http://127.0.0.1:8000/v1", timeout_s=5).timeout_s == 5.0
+
+
 # ---- a tool call the server could not parse (transformers serve: HTTP 400) -------------------
 
 
@@ -419,6 +427,79 @@ def test_unparsable_call_names_the_only_offered_tool(server: FakeOpenAIServer) -
     resp = llm_for(server).complete(START, TOOLS[1:], LLMSettings())
     (call,) = resp.message.tool_calls
     assert (call.name, call.raw_arguments) == ("invalidate_passage", "goals_goals")
+
+
+# What SmolLM2-135M wrote through transformers serve from the loft's kitchen (guided, with the
+# call prefilled up to "instruction": "): the call, then a copy of the tool schema after it.
+SCHEMA_COPY_CALL = (
+    '{"name": "dispatch_snippet", "arguments": {"target_passage": "-200006", "instruction": '
+    '"leave the kitchen through the door into the hallway.", "description": "What the robot '
+    'should do.", "parameters": {"additionalProperties": false, "description": "Arguments of '
+    'dispatch_snippet.", "maxLength": 400, "minLength": 1, "title": "Instruction", "type": '
+    '"string", "enum": ["-200006"]}}, "type": "function"}}'
+)
+SCHEMA_COPY_400 = json.dumps(
+    {
+        "detail": "json parser could not parse region as JSON.\nContent: "
+        + repr("\n" + SCHEMA_COPY_CALL + "\n")
+        + "\nError: Extra data: line 2 column 401 (char 401)"
+    }
+)
+DISPATCH = ToolSpec(
+    name="dispatch_snippet",
+    description="Hand one snippet to the executor.",
+    parameters={
+        "type": "object",
+        "additionalProperties": False,
+        "properties": {
+            "instruction": {"type": "string"},
+            "target_passage": {"type": "string", "enum": ["-200006"]},
+        },
+        "required": ["instruction", "target_passage"],
+    },
+)
+READ = {
+    "target_passage": "-200006",
+    "instruction": "leave the kitchen through the door into the hallway.",
+}
+
+
+def test_schema_copied_after_a_call_400_is_read_as_the_call(server: FakeOpenAIServer) -> None:
+    server.garbage(SCHEMA_COPY_400, status=400)
+    server.reply("ok")
+    llm = llm_for(server)
+    first = llm.complete(START, (DISPATCH,), LLMSettings(tool_choice="required"))
+    (call,) = first.message.tool_calls
+    assert call.name == "dispatch_snippet" and call.arguments == READ
+    assert call.parse_error is None and call.repair_note is not None
+    assert '"description": "What the robot' in call.repair_note
+    history = [
+        *START,
+        first.message,
+        ToolResultMessage(tool_call_id=call.id, name=call.name, content="arrived"),
+    ]
+    llm.complete(history, (DISPATCH,), LLMSettings())
+    sent = server.requests[1].body["messages"][2]["tool_calls"][0]["function"]["arguments"]
+    # The history shows the call that ran, not the junk: a small model copies its own turns.
+    assert json.loads(sent) == READ
+
+
+def test_junk_after_the_arguments_of_a_200_reply_is_dropped(server: FakeOpenAIServer) -> None:
+    written = '{"goal": "lab", "description": "Route to a goal.", "parameters": {"type": '
+    server.reply(("get_route", written), finish_reason="length")
+    resp = llm_for(server).complete(START, TOOLS, LLMSettings(max_tokens=24))
+    (call,) = resp.message.tool_calls
+    assert call.arguments == {"goal": "lab"} and call.raw_arguments == written
+    assert call.repair_note is not None and "ignored what followed" in call.repair_note
+    # The call was read, so the cut-off reply is not asked for again.
+    assert len(server.requests) == 1
+
+
+def test_a_well_formed_call_is_not_repaired(server: FakeOpenAIServer) -> None:
+    server.reply(("get_route", '{"goal": "lab", "speed": "fast"}'))
+    (call,) = llm_for(server).complete(START, TOOLS, LLMSettings()).message.tool_calls
+    # Valid JSON with an extra key is the tool's to reject; only text that does not parse is read.
+    assert call.arguments == {"goal": "lab", "speed": "fast"} and call.repair_note is None
 
 
 def test_other_400s_stay_errors(server: FakeOpenAIServer) -> None:
@@ -548,6 +629,22 @@ def test_unparsable_call_is_fed_back_and_the_episode_goes_on(
     assert "could not parse region as JSON" in error.content
     feedback = episode_server.requests[-1].body["messages"]
     assert feedback[-1]["role"] == "tool" and "could not parse" in feedback[-1]["content"]
+
+
+def test_a_schema_copy_after_a_call_is_run_with_a_note(
+    loft: SimSession, episode_server: FakeOpenAIServer
+) -> None:
+    episode_server.reply(("get_route", {"goal": "toilet"}))
+    episode_server.garbage(SCHEMA_COPY_400, status=400)
+    episode_server.reply(("finish", {"success": False, "message": "stop here"}))
+    ep = loft.navigator.run("toilet", start="kitchen")  # the CLI's default start
+    episode_server.clear()
+    assert ep.status == "failed" and ep.snippets == 1 and ep.llm_calls == 3, ep.message
+    answer = episode_server.requests[-1].body["messages"][-1]
+    assert (
+        answer["role"] == "tool"
+        and "(note: your call's arguments did not parse" in (answer["content"])
+    )
 
 
 _leaf = st.one_of(

@@ -41,6 +41,15 @@ ROUTE = fn("get_route", {"goal": {"type": "string", "enum": ["toilet", "bath"]}}
 REPLAN = fn("replan", {}, [])
 
 
+def choose(ids: list[str]) -> dict[str, Any]:
+    """A dispatch with several doors to choose from."""
+    return fn(
+        "dispatch_snippet",
+        {"instruction": {"type": "string"}, "target_passage": {"type": "string", "enum": ids}},
+        ["instruction", "target_passage"],
+    )
+
+
 @pytest.fixture
 def source(tmp_path: Path) -> Path:
     src = tmp_path / "converted"
@@ -104,6 +113,20 @@ def render(tools: list[dict[str, Any]], **kwargs: Any) -> str:
         ),
         ([FINISH], '<tool_call>\n{"name": "finish", "arguments": {"success": true}}'),
         ([ROUTE], '<tool_call>\n{"name": "get_route", "arguments": {"goal": "'),
+        # The id to choose is opened before the free instruction, with what every id starts
+        # with: SmolLM2-135M then writes the rest of the id and the instruction.
+        (
+            [choose(["-200007", "-200006"])],
+            '<tool_call>\n{"name": "dispatch_snippet", "arguments": {"target_passage": "-20000',
+        ),
+        (
+            [choose(["a\\1", "a\\2"])],
+            '<tool_call>\n{"name": "dispatch_snippet", "arguments": {"target_passage": "a\\\\',
+        ),
+        (
+            [choose(["door", "gate"])],
+            '<tool_call>\n{"name": "dispatch_snippet", "arguments": {"target_passage": "',
+        ),
         ([REPLAN], '<tool_call>\n{"name": "replan", "arguments": {'),
     ],
 )

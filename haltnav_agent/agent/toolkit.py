@@ -274,7 +274,19 @@ class ToolBox(Generic[Ctx]):
             return None
 
     def execute(self, ctx: Ctx, call: ToolCall) -> ToolResultMessage:
-        """Run one call and answer it; every failure becomes an error result."""
+        """Run one call and answer it; every failure becomes an error result.
+
+        A call the backend repaired (``repair_note``) gets the note after its answer, so the
+        model learns what of its text was read.
+        """
+        answer = self._execute(ctx, call)
+        if call.repair_note is None:
+            return answer
+        return answer.model_copy(
+            update={"content": f"{answer.content}\n(note: {call.repair_note})"}
+        )
+
+    def _execute(self, ctx: Ctx, call: ToolCall) -> ToolResultMessage:
         tool = self._tools.get(call.name)
         if tool is None:
             return self._error(

@@ -59,7 +59,7 @@ def _episode_options(fn: F) -> F:
         click.option(
             "--timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True),
             envvar="HALTNAV_LLM_TIMEOUT", default=None, show_envvar=True,
-            help="Seconds to wait for one model reply (openai; default 60).",
+            help="Seconds to wait for one model reply (openai; default 60, 600 on a local server).",
         ),
         click.option(
             "--max-tokens", type=click.IntRange(min=1), envvar="HALTNAV_LLM_MAX_TOKENS",

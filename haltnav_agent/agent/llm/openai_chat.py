@@ -9,6 +9,9 @@ capped, JSON nesting is bounded and every field is checked before it is used.
 Two replies are not errors: a tool call the server's own parser rejected (``transformers serve``
 answers HTTP 400 "json parser could not parse ...") comes back as a malformed call for the loop
 to feed back, and a reply cut off at ``max_tokens`` is asked for once more with twice the budget.
+Arguments that do not parse (in a 200 reply or such a 400) are read as far as they are a call
+of the offered tool (:mod:`~haltnav_agent.agent.llm.call_repair`): a small model that writes the
+call and then copies the schema after it gets its call run, with a note in the result.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ from haltnav_agent.agent.codecs.openai import (
     tools_to_openai,
     usage_from_openai,
 )
+from haltnav_agent.agent.llm.call_repair import repair_call
 from haltnav_agent.agent.llm.tokens import estimate_usage
 from haltnav_agent.errors import LLMError, UserError
 from haltnav_agent.messages import (
@@ -53,6 +57,7 @@ from haltnav_agent.messages import (
 
 __all__ = [
     "DEFAULT_BASE_URL",
+    "DEFAULT_LOCAL_TIMEOUT_S",
     "DEFAULT_TIMEOUT_S",
     "MALFORMED_CALL_PATTERNS",
     "MAX_JSON_DEPTH",
@@ -63,6 +68,8 @@ __all__ = [
 
 DEFAULT_BASE_URL = "https://api.openai.com/v1"
 DEFAULT_TIMEOUT_S = 60.0
+DEFAULT_LOCAL_TIMEOUT_S = 600.0
+"""The default for a server on this machine: a CPU server needs minutes for a turn."""
 MAX_REPLY_BYTES = 32 * 1024 * 1024
 """Largest reply body read; a chat completion is kilobytes, so more is a broken server."""
 MAX_JSON_DEPTH = 64
@@ -118,8 +125,9 @@ class OpenAIChatLLM:
         base_url: Server root ending in ``/v1``; default ``$OPENAI_BASE_URL`` or the OpenAI API.
         api_key: Bearer token; default ``$HALTNAV_API_KEY`` then ``$OPENAI_API_KEY``. Local
             servers usually need none.
-        timeout_s: Seconds to wait for one whole reply. A timeout is not retried: the server
-            may still be generating, and a retry would queue a second generation behind it.
+        timeout_s: Seconds to wait for one whole reply; default 60, or 600 for a server on
+            this machine (:func:`is_local_url`). A timeout is not retried: the server may still
+            be generating, and a retry would queue a second generation behind it.
         retries: Extra attempts after a connection error, 429 or 5xx.
         backoff_s: First retry delay, doubled each time (a ``Retry-After`` header wins, up to
             30 s).
@@ -141,7 +149,7 @@ class OpenAIChatLLM:
         *,
         base_url: str | None = None,
         api_key: str | None = None,
-        timeout_s: float = DEFAULT_TIMEOUT_S,
+        timeout_s: float | None = None,
         retries: int = 2,
         backoff_s: float = 0.5,
         extra_headers: Mapping[str, str] | None = None,
@@ -158,6 +166,10 @@ class OpenAIChatLLM:
             raise UserError(
                 f"base_url {self.base_url!r} is not an http(s) URL; give the server's root, "
                 "for example http://127.0.0.1:8000/v1"
+            )
+        if timeout_s is None:
+            timeout_s = (
+                DEFAULT_LOCAL_TIMEOUT_S if is_local_url(self.base_url) else DEFAULT_TIMEOUT_S
             )
         if not (math.isfinite(timeout_s) and timeout_s > 0):
             raise UserError(f"timeout_s must be a positive number of seconds, got {timeout_s!r}")
@@ -294,6 +306,7 @@ class OpenAIChatLLM:
             response = parse_chat_completion(body, first_index=next_call_index(messages))
         except LLMError as exc:
             raise LLMError(f"{self.url}: {exc.message}") from None
+        response = _repaired(response, tools)
         if usage_from_openai(body.get("usage")) is None:
             # Missing or unbelievable usage: estimate it so token budgets still apply.
             if "usage" in body:
@@ -322,7 +335,7 @@ class OpenAIChatLLM:
             raw_arguments=arguments,
             parse_error=f"the server could not parse the call: {reason[:500]}",
         )
-        message = AssistantMessage(tool_calls=(call,))
+        message = AssistantMessage(tool_calls=(repair_call(call, tools),))
         return LLMResponse(
             message=message,
             usage=estimate_usage(messages, tools, message),
@@ -432,6 +445,16 @@ class OpenAIChatLLM:
             "or $HALTNAV_LLM_TIMEOUT). The server may still be generating: requests sent now "
             "wait behind it"
         )
+
+
+def _repaired(response: LLMResponse, tools: Sequence[ToolSpec]) -> LLMResponse:
+    """``response`` with each call whose arguments did not parse read as far as it is a call."""
+    calls = response.message.tool_calls
+    fixed = tuple(repair_call(c, tools) for c in calls)
+    if fixed == calls:
+        return response
+    message = response.message.model_copy(update={"tool_calls": fixed})
+    return response.model_copy(update={"message": message})
 
 
 def _incomplete(response: LLMResponse) -> bool:

@@ -5,7 +5,8 @@ small model whose own chat template ignores ``tools=`` (SmolLM2) the folder gets
 
 - ``chat_template.jinja``: the project's Hermes template (``prompts/hermes_tools.j2``), which
   lists the tools and, with the template argument ``tool_choice="required"``, prefills the
-  assistant turn with the part of the call the schema fixes (the server ignores the request's
+  assistant turn with the part of the call the schema fixes, up to the key of the first open
+  argument, an id to choose before free text (the server ignores the request's
   ``tool_choice`` and has no constrained decoding, so this is the only way to force a call);
 - a ``response_template`` in ``tokenizer_config.json``, so the server parses
   ``<tool_call>{json}</tool_call>`` into OpenAI ``tool_calls``;
