@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 
 import pytest
 
@@ -11,10 +12,12 @@ from haltnav_agent.bench.runner import (
     BenchConfig,
     load_records,
     read_episode_log,
+    resume_key,
     run_bench,
 )
 from haltnav_agent.bench.tasks import expand_episodes
 from haltnav_agent.errors import OutputError, UserError
+from haltnav_agent.planning.budget import StepBudget
 
 
 @pytest.fixture(scope="module")
@@ -94,6 +97,42 @@ def test_errored_episodes_are_retried_and_the_newest_record_counts(tmp_path, tas
     again = run_bench(tasks[:1], tmp_path, ONE)
     assert again.ran == 0 and again.retried == 0 and again.skipped == 1
     assert [r["status"] for r in load_records(tmp_path)] == [run.records[0]["status"]]
+
+
+def test_resume_runs_again_what_other_settings_recorded(tmp_path, tasks) -> None:
+    first = run_bench(tasks[:1], tmp_path, ONE)
+    assert first.ran == 1 and first.records[0]["resume_key"]
+    # Another scorer: the old record is not this run's result (it used to be reused).
+    other = replace(ONE, scorer="depth")
+    second = run_bench(tasks[:1], tmp_path, other)
+    assert second.ran == 1 and second.superseded == 1 and second.retried == 0
+    assert second.records[0]["resume_key"] != first.records[0]["resume_key"]
+    again = run_bench(tasks[:1], tmp_path, other)
+    assert again.ran == 0 and again.skipped == 1 and again.superseded == 0
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"llm": "openai"},
+        {"llm_options": {"model": "m"}},
+        {"max_steps": 100},
+        {"snippet_budget": StepBudget(fixed=50)},
+        {"scorer": "people"},
+        {"scorer_options": {"threshold": 0.4}},
+    ],
+)
+def test_resume_key_changes_with_every_option_that_changes_a_result(tasks, change) -> None:
+    spec = next(expand_episodes(tasks[:1], ONE.methods, ONE.levels, ONE.settings))
+    base = {"llm": "route", "llm_options": None, "max_steps": 3000, "snippet_budget": None,
+            "scorer": None, "scorer_options": None}  # fmt: skip
+    key = resume_key(spec, **base)
+    assert key == resume_key(spec, **base)
+    assert resume_key(spec, **{**base, **change}) != key
+    seeded = spec.model_copy(update={"seed": 1})
+    assert resume_key(seeded, **base) != key
+    moved = spec.model_copy(update={"task": spec.task.model_copy(update={"route_cost_m": 99.0})})
+    assert resume_key(moved, **base) != key
 
 
 def test_a_folder_in_place_of_the_log_is_a_clear_error(tmp_path, tasks) -> None:

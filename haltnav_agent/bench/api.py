@@ -95,6 +95,12 @@ def run_and_report(
     if run.retried:
         meta["retried (status error before)"] = run.retried
         notes.append(f"retried {run.retried} episode(s) recorded with status error")
+    if run.superseded:
+        meta["run again (recorded with other settings)"] = run.superseded
+        notes.append(
+            f"ran {run.superseded} episode(s) again: recorded before with other settings "
+            "(dispatcher, scorer, seed or budgets); the newest record counts"
+        )
     if run.bad_lines:
         log = Path(out_dir) / EPISODES_FILE
         lines = _lines(run.bad_lines)

@@ -2,14 +2,21 @@
 
 Each finished episode is appended to ``episodes.jsonl`` in the output folder and flushed at
 once, so an interrupted run loses nothing: the next run with the same folder skips every episode
-already recorded. Lines that are not episode records (a torn last line from a kill, a stray
-``{}``, bytes that are not UTF-8) are skipped and reported by line number, and their episodes
-run again; so do episodes recorded with status ``error``. The file is only ever appended to, so
-the lines that were skipped stay for a person to look at; the newest record of a key counts.
+already recorded with the same settings. Each record carries a ``resume_key``, a hash of
+everything its result depends on (the task as stored, level, setting, method, seed, dispatcher
+and its options, step budgets, scorer and its options): a record made with other settings does
+not count as done, so a resumed run with another ``--scorer`` or ``--llm`` runs its episodes
+again instead of reusing the old results. Lines that are not episode records (a torn last line
+from a kill, a stray ``{}``, bytes that are not UTF-8) are skipped and reported by line number,
+and their episodes run again; so do episodes recorded with status ``error``. The file is only
+ever appended to, so the lines that were skipped stay for a person to look at; the newest
+record of a key counts.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -26,7 +33,15 @@ from haltnav_agent.outputs import ensure_dir, output_errors
 from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.registry import SCORERS
 
-__all__ = ["BenchConfig", "BenchRun", "EpisodeLog", "load_records", "read_episode_log", "run_bench"]
+__all__ = [
+    "BenchConfig",
+    "BenchRun",
+    "EpisodeLog",
+    "load_records",
+    "read_episode_log",
+    "resume_key",
+    "run_bench",
+]
 
 EPISODES_FILE = "episodes.jsonl"
 
@@ -81,6 +96,8 @@ class BenchRun:
         skipped: Episodes already recorded, not run again.
         retried: Of ``ran``, episodes whose earlier record had status ``error``.
         bad_lines: 1-based numbers of the lines of ``episodes.jsonl`` that are not records.
+        superseded: Of ``ran``, episodes recorded before with other settings (another
+            ``resume_key``: dispatcher, scorer, seed, budgets or the task itself changed).
     """
 
     out_dir: Path
@@ -89,6 +106,7 @@ class BenchRun:
     skipped: int
     retried: int = 0
     bad_lines: tuple[int, ...] = ()
+    superseded: int = 0
 
 
 @dataclass(frozen=True)
@@ -167,6 +185,30 @@ def load_records(out_dir: Path) -> list[dict[str, Any]]:
     return list(read_episode_log(out_dir).latest().values())
 
 
+def resume_key(
+    spec: EpisodeSpec,
+    llm: str,
+    llm_options: Mapping[str, Any] | None,
+    max_steps: int,
+    snippet_budget: StepBudget | None = None,
+    scorer: str | None = None,
+    scorer_options: Mapping[str, Any] | None = None,
+) -> str:
+    """A hash of everything an episode's result depends on (not the workers or the engine).
+
+    Records whose ``resume_key`` differs from the current run's are run again on resume.
+    """
+    budget = dataclasses.asdict(snippet_budget) if snippet_budget is not None else None
+    what = {
+        "spec": spec.model_dump(mode="json"), "llm": llm, "llm_options": dict(llm_options or {}),
+        "max_steps": max_steps, "snippet_budget": budget, "scorer": scorer,
+        "scorer_options": dict(scorer_options or {}),
+    }  # fmt: skip
+    # default=str: an option that is no JSON value (a path) still counts by its text.
+    text = json.dumps(what, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
 def _run(
     spec_json: str,
     llm: str,
@@ -189,7 +231,15 @@ def _run(
             "setting": spec.setting, "status": "error", "error": f"{type(exc).__name__}: {exc}",
             "sr": 0.0, "spl": 0.0, "os": 0.0, "ne": None, "stop_called": False,
         }  # fmt: skip
+    rec["resume_key"] = resume_key(
+        spec, llm, llm_options, max_steps, snippet_budget, scorer, scorer_options
+    )
     return json.dumps(rec)
+
+
+def _done(record: dict[str, Any] | None, key: str) -> bool:
+    """Whether ``record`` is a finished episode of the same settings (not an error)."""
+    return record is not None and record["status"] != "error" and record.get("resume_key") == key
 
 
 def _args(cfg: BenchConfig) -> tuple[Any, ...]:
@@ -273,10 +323,11 @@ def run_bench(
     task_list = list(tasks)[: limit if limit is not None else None]
     log = read_episode_log(out)
     before = log.latest()
-    done = {k for k, r in before.items() if r["status"] != "error"}
     specs = list(expand_episodes(task_list, cfg.methods, cfg.levels, cfg.settings, seed=cfg.seed))
-    todo = [s for s in specs if s.key not in done]
-    retried = sum(1 for s in todo if s.key in before)
+    args = _args(cfg)
+    todo = [s for s in specs if not _done(before.get(s.key), resume_key(s, *args))]
+    retried = sum(1 for s in todo if s.key in before and before[s.key]["status"] == "error")
+    superseded = sum(1 for s in todo if s.key in before) - retried
     path = out / EPISODES_FILE
     with output_errors(path):
         # A torn last line (killed mid-write) would glue onto the next record: end it first.
@@ -301,5 +352,6 @@ def run_bench(
     keys = {s.key for s in specs}
     records = tuple(r for k, r in read_episode_log(out).latest().items() if k in keys)
     return BenchRun(
-        out, records, len(todo), len(specs) - len(todo), retried=retried, bad_lines=log.bad_lines
-    )
+        out, records, len(todo), len(specs) - len(todo), retried=retried,
+        bad_lines=log.bad_lines, superseded=superseded,
+    )  # fmt: skip
