@@ -130,11 +130,14 @@ def test_another_model_name_is_refused_with_the_servers_message(
 
 def test_guided_episode_through_the_cli_reaches_finish(served: tuple[str, ServeFolder]) -> None:
     base_url, _ = served
+    # From the default start (the kitchen): three doors to go through. SmolLM2 writes some of
+    # its dispatch calls and then copies the tool schema after them; the client reads the call.
+    # --max-tokens bounds that copy (each turn then takes seconds, not minutes, on CI's CPUs).
     args = [
-        "run", "home_studio_loft", "--goal", "toilet", "--from", "bathroom", "--llm", "openai",
-        "--base-url", base_url, "--max-tokens", "48", "--timeout", "600", "--json",
+        "run", "home_studio_loft", "--goal", "toilet", "--llm", "openai", "--base-url", base_url,
+        "--max-tokens", "48", "--timeout", "600", "--json",
     ]  # fmt: skip
     out = CliRunner().invoke(cli, args)
     summary = json.loads(out.output)
     assert summary["status"] == "succeeded", summary["message"]
-    assert out.exit_code == 0 and summary["llm_calls"] >= 3
+    assert out.exit_code == 0 and summary["snippets"] >= 4 and summary["llm_calls"] >= 6
