@@ -65,6 +65,15 @@ def test_malformed_arguments_echo_schema() -> None:
     assert res.is_error and "bad JSON" in res.content and '"properties"' in res.content
 
 
+def test_a_repaired_call_gets_its_note_after_the_answer() -> None:
+    note = "read your arguments as {'a': 2}; ignored what followed"
+    call = ToolCall(id="c", name="add", arguments={"a": 2}, raw_arguments="{...", repair_note=note)
+    ok = _box().execute([], call)
+    assert not ok.is_error and ok.content == f"total=3\n(note: {note})" and ok.data["total"] == 3
+    bad = _box().execute([], call.model_copy(update={"arguments": {"a": 13}}))
+    assert bad.is_error and bad.content.endswith(f"(note: {note})")
+
+
 def test_validation_error_names_field() -> None:
     res = _box().execute([], ToolCall(id="c", name="add", arguments={"a": -1, "zz": 1}))
     assert res.is_error and "a:" in res.content
