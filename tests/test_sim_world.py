@@ -231,3 +231,11 @@ def test_duplicated_area_is_one_area_in_the_world() -> None:
     hit = w.area_at(-48.97, -0.84, "1")
     assert hit is not None and hit.id == "-125429"
     assert "-125430" not in {a.id for a in wall_areas(m, "1")}
+
+
+def test_a_zero_width_door_builds_a_world_without_frames() -> None:
+    # write_osm of a map whose vertical links lost their level tags gives such passages.
+    w = World(two_rooms(door=(2.0, 2.0)))
+    g = w.levels[None]
+    assert not np.isnan(g.segs).any()
+    assert "P" not in g.openings or not g.openings["P"].framed

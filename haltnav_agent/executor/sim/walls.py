@@ -342,7 +342,10 @@ def _frames(
 def is_framed(m: OsmAGMap, p: Passage) -> bool:
     """Doors get frames; open boundaries between corridors or structures, and wide ones, not."""
     kinds = {surface_kind(m.areas[i]) for i in p.areas if i in m.areas}
-    return p.width <= _FRAMED_MAX_WIDTH and not kinds <= _OPEN_KINDS
+    # A degenerate door (a point, as a file written without its level tags gives) has no
+    # room for two posts; framing it would divide by its zero width.
+    fits = 2 * _POST_W < p.width <= _FRAMED_MAX_WIDTH
+    return fits and not kinds <= _OPEN_KINDS
 
 
 def build_levels(
