@@ -21,7 +21,7 @@ from haltnav_agent.agent.tools import (
     FinishOutput,
     RouteOutput,
     SubgraphOutput,
-    set_goal,
+    commit_goal,
 )
 from haltnav_agent.agent.tools.ids import PassageId, allowed_values
 from haltnav_agent.messages import LLMSettings, Message, ToolResultMessage, ToolSpec
@@ -32,7 +32,7 @@ from haltnav_agent.testing import FunctionLLM, ScriptedLLM
 def ctx() -> NavContext:
     s = build_sim_session("home_apartment", llm=ScriptedLLM([]), monitor="none")
     c = s.navigator.open_context(start="study")
-    set_goal(c, "kitchen")
+    commit_goal(c, "kitchen")
     return c
 
 
@@ -148,7 +148,16 @@ def test_guided_episode_offers_one_tool_a_turn_and_fixes_success() -> None:
     s = build_sim_session("home_studio_loft", llm=llm, config=GUIDED)
     ep = s.navigator.run("toilet", start="bathroom")
     assert ep.status == "succeeded", ep.message
-    assert offered(llm) == [("get_route",), ("dispatch_snippet",), ("finish",)]
+    # The words are grounded first: find_places with them, set_goal with the top candidate.
+    assert offered(llm) == [
+        ("find_places",),
+        ("set_goal",),
+        ("get_route",),
+        ("dispatch_snippet",),
+        ("finish",),
+    ]
+    assert llm.requests[0].settings.allowed_values["query"] == ("toilet",)
+    assert llm.requests[1].settings.allowed_values["place"][0] == "toilet in bathroom"
     finish = llm.requests[-1]
     assert finish.settings.allowed_values["success"] == ("true",)
     assert finish.settings.tool_choice == "required"
@@ -160,7 +169,7 @@ def test_a_rejected_finish_is_offered_again() -> None:
     ep = s.navigator.run("toilet", start="bathroom")
     assert ep.status == "succeeded", ep.message
     # Not a new route to where the robot already stands: finish again, the error to read.
-    assert offered(llm)[2:] == [("finish",), ("finish",)]
+    assert offered(llm)[4:] == [("finish",), ("finish",)]
     assert llm.requests[-1].settings.allowed_values["success"] == ("true",)
 
 
@@ -179,6 +188,6 @@ def test_a_rejected_dispatch_is_offered_again_with_the_same_ids() -> None:
     ep = s.navigator.run("toilet", start="sleeping_area")
     assert ep.status == "succeeded", ep.message
     names = offered(llm)
-    assert names[:3] == [("get_route",), ("dispatch_snippet",), ("dispatch_snippet",)]
-    first, again = llm.requests[1].settings, llm.requests[2].settings
+    assert names[2:5] == [("get_route",), ("dispatch_snippet",), ("dispatch_snippet",)]
+    first, again = llm.requests[3].settings, llm.requests[4].settings
     assert first.allowed_values["target_passage"] == again.allowed_values["target_passage"]

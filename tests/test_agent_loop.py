@@ -115,11 +115,40 @@ def test_calls_after_finish_are_not_executed() -> None:
     assert answered_every_call(ep.transcript)
 
 
-def test_unresolved_goal_needs_no_model_call() -> None:
-    llm = ScriptedLLM([])
+def test_an_unknown_goal_is_a_tool_result_the_model_answers() -> None:
+    # The loop does not end the episode on words the map lacks: the model reads find_places'
+    # empty result and answers with a question (here: it asks back).
+    question = "There is no swimming pool here. Shall I take you to the bathroom instead?"
+    llm = ScriptedLLM(
+        [
+            ("find_places", {"query": "the swimming pool"}),
+            ("finish", {"success": False, "message": question}),
+        ]
+    )
     ep = session(llm).navigator.run("the swimming pool", start="study")
-    assert ep.status == "unresolved_goal" and ep.llm_calls == 0
-    assert "swimming pool" in ep.message
+    assert ep.status == "unresolved_goal" and ep.llm_calls == 2 and ep.message == question
+    found = next(m for m in ep.transcript if isinstance(m, ToolResultMessage))
+    assert not found.is_error and found.data is not None and found.data["status"] == "unknown"
+    assert "NO PLACE matches 'the swimming pool'" in found.content
+    assert ep.goal_area is None
+
+
+def test_an_unknown_goal_answered_by_trying_candidates_is_an_ordinary_episode() -> None:
+    # The model knows better than the grounder: after the empty search it sets two places to
+    # try in turn itself, and the episode goes on to the first.
+    llm = ScriptedLLM(
+        [
+            ("find_places", {"query": "somewhere to cool off"}),
+            ("set_goal", {"candidates": ["bathroom", "kitchen"]}),
+            ("finish", {"success": False, "message": "stopping here"}),
+        ]
+    )
+    ep = session(llm).navigator.run("somewhere to cool off", start="study")
+    goal_set = [m for m in ep.transcript if isinstance(m, ToolResultMessage)][1]
+    assert goal_set.data is not None and goal_set.data["name"] == "bathroom"
+    assert goal_set.data["alternatives"] == ["kitchen"]
+    # A goal was set, so a plain failure is the model's, not an unresolved goal.
+    assert ep.status == "failed" and ep.goal_name == "bathroom"
 
 
 def test_llm_error_is_a_status() -> None:

@@ -107,3 +107,91 @@ def test_navigator_and_a_hand_built_context_share_their_budgets() -> None:
     ctx = {f.name: f.default for f in dataclasses.fields(NavContext)}
     for name in ("snippet_max_steps", "max_total_steps", "goal_radius_m"):
         assert ctx[name] == getattr(cfg, name), name
+
+
+# ---- the words reach the dispatcher; it grounds them --------------------------------------
+
+
+def _scripted_to_the_fridge(words: str):  # type: ignore[no-untyped-def]
+    """A session whose scripted model grounds ``words`` and drives the planned route."""
+    from haltnav_agent.testing import ScriptedLLM
+
+    s = build_sim_session("home_apartment", llm=ScriptedLLM([]), monitor="none")
+    obs = s.navigator.start_at("study")
+    p = obs.pose
+    fridge = s.map.object_index["fridge"][0]
+    route = s.planner.route((p.x, p.y, p.level), fridge)
+    ref = f"fridge in {s.map.areas[fridge].label}"
+    script = [
+        ("find_places", {"query": words}),
+        ("set_goal", {"place": ref}),
+        ("get_route", {"goal": "goal"}),
+        *[
+            ("dispatch_snippet", {"instruction": "Go on.", "target_passage": pid})
+            for pid in route.passages
+        ],
+        ("dispatch_snippet", {"instruction": "Go to the fridge.", "goal": "goal"}),
+        ("finish", {"success": True, "message": "at the fridge"}),
+    ]
+    s.navigator.llm = ScriptedLLM(script)
+    return s
+
+
+def test_a_scripted_episode_starts_by_grounding_the_words_itself() -> None:
+    words = "could you take me to the fridge please"
+    s = _scripted_to_the_fridge(words)
+    ep = s.navigator.run(words)
+    assert ep.status == "succeeded", ep.message
+    calls = [c.name for m in ep.transcript if isinstance(m, AssistantMessage) for c in m.tool_calls]
+    assert calls[:3] == ["find_places", "set_goal", "get_route"]
+    # The model saw the words as typed, and no goal before it set one.
+    first = s.navigator.llm.requests[0].messages[1].content  # type: ignore[attr-defined]
+    assert f"GOAL: {words}\n" in first and "Goal set: none yet" in first
+    later = s.navigator.llm.requests[3].messages[1].content  # type: ignore[attr-defined]
+    assert "Goal set: the fridge in kitchen" in later
+    assert ep.goal == words and ep.goal_object == "fridge" and ep.goal_name == "kitchen"
+
+
+def test_a_grounding_someone_chose_is_the_goal_and_the_words_stay() -> None:
+    from haltnav_agent.grounding import ground
+    from haltnav_agent.testing import ScriptedLLM
+
+    s = build_sim_session("home_apartment", llm=ScriptedLLM([]), monitor="none")
+    g = ground(s.map, "the fridge")
+    s.navigator.llm = llm = ScriptedLLM([("finish", {"success": False, "message": "x"})])
+    ep = s.navigator.run(g, start="study")
+    task = llm.requests[0].messages[1].content
+    assert "GOAL: the fridge\n" in task and "Goal set: the fridge in kitchen" in task
+    assert ep.status == "failed" and ep.goal_object == "fridge"
+
+
+def test_the_offline_dispatcher_grounds_with_find_places_and_set_goal() -> None:
+    s = build_sim_session("home_apartment")
+    ep = s.navigator.run("take me to the fridge", start="study")
+    assert ep.status == "succeeded", ep.message
+    calls = [c for m in ep.transcript if isinstance(m, AssistantMessage) for c in m.tool_calls]
+    assert [c.name for c in calls[:3]] == ["find_places", "set_goal", "get_route"]
+    assert calls[0].arguments == {"query": "take me to the fridge", "k": 5}
+    # Every snippet keeps the object in its words.
+    dispatched = [c.arguments or {} for c in calls if c.name == "dispatch_snippet"]
+    assert dispatched and all("fridge" in a["instruction"] for a in dispatched)
+
+
+def test_the_offline_dispatcher_asks_back_on_words_no_place_fits() -> None:
+    s = build_sim_session("home_apartment")
+    ep = s.navigator.run("the swimming pool", start="study")
+    assert ep.status == "unresolved_goal" and ep.llm_calls == 2 and ep.steps == 0
+    assert "swimming pool" in ep.message and ep.message.endswith("?")
+
+
+def test_nearest_instance_from_where_the_robot_is() -> None:
+    # `haltnav run home_townhouse --goal "take me to the toilet" --from bedroom_2`: two
+    # toilets on two floors; the route cost from the robot picks one.
+    s = build_sim_session("home_townhouse")
+    p = s.navigator.start_at("bedroom_2").pose
+    holders = s.map.object_index["toilet"]
+    assert len(holders) >= 2
+    costs = {a: s.planner.route((p.x, p.y, p.level), a).cost_m for a in holders}
+    ep = s.navigator.run("take me to the toilet")
+    assert ep.status == "succeeded", ep.message
+    assert ep.goal_object == "toilet" and ep.goal_area == min(costs, key=costs.__getitem__)

@@ -87,7 +87,13 @@ def test_not_executed_answers_every_call() -> None:
 
 def test_nav_tool_set() -> None:
     names = [t.name for t in NAV_TOOLS]
-    assert names[:3] == ["query_osmag_subgraph", "get_route", "dispatch_snippet"]
+    assert names[:5] == [
+        "find_places",
+        "set_goal",
+        "query_osmag_subgraph",
+        "get_route",
+        "dispatch_snippet",
+    ]
     assert {"invalidate_passage", "block_area", "replan", "finish"} <= set(names)
     for t in NAV_TOOLS:
         assert t.description and t.spec.parameters["type"] == "object"

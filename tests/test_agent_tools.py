@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.events import SnippetDispatched
+from haltnav_agent.agent.events import GoalSet, SnippetDispatched
 from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.runner import resolve_start
@@ -14,10 +14,12 @@ from haltnav_agent.agent.tools import (
     HALT_RULE,
     NAV_TOOLS,
     DispatchOutput,
+    FindPlacesOutput,
     HaltRule,
     RouteOutput,
+    SetGoalOutput,
     make_toolbox,
-    set_goal,
+    commit_goal,
 )
 from haltnav_agent.agent.tools.ids import allowed_values
 from haltnav_agent.messages import ToolCall, ToolResultMessage, message_adapter
@@ -42,7 +44,7 @@ def call(ctx: NavContext, name: str, **args: object) -> ToolResultMessage:
 
 def test_the_route_goes_to_the_grounded_place_as_it_is(session) -> None:
     ctx = context(session)
-    goal = set_goal(ctx, "kitchen")
+    goal = commit_goal(ctx, "kitchen")
     res = call(ctx, "get_route", goal="kitchen")
     assert not res.is_error and ctx.last_route is not None
     # The planner got the episode's grounded place, not a point to ground again.
@@ -52,7 +54,7 @@ def test_the_route_goes_to_the_grounded_place_as_it_is(session) -> None:
 
 def test_other_words_for_the_same_place_keep_the_goal(session) -> None:
     ctx = context(session)
-    goal = set_goal(ctx, "kitchen")
+    goal = commit_goal(ctx, "kitchen")
     call(ctx, "get_route", goal="the kitchen")
     assert ctx.goal is goal
     call(ctx, "get_route", goal="the fridge in the kitchen")
@@ -64,7 +66,7 @@ def test_get_route_takes_the_goal_keyword_its_enum_offers(session) -> None:
     ctx = context(session)
     res = call(ctx, "get_route", goal="goal")
     assert res.is_error and "no episode goal yet" in res.content
-    set_goal(ctx, "kitchen")
+    commit_goal(ctx, "kitchen")
     assert "goal" in allowed_values(ctx, NAV_TOOLS)["goal"]
     res = call(ctx, "get_route", goal="goal")
     assert not res.is_error and isinstance(res.output, RouteOutput)
@@ -72,7 +74,7 @@ def test_get_route_takes_the_goal_keyword_its_enum_offers(session) -> None:
 
 def test_last_leg_ends_in_the_grounded_goal_area(session) -> None:
     ctx = context(session, start="kitchen")
-    goal = set_goal(ctx, "fridge")
+    goal = commit_goal(ctx, "fridge")
     seen: list[SnippetDispatched] = []
     ctx.events.subscribe(lambda ev: seen.append(ev) if isinstance(ev, SnippetDispatched) else None)
     res = call(ctx, "dispatch_snippet", instruction="Go to the fridge.", goal="goal")
@@ -89,7 +91,7 @@ def test_a_start_may_be_an_object(session) -> None:
 
 def test_results_keep_their_type_and_serialise_only_as_data(session) -> None:
     ctx = context(session)
-    set_goal(ctx, "kitchen")
+    commit_goal(ctx, "kitchen")
     res = call(ctx, "get_route", goal="kitchen")
     assert isinstance(res.output, RouteOutput) and res.output.next_passage
     assert res.data == res.output.model_dump(mode="json")
@@ -118,7 +120,7 @@ def test_id_arguments_are_declared_by_type() -> None:
 
 def test_allowed_values_from_signatures_match_the_old_table(session) -> None:
     ctx = context(session)
-    set_goal(ctx, "the fridge in the kitchen")
+    commit_goal(ctx, "the fridge in the kitchen")
     m = ctx.map
     passages = tuple(m.passages)
     areas = tuple(dict.fromkeys(a.name or a.id for a in m.leaf_areas()))
@@ -132,6 +134,8 @@ def test_allowed_values_from_signatures_match_the_old_table(session) -> None:
         "center": ("robot", *areas),
         "area_id": areas,
         "goal": ("goal", *dict.fromkeys(goals)),
+        # set_goal's place: the refs find_places listed (none yet), then areas and objects.
+        "place": (*areas, *sorted(m.object_index)),
     }
 
 
@@ -182,3 +186,84 @@ def test_halt_rule_answers() -> None:
     spent = rule.answer(_halt("collision"), "p2", tries=2, **common)  # type: ignore[arg-type]
     assert spent is not None and spent.tool == "invalidate_passage"
     assert rule.answer(_halt("collision"), None, tries=2, **common) is None  # type: ignore[arg-type]
+
+
+# ---- grounding by the dispatcher: find_places and set_goal --------------------------------
+
+
+@pytest.fixture(scope="module")
+def townhouse():  # type: ignore[no-untyped-def]
+    # Two floors with a toilet on each: the facility a person means is the nearer one.
+    return build_sim_session("home_townhouse", llm=ScriptedLLM([]), monitor="none")
+
+
+def test_find_places_ranks_equal_candidates_nearest_first(townhouse) -> None:
+    tops = []
+    for start in ("bedroom_2", "kitchen"):
+        ctx = context(townhouse, start)
+        out = BOX.output_of(call(ctx, "find_places", query="take me to the toilet"))
+        assert isinstance(out, FindPlacesOutput) and len(out.candidates) >= 2
+        best = out.candidates[0]
+        ties = [c for c in out.candidates if c.score == best.score]
+        assert len(ties) >= 2 and all(c.cost_m is not None for c in ties)
+        assert best.cost_m == min(c.cost_m for c in ties if c.cost_m is not None)
+        assert best.object == "toilet" and any("object" in w for w in best.why)
+        tops.append(best.area)
+    # Ranked by the route from the robot, not by map order: another start, another toilet.
+    assert tops[0] != tops[1]
+
+
+def test_set_goal_takes_a_listed_ref_as_listed(session) -> None:
+    ctx = context(session)
+    found = BOX.output_of(call(ctx, "find_places", query="take me to the fridge", k=3))
+    assert isinstance(found, FindPlacesOutput) and found.status == "resolved"
+    ref = found.candidates[0].ref
+    out = BOX.output_of(call(ctx, "set_goal", place=ref))
+    assert isinstance(out, SetGoalOutput) and out.object == "fridge"
+    assert ctx.goal is not None and ctx.goal.place is ctx.candidates[ref]
+    # get_route works from the committed goal, and keeps the object for the last leg.
+    route = BOX.output_of(call(ctx, "get_route", goal="goal"))
+    assert isinstance(route, RouteOutput) and route.status == "ok"
+    assert route.goal_object == "fridge" and route.areas[-1] == out.area
+
+
+def test_set_goal_refuses_a_ref_it_cannot_place_and_lists_the_refs(session) -> None:
+    ctx = context(session)
+    call(ctx, "find_places", query="kitchen")
+    bad = call(ctx, "set_goal", place="the swimming pool")
+    assert bad.is_error and "'kitchen'" in bad.content and ctx.goal is None
+    both = call(ctx, "set_goal", place="kitchen", candidates=["kitchen"])
+    assert both.is_error and "exactly one of place or candidates" in both.content
+
+
+def test_get_route_without_a_goal_says_to_ground_first(session) -> None:
+    ctx = context(session)
+    out = call(ctx, "get_route", goal="goal")
+    assert out.is_error and "find_places" in out.content and "set_goal" in out.content
+
+
+def test_candidates_are_tried_in_turn_when_one_cannot_be_reached(session) -> None:
+    ctx = context(session, "study")
+    out = BOX.output_of(call(ctx, "set_goal", candidates=["kitchen", "bathroom"]))
+    assert isinstance(out, SetGoalOutput) and out.alternatives == ["bathroom"]
+    kitchen = ctx.goal.area_id if ctx.goal is not None else ""
+    for p in session.map.passages_of(kitchen):
+        session.planner.invalidate_passage(p.id, "test: the kitchen is shut")
+    route = BOX.output_of(call(ctx, "get_route", goal="goal"))
+    assert isinstance(route, RouteOutput) and route.status == "ok"
+    assert ctx.goal is not None and ctx.goal.place.name == "bathroom"
+    assert "no route to kitchen" in route.message and not ctx.goal.alternatives
+    events = [e for e in ctx.events.log if isinstance(e, GoalSet)]
+    assert [e.name for e in events] == ["kitchen", "bathroom"]
+
+
+def test_history_lines_name_the_area_not_its_id(session) -> None:
+    ctx = context(session)
+    commit_goal(ctx, "kitchen")
+    route = BOX.output_of(call(ctx, "get_route", goal="goal"))
+    assert isinstance(route, RouteOutput) and route.next_passage is not None
+    call(ctx, "dispatch_snippet", instruction="Go.", target_passage=route.next_passage)
+    line = ctx.history_text()
+    area = ctx.robot_area()
+    assert area is not None and session.map.areas[area].label != area
+    assert f"now in {session.map.areas[area].label}" in line and area not in line

@@ -58,7 +58,7 @@ def tool_prompts(map_ref: str, goal: str | None, count: Callable[[str], int]) ->
     from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.gating import guide_turn
     from haltnav_agent.agent.loop import allowed_values, task_message
-    from haltnav_agent.agent.tools import set_goal
+    from haltnav_agent.agent.tools import commit_goal
     from haltnav_agent.messages import SystemMessage
     from haltnav_agent.resources import prompt_path
 
@@ -67,7 +67,7 @@ def tool_prompts(map_ref: str, goal: str | None, count: Callable[[str], int]) ->
     goal = goal or next(a.name or a.id for a in reversed(m.leaf_areas()) if m.passages_of(a.id))
     start = next(a.id for a in m.leaf_areas() if m.passages_of(a.id))
     ctx = s.navigator.open_context(start=start)
-    set_goal(ctx, goal)
+    commit_goal(ctx, goal)
     nav = s.navigator
     messages = [SystemMessage(content=nav.prompts.system), task_message(ctx, nav.prompts, goal, 1)]
     template = prompt_path("hermes_tools.j2").read_text()

@@ -115,16 +115,35 @@ class ChatSession:
             if self._previous_area is None:
                 return ChatTurn(("We have not been anywhere yet.",))
             return self._go(ground_area(self.session.map, self._previous_area))
-        res = ground(self.session.map, text)
-        if res.status == "resolved":
-            return self._go(res)
-        if res.status == "ambiguous":
+        res = self._ground(text)
+        if res.status == "ambiguous" and self._choice_matters(res):
             self._pending = res
             opts = [
                 f"{i}. {c.place.name} (level {c.place.level})" for i, c in enumerate(res.top, 1)
             ]
             return ChatTurn((f"Which one do you mean? {res.message}", *opts))
-        return ChatTurn((f"I could not find that: {res.message}.",))
+        # The words go to the dispatcher as typed: it grounds them (and may ask back itself).
+        return self._go(text)
+
+    def _ground(self, text: str) -> Grounding:
+        """The grounding the chat asks back about, with route costs from the robot."""
+        from haltnav_agent.agent.tools.find_places import route_cost_from
+
+        obs = self.session.navigator.observation
+        cost = None
+        if obs is not None:
+            p = obs.pose
+            cost = route_cost_from(self.session.planner, (p.x, p.y, p.level))
+        return ground(self.session.map, text, route_cost=cost)
+
+    @staticmethod
+    def _choice_matters(res: Grounding) -> bool:
+        """Ask back only between different places; one object several rooms hold is not asked.
+
+        The dispatcher takes the nearest holder of an object (``find_places`` ranks ties by
+        route cost).
+        """
+        return res.any_holder() is None
 
     def _choose(self, pending: Grounding, digits: str) -> ChatTurn:
         options = pending.top
@@ -147,8 +166,12 @@ class ChatSession:
         objs = ", ".join(a.objects) or "nothing I know of"
         return ChatTurn((f"In {a.label}: {objs}.",))
 
-    def _go(self, goal: Grounding) -> ChatTurn:
-        """Drive to a grounded goal; the episode carries it as grounded, with its words."""
+    def _go(self, goal: str | Grounding) -> ChatTurn:
+        """Drive to the person's words (the dispatcher grounds them) or to a place they chose.
+
+        The episode carries the words either way; the reply names the goal the dispatcher set,
+        with its object ("the coffee machine in the kitchenette").
+        """
         self._pending = None
         nav = self.session.navigator
         m = self.session.map
@@ -156,13 +179,12 @@ class ChatSession:
             nav.subscribe(LiveReporter(m, self.echo, progress_every=50))
             self._subscribed = True
         before = self._here_id()
-        place = goal.require()
-        label = place.name if place.point is None else goal.query
-        obj = place.object_name
-        self.echo(f"Going to {obj + ' in ' if obj else ''}{label} ...")
+        words = goal if isinstance(goal, str) else goal.query
+        self.echo(f"Going to {words!r} ...")
         ep = nav.run(goal)
-        if before is not None:
+        if before is not None and ep.goal_area is not None:
             self._previous_area = before
+        label = _goal_label(ep.goal_name, ep.goal_object) or words
         if ep.success:
             lines = [f"Arrived at {label} after {ep.steps} steps ({ep.path_length_m:.1f} m)."]
             if ep.invalidated:
@@ -171,6 +193,8 @@ class ChatSession:
                     f"({', '.join(ep.invalidated)}) and took a detour."
                 )
             return ChatTurn(tuple(lines))
+        if ep.status == "unresolved_goal":
+            return ChatTurn((ep.message or f"I could not find {words!r} on this map.",))
         return ChatTurn((f"I could not get to {label}: {ep.status} - {ep.message}",))
 
     def _here_id(self) -> str | None:
@@ -179,6 +203,12 @@ class ChatSession:
             return None
         a = self.session.map.area_at(obs.pose.x, obs.pose.y, obs.pose.level)
         return a.id if a else None
+
+
+def _goal_label(name: str | None, obj: str | None) -> str | None:
+    if name is None:
+        return None
+    return f"the {obj} in {name}" if obj else name
 
 
 def open_chat(

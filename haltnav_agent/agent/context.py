@@ -48,11 +48,14 @@ class EpisodeGoal:
         query: The goal as the user gave it.
         place: The grounded goal (the planner routes to it as it is).
         point: The goal point ``(x, y, level)`` (an object's or the area's free point).
+        alternatives: Candidates to try in turn after this one (``set_goal(candidates=...)``),
+            best first; a route that finds none of the goal moves on to the next.
     """
 
     query: str
     place: Place
     point: tuple[float, float, str | None]
+    alternatives: tuple[Place, ...] = ()
 
     @property
     def area_id(self) -> str:
@@ -75,13 +78,14 @@ class HistoryEntry:
     status: str
     area_after: str | None
     note: str = ""
+    area_name: str | None = None
 
     def summary(self) -> str:
-        """One compact line for the prompt."""
+        """One compact line for the prompt; the area by its name (ids mean little to a model)."""
         via = f" via {self.target_passage}" if self.target_passage else ""
         note = f" ({self.note})" if self.note else ""
         head = f"{self.index}. {self.instruction}{via}"
-        return f"{head} -> {self.status}, now in {self.area_after}{note}"
+        return f"{head} -> {self.status}, now in {self.area_name or self.area_after}{note}"
 
 
 FinishStatus = Literal["succeeded", "failed"]
@@ -97,7 +101,11 @@ class NavContext:
         executor: Runs snippets on the backend with the local policy and the monitor.
         events: The episode's event stream.
         observation: The latest observation.
-        goal: The episode goal, once set.
+        goal: The episode goal, once the dispatcher set it (``set_goal``).
+        instruction: The user's instruction, verbatim (the dispatcher grounds it).
+        candidates: The places the last ``find_places`` listed, by the reference it gave
+            each (``set_goal`` takes them as listed, without grounding again).
+        searched: ``find_places`` calls so far.
         goal_radius_m: How close to the goal point counts as there for ``finish``.
         snippet_max_steps: One step budget for every snippet (``None``: ``snippet_budget``).
         snippet_budget: Scales a snippet's budget with its leg's planned length.
@@ -111,6 +119,9 @@ class NavContext:
     events: EventBus
     observation: Observation
     goal: EpisodeGoal | None = None
+    instruction: str = ""
+    candidates: dict[str, Place] = field(default_factory=dict)
+    searched: int = 0
     goal_radius_m: float = GOAL_RADIUS_M
     snippet_max_steps: int | None = None
     snippet_budget: StepBudget = field(

@@ -42,7 +42,7 @@ class Episode:
             names it).
         success: True only for ``succeeded``.
         goal: The goal as given.
-        goal_area: The resolved goal area id, if resolved.
+        goal_area: The goal area id the dispatcher set, if it set one.
         message: A closing sentence.
         steps: Executor steps over all snippets.
         snippets: Snippets dispatched.
@@ -62,6 +62,8 @@ class Episode:
         transcript: Every message exchanged with the model, in order.
         events: The event log.
         belief: The map belief at the end (closed passages, blocked areas and pairs, history).
+        goal_name: The goal area's name, if a goal was set.
+        goal_object: The object the goal is, if any.
     """
 
     status: EpisodeStatus
@@ -87,6 +89,8 @@ class Episode:
     transcript: tuple[Message, ...] = ()
     events: tuple[Event, ...] = ()
     belief: Mapping[str, Any] = field(default_factory=dict)
+    goal_name: str | None = None
+    goal_object: str | None = None
 
     @property
     def tokens(self) -> int:
@@ -100,6 +104,8 @@ class Episode:
             "status": self.status,
             "goal": self.goal,
             "goal_area": self.goal_area,
+            "goal_name": self.goal_name,
+            "goal_object": self.goal_object,
             "message": self.message,
             "steps": self.steps,
             "snippets": self.snippets,

@@ -15,6 +15,7 @@ __all__ = [
     "EpisodeFinished",
     "Event",
     "EventBus",
+    "GoalSet",
     "HaltRaised",
     "LLMCalled",
     "MapUpdated",
@@ -118,6 +119,39 @@ class LLMCalled:
 
 
 @dataclass(frozen=True)
+class GoalSet:
+    """The dispatcher committed a goal: the grounding it chose for the user's words.
+
+    Attributes:
+        instruction: The user's words.
+        query: What the dispatcher set (a candidate reference, a place name...).
+        area: The goal area id.
+        name: The goal area's name.
+        level: Its level.
+        object: The object the goal is, if any.
+        cost_m: The route cost from the robot when ``find_places`` measured it.
+        alternatives: Names of the candidates to try after it, in order.
+    """
+
+    instruction: str
+    query: str
+    area: str
+    name: str
+    level: str | None
+    object: str | None = None
+    cost_m: float | None = None
+    alternatives: tuple[str, ...] = ()
+    kind: Literal["goal_set"] = "goal_set"
+
+    def describe(self) -> str:
+        """One line for people: the words, what they grounded to, and the alternatives."""
+        what = f"the {self.object} in {self.name}" if self.object else self.name
+        cost = f", {self.cost_m:.0f} m away" if self.cost_m is not None else ""
+        also = f"; then {', '.join(self.alternatives)}" if self.alternatives else ""
+        return f"goal {self.instruction!r} -> {what} (level {self.level}{cost}){also}"
+
+
+@dataclass(frozen=True)
 class EpisodeFinished:
     """The episode ended."""
 
@@ -128,7 +162,8 @@ class EpisodeFinished:
 
 
 Event = (
-    SnippetDispatched
+    GoalSet
+    | SnippetDispatched
     | StepTaken
     | SnippetEnded
     | HaltRaised

@@ -34,7 +34,9 @@ from haltnav_agent.protocols import LLMBackend
 __all__ = [
     "LoopConfig",
     "LoopResult",
+    "NO_GOAL_STATE",
     "allowed_values",
+    "goal_state",
     "run_loop",
     "task_message",
     "unique_call_ids",
@@ -128,6 +130,20 @@ def unique_call_ids(message: AssistantMessage, used: set[str]) -> AssistantMessa
     return message.model_copy(update={"tool_calls": tuple(calls)}) if changed else message
 
 
+NO_GOAL_STATE = "none yet (find_places with the user's words, then set_goal)"
+"""What the task message says before the dispatcher set a goal; the offline one reads it."""
+
+
+def goal_state(ctx: NavContext) -> str:
+    """The committed goal for the task message: the place, its level and what comes after it."""
+    g = ctx.goal
+    if g is None:
+        return NO_GOAL_STATE
+    what = f"the {g.object_name} in {g.place.name}" if g.object_name else g.place.name
+    also = f"; then {', '.join(p.name for p in g.alternatives)}" if g.alternatives else ""
+    return f"{what} (area {g.area_id}, level {g.place.level}){also}"
+
+
 def task_message(ctx: NavContext, prompts: PromptSet, goal: str, hops: int) -> UserMessage:
     """The user turn of one iteration: goal, robot, neighbourhood and history H_i."""
     area = ctx.robot_area()
@@ -149,6 +165,7 @@ def task_message(ctx: NavContext, prompts: PromptSet, goal: str, hops: int) -> U
     return UserMessage(
         content=prompts.task_message(
             goal=goal,
+            goal_state=goal_state(ctx),
             robot_area=names,
             pose=f"({p.x:.1f}, {p.y:.1f}) level {p.level}",
             subgraph=sub,

@@ -25,7 +25,7 @@ from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.toolkit import ToolBox
 from haltnav_agent.agent.tools import make_toolbox
 from haltnav_agent.agent.tools.goal import goal_from
-from haltnav_agent.errors import ExecutorError, ToolRetry
+from haltnav_agent.errors import ExecutorError
 from haltnav_agent.grounding import Grounding, Place, ground
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.placement import start_pose
@@ -151,11 +151,17 @@ class Navigator:
         on_event: Callable[[Event], None] | None = None,
         cancel: threading.Event | None = None,
     ) -> Episode:
-        """Navigate to ``goal`` (an area, an object or ``x,y[,level]``) and return the episode.
+        """Navigate to ``goal`` and return the episode; the dispatcher grounds the words.
+
+        Words go to the dispatcher verbatim: grounding is its first job (``find_places``,
+        ``set_goal``), so a goal the map does not name is a tool result the model answers (it
+        may ask back), not an episode end. The episode ends ``unresolved_goal`` when the model
+        searched (``find_places``) and finished with ``success=false`` without setting a goal.
 
         Args:
-            goal: The goal in words the map knows, or grounded already (it is not grounded
-                again; the dispatcher sees its words).
+            goal: The user's words, or a grounding someone already chose (a person picking
+                among candidates): its place is set as the goal and the dispatcher sees its
+                words. An unresolved grounding counts as its words.
             start: Where to start; by default the robot stays where the last run left it.
             on_event: Receives this episode's events as they happen.
             cancel: Set it to stop this episode (default: a fresh event :meth:`cancel` sets).
@@ -165,15 +171,17 @@ class Navigator:
         """
         ctx = self.open_context(start=start, on_event=on_event, cancel=cancel)
         start_pose_ = ctx.pose
-        grounding = goal if isinstance(goal, Grounding) else ground(self.map, goal)
         words = goal if isinstance(goal, str) else goal.query
-        try:
-            goal_from(ctx, grounding)
-        except ToolRetry as exc:
-            return self.close_context(ctx, start_pose_, words, "unresolved_goal", exc.message)
+        ctx.instruction = words
+        if isinstance(goal, Grounding) and goal.place is not None:
+            goal_from(ctx, goal)
         loop = run_loop(self.llm, ctx, self.toolbox, self.prompts, words, self.config.loop)
         status = loop.status
-        if status == "failed" and ctx.no_route_message:
+        if status == "failed" and ctx.goal is None and ctx.searched:
+            # finish(success=false) after find_places and before any goal was set: the model
+            # could not ground the words (its message says why, or asks what the user means).
+            status = "unresolved_goal"
+        elif status == "failed" and ctx.no_route_message:
             # finish(success=false) right after the planner said no route is left.
             status = "no_route"
         return self.close_context(ctx, start_pose_, words, status, loop.message, loop)
@@ -252,6 +260,8 @@ class Navigator:
             success=status == "succeeded",
             goal=goal,
             goal_area=ctx.goal.area_id if ctx.goal else None,
+            goal_name=ctx.goal.place.name if ctx.goal else None,
+            goal_object=ctx.goal.object_name if ctx.goal else None,
             message=message,
             steps=ctx.total_steps,
             snippets=len(ctx.snippet_results),

@@ -30,10 +30,17 @@ class PromptSet:
         self.task = load_template("task.md", directory)
 
     def task_message(
-        self, *, goal: str, robot_area: str, pose: str, subgraph: str, history: str
+        self,
+        *,
+        goal: str,
+        robot_area: str,
+        pose: str,
+        subgraph: str,
+        history: str,
+        goal_state: str = "",
     ) -> str:
-        """The user turn that states the goal, the neighbourhood and the history H_i."""
+        """The user turn: the user's words, the goal set so far, neighbourhood and history."""
         return render_template(
-            self.task, "task.md", goal=goal, robot_area=robot_area, pose=pose,
-            subgraph=subgraph, history=history,
+            self.task, "task.md", goal=goal, goal_state=goal_state, robot_area=robot_area,
+            pose=pose, subgraph=subgraph, history=history,
         )  # fmt: skip

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from haltnav_agent.agent.events import (
     EpisodeFinished,
     Event,
+    GoalSet,
     HaltRaised,
     MapUpdated,
     Replanned,
@@ -68,6 +69,8 @@ class LiveReporter:
                 self.echo(f"  new route ({event.cost_m:.1f} m): {route}")
             else:
                 self.echo("  no route left to the goal")
+        elif isinstance(event, GoalSet):
+            self.echo(event.describe())
         elif isinstance(event, EpisodeFinished):
             mark = "SUCCESS" if event.success else event.status.upper()
             self.echo(f"[{mark}] {event.message}")

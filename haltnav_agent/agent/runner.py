@@ -7,7 +7,7 @@ import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from haltnav_agent.agent.compose import build_sim_session, default_start
 from haltnav_agent.agent.episode import Episode
@@ -16,9 +16,13 @@ from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.agent.report import LiveReporter
 from haltnav_agent.grounding import Place, ground
 from haltnav_agent.messages import LLMSettings
+from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.outputs import WriteOutcome, write_each
 from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.protocols import LLMBackend
+
+if TYPE_CHECKING:
+    from haltnav_agent.planning.planner import Planner
 
 __all__ = [
     "Dispatcher",
@@ -30,6 +34,7 @@ __all__ = [
     "make_dispatcher",
     "resolve_start",
     "run_episode",
+    "start_for",
 ]
 
 Switch = Literal["auto", "on", "off"]
@@ -208,6 +213,19 @@ def resolve_start(session_map: Any, start: str) -> Place:
     return ground(session_map, start).require()
 
 
+def start_for(m: OsmAGMap, planner: Planner, goal: str) -> str:
+    """``run``'s start without ``--from``: the room farthest from what the words ground to.
+
+    Words the grounder cannot place alone (the dispatcher may still) start in the first room
+    with a door, so the dispatcher gets to answer them.
+    """
+    g = ground(m, goal)
+    if g.place is not None or g.candidates:
+        return default_start(m, planner, g if g.place else g.picked(g.candidates[0]))
+    rooms = [a.id for a in m.leaf_areas() if a.area_type == "room" and m.passages_of(a.id)]
+    return rooms[0] if rooms else m.leaf_ids[0]
+
+
 def run_episode(
     map_ref: str | Path,
     goal: str,
@@ -234,7 +252,7 @@ def run_episode(
 
     Args:
         map_ref: A map file or bundled map name.
-        goal: The goal in words the map knows.
+        goal: The user's words; the dispatcher grounds them (and the live account says how).
         start: Start area or ``x,y[,level]``; by default the room farthest from the goal.
         llm: ``route``, ``openai``, ``transformers`` or another registered backend.
         model: Model name (openai) or local path (transformers).
@@ -265,13 +283,13 @@ def run_episode(
     )  # fmt: skip
     if echo is not None:
         session.navigator.subscribe(LiveReporter(session.map, echo))
-    grounded = ground(session.map, goal)
     where: Place | str = (
         resolve_start(session.map, start)
         if start
-        else default_start(session.map, session.planner, grounded)
+        else start_for(session.map, session.planner, goal)
     )
-    episode = session.navigator.run(grounded, start=where)
+    # The words go to the dispatcher verbatim; the live account prints the goal it sets.
+    episode = session.navigator.run(goal, start=where)
     if write_map is None:
         return EpisodeRun(episode)
     from haltnav_agent.osmag.write import write_osm

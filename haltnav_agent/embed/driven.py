@@ -120,7 +120,9 @@ class _Args(BaseModel):
 class StartArgs(_Args):
     """Arguments of start_episode."""
 
-    goal: str = Field(description="An area name or id, an object name, or 'x,y[,level]'.")
+    goal: str = Field(
+        description="The user's words for the goal (a room, an object, a need), or 'x,y[,level]'."
+    )
     start: str | None = Field(
         None, description="Where to place the robot first (area or 'x,y[,level]'); default: stay."
     )
@@ -133,7 +135,7 @@ class NavigateArgs(StartArgs):
 class StartOutput(ToolOutput):
     """The episode that was opened."""
 
-    status: Literal["ok", "error"]
+    status: Literal["ok", "no_goal", "error"]
     goal: str = ""
     goal_area: str | None = None
     robot_area: str | None = None
@@ -142,8 +144,13 @@ class StartOutput(ToolOutput):
 
     def to_text(self) -> str:
         """One line for the model."""
-        if self.status != "ok":
+        if self.status == "error":
             return f"ERROR: {self.message}"
+        if self.status == "no_goal":
+            return (
+                f"{self.message}; robot in {self.robot_area}; next: find_places with the user's "
+                "words (or yours), then set_goal, or finish(success=false) asking the user"
+            )
         return (
             f"episode started: goal {self.goal} (area {self.goal_area}); robot in "
             f"{self.robot_area}; next: query_osmag_subgraph or get_route"

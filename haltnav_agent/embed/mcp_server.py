@@ -33,9 +33,12 @@ if TYPE_CHECKING:
 __all__ = ["INSTRUCTIONS", "build_mcp_server", "serve_stdio"]
 
 INSTRUCTIONS = (
-    "HaltNav drives one robot over an osmAG map. Call start_episode(goal) (or just get_route with "
-    "the goal), look around with query_osmag_subgraph, then dispatch_snippet through one passage "
-    "of the robot's current area at a time, in route order, until a result says AT GOAL; "
+    "HaltNav drives one robot over an osmAG map. Call start_episode(goal) with the user's words; "
+    "if it says the goal is not set, ground them yourself: find_places(query) lists candidate "
+    "places with evidence and route cost, set_goal(place=ref) commits one (or candidates=[refs] "
+    "to try in turn), or finish(success=false) with a question for the user. Then get_route "
+    "(goal='goal'), look around with query_osmag_subgraph, and dispatch_snippet through one "
+    "passage of the robot's current area at a time, in route order, until a result says AT GOAL; "
     "dispatch_snippet(goal='goal') covers the last leg. If a snippet is HALTED, invalidate that "
     "passage and replan. End with finish(success=...). navigate(goal) does it all in one call."
 )

@@ -36,7 +36,8 @@ from haltnav_agent.agent.events import (
 )
 from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
 from haltnav_agent.agent.toolkit import Tool, ToolBox
-from haltnav_agent.agent.tools import set_goal
+from haltnav_agent.agent.tools.find_places import route_cost_from
+from haltnav_agent.agent.tools.goal import goal_from
 from haltnav_agent.embed.driven import (
     DrivenEpisode,
     NavigateOutput,
@@ -385,18 +386,30 @@ class NavSession:
             self._close_driven("cancelled", "superseded by a new episode")
         try:
             driven = self._open_driven(start)
-            g = set_goal(driven.ctx, goal)
         except HaltnavError as exc:
-            if self._driven is not None:
-                self._close_driven("unresolved_goal", exc.message)
             return StartOutput(status="error", goal=goal, message=exc.message)
-        area = driven.ctx.robot_area()
+        ctx = driven.ctx
+        ctx.instruction = goal
+        p = ctx.pose
+        g = ground(self.map, goal, route_cost=route_cost_from(ctx.planner, (p.x, p.y, p.level)))
+        area = ctx.robot_area()
+        if g.place is None:
+            # The words stay with the episode: the model grounds them (find_places, set_goal)
+            # or asks the user; nothing ends here.
+            return StartOutput(
+                status="no_goal",
+                goal=goal,
+                robot_area=area,
+                pose=list(p.as_list()),
+                message=f"episode started, goal not set: {g.message}",
+            )
+        committed = goal_from(ctx, g)
         return StartOutput(
             status="ok",
             goal=goal,
-            goal_area=g.area_id,
+            goal_area=committed.area_id,
             robot_area=area,
-            pose=list(driven.ctx.pose.as_list()),
+            pose=list(p.as_list()),
             message="episode started",
         )
 

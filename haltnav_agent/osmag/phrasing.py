@@ -1,7 +1,8 @@
 """Snippet instructions in English, worded by the templates in ``prompts/snippet.txt``.
 
 The file holds two voices. The dispatcher's (``door``, ``opening``, ``stairs``, ``elevator``,
-``to_object``, ``to_area``) is what the LLM and the prompt snapshots see; it names areas bare.
+``stairs_level``, ``elevator_level``, ``toward_object``, ``to_object``, ``to_area``) is what the
+LLM and the prompt snapshots see; it names areas bare.
 The planner's (``route_*``) words fixed-route drives and synthesized data; it names areas with
 an article or a kind ("the kitchen", "corridor E1d-F2-COR-01").
 """
@@ -14,7 +15,7 @@ from pathlib import Path
 from typing import Literal
 
 from haltnav_agent.osmag.classify import is_corridor, is_door
-from haltnav_agent.osmag.model import Area, OsmAGMap, Passage
+from haltnav_agent.osmag.model import Area, OsmAGMap, Passage, level_sort_key
 from haltnav_agent.osmag.text import area_kind
 from haltnav_agent.resources import load_template, render_template
 
@@ -66,7 +67,8 @@ def phrase_snippet(
         from_area: Where the snippet starts.
         passage: The passage it crosses, or None for the last leg to a goal.
         to_area: The goal area of a last leg.
-        target: The object a last leg goes to, if any.
+        target: The object the episode goes to, if any: the last leg goes to it, and every
+            other snippet says it is on the way there.
         directory: Another prompts folder (for prompt experiments).
     """
     if passage is None:
@@ -75,15 +77,27 @@ def phrase_snippet(
         return _render(case, directory, **{"from": _name(m, from_area), "to": _name(m, dest),
                                            "target": target or ""})  # fmt: skip
     other = passage.other(from_area)
-    kind = area_kind(m.areas[other])
-    if kind in ("stairs", "elevator"):
+    src, dst = m.areas[from_area], m.areas[other]
+    kind = area_kind(dst)
+    values: dict[str, object] = {"from": _name(m, from_area), "to": _name(m, other)}
+    if src.level != dst.level and dst.level is not None:
+        # A change of floor: both ends are often the same shaft ("ST-1" to "ST-1"), so the
+        # snippet says which way and where to, not the names.
+        how = area_kind(src) if area_kind(src) in ("stairs", "elevator") else kind
+        case = "elevator_level" if how == "elevator" else "stairs_level"
+        up = level_sort_key(dst.level) > level_sort_key(src.level)
+        values |= {"direction": "up" if up else "down", "level": dst.level}
+    elif kind in ("stairs", "elevator"):
         case = kind
     elif not is_door(passage):
         case = "opening"
     else:
         case = "door"
-    return _render(case, directory, **{"from": _name(m, from_area), "to": _name(m, other),
-                                       "target": target or ""})  # fmt: skip
+    step = _render(case, directory, **values, target=target or "")
+    if not target:
+        return step
+    # An object goal stays in every snippet, so the local policy and the reader keep it in mind.
+    return _render("toward_object", directory, step=step.rstrip(". "), target=target)
 
 
 def area_phrase(area: Area) -> str:

@@ -85,6 +85,7 @@ def _context(m: OsmAGMap, state: PromptState, area_id: str) -> NavContext:
         observation=obs,
     )
     ctx.history.extend(state.history)
+    ctx.instruction = state.goal
     place = ground(m, state.goal).place
     if place is not None:
         x, y = place.point or free_point(m.areas[place.area_id])
@@ -169,6 +170,7 @@ def default_states(m: OsmAGMap) -> tuple[PromptState, ...]:
         "halted",
         start.id,
         "visual halt: a person blocks the doorway",
+        area_name=start.label,
     )
     return (
         PromptState("start", start.id, goal.label),

@@ -1,9 +1,12 @@
 """``RouteFollowingLLM``: a deterministic, model-free dispatcher.
 
-It produces the tool calls a good dispatcher would: look at the neighbourhood, get a route,
-dispatch the next snippet, and on a halt invalidate the passage (or the blocked stretch inside an
-area) and replan. It reads only the messages it is sent, like a real model, so it is the offline
-default and a reference for what a model should do.
+It produces the tool calls a good dispatcher would: ground the user's words (``find_places``,
+then ``set_goal`` with the top candidate, which among equally good ones is the nearest), get a
+route, dispatch the next snippet, and on a halt invalidate the passage (or the blocked stretch
+inside an area) and replan. When no place fits the words it finishes with ``success=false`` and a
+question for the user as the message (the episode ends ``unresolved_goal``: the model's answer,
+not the loop's); it does not guess. It reads only the messages it is sent, like a real model, so
+it is the offline default and a reference for what a model should do.
 """
 
 from __future__ import annotations
@@ -14,11 +17,14 @@ import re
 from collections.abc import Sequence
 from typing import Any
 
+from haltnav_agent.agent.loop import NO_GOAL_STATE
 from haltnav_agent.agent.tools import (
     BeliefOutput,
     DispatchOutput,
+    FindPlacesOutput,
     HaltRule,
     RouteOutput,
+    SetGoalOutput,
     SubgraphOutput,
     make_toolbox,
 )
@@ -42,6 +48,9 @@ __all__ = ["RouteFollowingLLM"]
 _BOX = make_toolbox()
 
 _GOAL = re.compile(r"^GOAL:\s*(.+)$", re.MULTILINE)
+_GOAL_SET = re.compile(r"^Goal set:\s*(.+)$", re.MULTILINE)
+# The finish message is capped at 400 characters; the grounder's message goes in part.
+_QUESTION_CHARS = 200
 
 
 def _estimate_tokens(text: str) -> int:
@@ -109,9 +118,12 @@ class RouteFollowingLLM:
 
     def _decide(self, messages: list[Message]) -> tuple[str, dict[str, Any]]:
         goal = _goal(messages)
+        has_goal = _goal_is_set(messages)
         results = [m for m in messages if isinstance(m, ToolResultMessage)]
         calls = {c.id: c for m in messages if isinstance(m, AssistantMessage) for c in m.tool_calls}
         if not results:
+            if has_goal is False:
+                return "find_places", {"query": goal, "k": 5}
             return "query_osmag_subgraph", {"center": "robot", "hops": 2}
         last = results[-1]
         if last.is_error:
@@ -122,18 +134,20 @@ class RouteFollowingLLM:
                 streak += 1
             if streak >= 2:
                 return "finish", {"success": False, "message": f"giving up: {last.content[:300]}"}
-            return "get_route", {"goal": goal}
+            return _next_for(has_goal, goal)
         out = _BOX.output_of(last)
-        if isinstance(out, SubgraphOutput):
-            return "get_route", {"goal": goal}
+        if isinstance(out, FindPlacesOutput):
+            return _choose(out)
+        if isinstance(out, SetGoalOutput | SubgraphOutput):
+            return _next_for(has_goal, goal)
         if isinstance(out, RouteOutput):
             return self._follow(out)
         if isinstance(out, BeliefOutput):
             return self.rule.then, {}
         if isinstance(out, DispatchOutput):
             call = calls.get(last.tool_call_id)
-            return self._after_dispatch(out, call, results, calls, goal)
-        return "get_route", {"goal": goal}
+            return self._after_dispatch(out, call, results, calls, has_goal, goal)
+        return _next_for(has_goal, goal)
 
     def _follow(self, route: RouteOutput) -> tuple[str, dict[str, Any]]:
         if route.status != "ok":
@@ -160,6 +174,7 @@ class RouteFollowingLLM:
         call: ToolCall | None,
         results: list[ToolResultMessage],
         calls: dict[str, ToolCall],
+        has_goal: bool | None,
         goal: str,
     ) -> tuple[str, dict[str, Any]]:
         args = (call.arguments or {}) if call else {}
@@ -168,7 +183,7 @@ class RouteFollowingLLM:
             where = out.area_name or "the goal"
             return "finish", {"success": True, "message": f"arrived in {where}"}
         if out.status == "arrived":
-            return "get_route", {"goal": goal}
+            return _next_for(has_goal, goal)
         tries = _attempts(results, calls, passage, args.get("goal"))
         if out.status == "halted":
             answer = self.rule.answer(
@@ -194,7 +209,7 @@ class RouteFollowingLLM:
         if passage is None and tries > self.rule.collision_retries:
             msg = f"could not reach the goal: {out.status}"
             return "finish", {"success": False, "message": msg}
-        return "get_route", {"goal": goal}
+        return _next_for(has_goal, goal)
 
     def _phrase(self, route: RouteOutput) -> str:
         names = route.area_names
@@ -203,7 +218,7 @@ class RouteFollowingLLM:
 
             try:
                 p = self.map.passage(route.passages[0])
-                return phrase_snippet(self.map, route.areas[0], p)
+                return phrase_snippet(self.map, route.areas[0], p, target=route.goal_object)
             except Exception:  # phrasing is cosmetic; never let it stop the episode
                 pass
         src = names[0] if names else "area"
@@ -215,6 +230,41 @@ def _text(m: Message) -> str:
     if isinstance(m, AssistantMessage):
         return (m.content or "") + "".join(c.name + c.raw_arguments for c in m.tool_calls)
     return m.content
+
+
+def _next_for(has_goal: bool | None, words: str) -> tuple[str, dict[str, Any]]:
+    """The default next call: a route to the goal set, or the search that sets it.
+
+    Where the prompt does not say (``None``: a prompts folder without the goal line), the route
+    names the words, and ``get_route`` grounds them.
+    """
+    if has_goal is None:
+        return "get_route", {"goal": words}
+    if has_goal:
+        return "get_route", {"goal": "goal"}
+    return "find_places", {"query": words, "k": 5}
+
+
+def _choose(found: FindPlacesOutput) -> tuple[str, dict[str, Any]]:
+    """Take the top candidate (the tool ranks ties nearest first); with none, ask back."""
+    if found.candidates:
+        return "set_goal", {"place": found.candidates[0].ref}
+    why = found.message[:_QUESTION_CHARS]
+    question = f"I could not find {found.query!r} on this map ({why}). Where should I go?"
+    return "finish", {"success": False, "message": question}
+
+
+def _goal_is_set(messages: list[Message]) -> bool | None:
+    """Whether the latest task message says a goal is set (it is rendered fresh each turn).
+
+    ``None`` when no task message has the line.
+    """
+    for m in reversed(messages):
+        if isinstance(m, UserMessage):
+            hit = _GOAL_SET.search(m.content)
+            if hit:
+                return not hit.group(1).strip().startswith(NO_GOAL_STATE.split("(")[0].strip())
+    return None
 
 
 def _goal(messages: list[Message]) -> str:

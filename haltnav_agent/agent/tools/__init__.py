@@ -16,19 +16,24 @@ from haltnav_agent.agent.tools import (
     block_area,
     block_passage_pair,
     dispatch_snippet,
+    find_places,
     finish,
     get_route,
     invalidate_passage,
     query_osmag_subgraph,
     replan,
+    set_goal,
 )
-from haltnav_agent.agent.tools.goal import set_goal
+from haltnav_agent.agent.tools.goal import commit_goal
 from haltnav_agent.agent.tools.halt_rule import HALT_RULE, HaltRule
 from haltnav_agent.agent.tools.results import (
     BeliefOutput,
     DispatchOutput,
+    FindPlacesOutput,
     FinishOutput,
+    PlaceOption,
     RouteOutput,
+    SetGoalOutput,
     SubgraphOutput,
 )
 
@@ -37,15 +42,20 @@ __all__ = [
     "NAV_TOOLS",
     "BeliefOutput",
     "DispatchOutput",
+    "FindPlacesOutput",
     "FinishOutput",
     "HaltRule",
+    "PlaceOption",
     "RouteOutput",
+    "SetGoalOutput",
     "SubgraphOutput",
+    "commit_goal",
     "make_toolbox",
-    "set_goal",
 ]
 
 NAV_TOOLS: tuple[Tool[NavContext], ...] = (
+    find_places.TOOL,
+    set_goal.TOOL,
     query_osmag_subgraph.TOOL,
     get_route.TOOL,
     dispatch_snippet.TOOL,

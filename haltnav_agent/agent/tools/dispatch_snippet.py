@@ -123,7 +123,15 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
             }
         )
     ctx.history.append(
-        HistoryEntry(index, snippet.instruction, snippet.target_passage, result.status, now, note)
+        HistoryEntry(
+            index,
+            snippet.instruction,
+            snippet.target_passage,
+            result.status,
+            now,
+            note,
+            area_name=out.area_name,
+        )
     )
     ctx.events.emit(SnippetEnded(index, result.status, result.steps, now, result.message))
     return out

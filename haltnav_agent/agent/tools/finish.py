@@ -6,7 +6,12 @@ from pydantic import Field
 
 from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
-from haltnav_agent.agent.tools.results import DispatchOutput, FinishOutput, RouteOutput
+from haltnav_agent.agent.tools.results import (
+    DispatchOutput,
+    FindPlacesOutput,
+    FinishOutput,
+    RouteOutput,
+)
 from haltnav_agent.errors import ToolRetry
 
 __all__ = ["TOOL", "FinishArgs", "finish", "reached_goal"]
@@ -16,7 +21,9 @@ class FinishArgs(ToolArgs):
     """Arguments of finish."""
 
     success: bool = Field(description="True when the robot reached the goal.")
-    message: str = Field("", max_length=400, description="A short report for the user.")
+    message: str = Field(
+        "", max_length=400, description="A short report for the user, or a question to them."
+    )
 
 
 def finish(ctx: NavContext, args: FinishArgs) -> FinishOutput:
@@ -37,11 +44,14 @@ def reached_goal(ctx: NavContext, last: DispatchOutput) -> bool:
 
 
 def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
-    """Offered when the last leg arrived and when no route is left.
+    """Offered when the last leg arrived, when no route is left, and when no place fits.
 
     ``success`` is narrowed to what the state says.
     """
     if isinstance(last, RouteOutput) and last.status != "ok":
+        return Offer({"success": ("false",)})
+    if isinstance(last, FindPlacesOutput) and not last.candidates:
+        # Nothing on the map fits the words: the message asks the user what they mean.
         return Offer({"success": ("false",)})
     if isinstance(last, DispatchOutput) and reached_goal(ctx, last):
         return Offer({"success": ("true",)})

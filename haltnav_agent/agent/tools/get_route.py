@@ -7,9 +7,14 @@ from pydantic import Field
 from haltnav_agent.agent.context import EpisodeGoal, NavContext
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
 from haltnav_agent.agent.tools.finish import reached_goal
-from haltnav_agent.agent.tools.goal import tool_goal
+from haltnav_agent.agent.tools.goal import next_alternative, tool_goal
 from haltnav_agent.agent.tools.ids import GoalRef
-from haltnav_agent.agent.tools.results import BeliefOutput, DispatchOutput, RouteOutput
+from haltnav_agent.agent.tools.results import (
+    BeliefOutput,
+    DispatchOutput,
+    FindPlacesOutput,
+    RouteOutput,
+)
 from haltnav_agent.errors import NoRoute
 
 __all__ = ["TOOL", "RouteArgs", "get_route", "route_to"]
@@ -27,6 +32,11 @@ def route_to(ctx: NavContext, goal: EpisodeGoal) -> RouteOutput:
         p = ctx.pose
         route = ctx.planner.route((p.x, p.y, p.level), goal.place)
     except NoRoute as exc:
+        nxt = next_alternative(ctx) if goal is ctx.goal else None
+        if nxt is not None:  # set_goal listed candidates to try in turn: the next one
+            out = route_to(ctx, nxt)
+            skipped = f"no route to {goal.place.name} ({exc.message}); next candidate"
+            return out.model_copy(update={"message": f"{skipped}: {out.message or 'ok'}"})
         ctx.last_route = None
         ctx.no_route_message = exc.message
         return RouteOutput(status="no_route", goal=goal.query, message=exc.message)
@@ -55,13 +65,13 @@ def get_route(ctx: NavContext, args: RouteArgs) -> RouteOutput:
 
 
 def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
-    """The guided default: a route to the episode goal.
+    """The guided default once a goal is set: a route to it.
 
-    Offered at the start and after a snippet that neither reached the goal nor halted (and so
+    Offered after set_goal and after a snippet that neither reached the goal nor halted (and so
     after a call that failed for another reason than being rejected).
     """
-    if isinstance(last, BeliefOutput | RouteOutput):
-        return None
+    if ctx.goal is None or isinstance(last, BeliefOutput | RouteOutput | FindPlacesOutput):
+        return None  # no goal yet: find_places and set_goal come first
     if isinstance(last, DispatchOutput) and (reached_goal(ctx, last) or last.halted_at):
         return None  # finish, or the halt rule's answers
     return Offer({"goal": (ctx.goal.query,) if ctx.goal else ()})

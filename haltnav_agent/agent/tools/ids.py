@@ -1,7 +1,8 @@
 """Id arguments of the navigation tools, declared by type, and the values each may take now.
 
 An argument typed :data:`PassageId` takes a passage id; :data:`AreaRef` an area name or id;
-:data:`CenterRef` an area or ``robot``; :data:`GoalRef` ``goal`` (the episode goal) or a place.
+:data:`CenterRef` an area or ``robot``; :data:`GoalRef` ``goal`` (the episode goal) or a place;
+:data:`CandidateRef` a reference ``find_places`` listed, or a place.
 Constrained decoders and guided turns read the allowed values from here, so they follow the
 signatures instead of a list of argument names.
 """
@@ -14,12 +15,21 @@ from typing import Annotated, Any
 from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.toolkit import IdOf, Tool
 
-__all__ = ["AreaRef", "CenterRef", "GoalRef", "PassageId", "allowed_values", "id_values"]
+__all__ = [
+    "AreaRef",
+    "CandidateRef",
+    "CenterRef",
+    "GoalRef",
+    "PassageId",
+    "allowed_values",
+    "id_values",
+]
 
 PassageId = Annotated[str, IdOf("passage")]
 AreaRef = Annotated[str, IdOf("area")]
 CenterRef = Annotated[str, IdOf("area", keywords=("robot",))]
 GoalRef = Annotated[str, IdOf("place", keywords=("goal",))]
+CandidateRef = Annotated[str, IdOf("candidate")]
 
 
 def id_values(ctx: NavContext, of: IdOf) -> tuple[str, ...]:
@@ -37,8 +47,10 @@ def id_values(ctx: NavContext, of: IdOf) -> tuple[str, ...]:
     elif of.kind == "place":
         goal = (ctx.goal.query,) if ctx.goal is not None else ()
         values = tuple(dict.fromkeys((*goal, *areas, *sorted(m.object_index))))
+    elif of.kind == "candidate":
+        values = tuple(dict.fromkeys((*ctx.candidates, *areas, *sorted(m.object_index))))
     else:
-        raise ValueError(f"unknown id kind {of.kind!r}: use passage, area or place")
+        raise ValueError(f"unknown id kind {of.kind!r}: use passage, area, place or candidate")
     return (*of.keywords, *values)
 
 

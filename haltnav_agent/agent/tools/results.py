@@ -8,12 +8,104 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import BaseModel, Field
 
 from haltnav_agent.agent.toolkit import ToolOutput
 from haltnav_agent.agent.tools.halt_rule import HALT_RULE
 
-__all__ = ["BeliefOutput", "DispatchOutput", "FinishOutput", "RouteOutput", "SubgraphOutput"]
+__all__ = [
+    "BeliefOutput",
+    "DispatchOutput",
+    "FindPlacesOutput",
+    "FinishOutput",
+    "PlaceOption",
+    "RouteOutput",
+    "SetGoalOutput",
+    "SubgraphOutput",
+]
+
+
+class PlaceOption(BaseModel):
+    """One place ``find_places`` lists, with why it may be meant.
+
+    Attributes:
+        ref: What ``set_goal`` takes to choose it.
+        area: The area id.
+        name: The area's name.
+        level: Its level.
+        object: The object it is, for an object candidate.
+        score: The grounder's score (higher fits the words better).
+        cost_m: Route cost from the robot in metres; ``None`` where unreachable or unknown.
+        why: The evidence, one phrase each ("name: kitchen", "object: washbasin").
+    """
+
+    ref: str
+    area: str
+    name: str
+    level: str | None = None
+    object: str | None = None
+    score: float = 0.0
+    cost_m: float | None = None
+    why: list[str] = Field(default_factory=list)
+
+    def to_text(self) -> str:
+        """One line: the reference, the place, its cost and why."""
+        what = f"{self.object} in {self.name}" if self.object else self.name
+        cost = f"{self.cost_m:.1f} m" if self.cost_m is not None else "no route"
+        return (
+            f"{self.ref!r}: {what} (area {self.area}, level {self.level}, {cost}, "
+            f"score {self.score:g}; {', '.join(self.why) or 'no evidence'})"
+        )
+
+
+class FindPlacesOutput(ToolOutput):
+    """Places on the map the words may mean, best first; the dispatcher chooses.
+
+    ``status`` is the grounder's: ``resolved`` (one candidate fits best), ``ambiguous``
+    (several fit equally) or ``unknown`` (none fits: ask the user, or try places you know
+    fit the request).
+    """
+
+    status: Literal["resolved", "ambiguous", "unknown"]
+    query: str = ""
+    candidates: list[PlaceOption] = Field(default_factory=list)
+    message: str = ""
+
+    def to_text(self) -> str:
+        """The ranked candidates, one per line, and what to do next."""
+        if not self.candidates:
+            return (
+                f"NO PLACE matches {self.query!r}: {self.message}. Ask the user what they mean "
+                "(finish with success=false and the question), or find_places with other words."
+            )
+        lines = [f"{self.status}: {len(self.candidates)} place(s) for {self.query!r}:"]
+        lines += [f"{i}. {c.to_text()}" for i, c in enumerate(self.candidates, 1)]
+        lines.append(
+            "next: set_goal with the ref of the place the user means, or candidates=[refs] to "
+            "try several in turn"
+        )
+        return "\n".join(lines)
+
+
+class SetGoalOutput(ToolOutput):
+    """The goal the dispatcher committed."""
+
+    status: Literal["ok"] = "ok"
+    goal: str = ""
+    area: str = ""
+    name: str = ""
+    level: str | None = None
+    object: str | None = None
+    alternatives: list[str] = Field(default_factory=list)
+
+    def to_text(self) -> str:
+        """One line for the model."""
+        what = f"the {self.object} in {self.name}" if self.object else self.name
+        also = f"; after it: {', '.join(self.alternatives)}" if self.alternatives else ""
+        return (
+            f"goal set: {what} (area {self.area}, level {self.level}){also}; next: get_route "
+            "with goal='goal'"
+        )
 
 
 class SubgraphOutput(ToolOutput):

@@ -1,0 +1,132 @@
+"""Tool ``find_places``: the places the user's words may mean, ranked, with evidence and cost.
+
+It never decides: it lists candidates (areas, and objects where the map tags them) with the
+grounder's evidence and the route cost from the robot, and the dispatcher chooses with
+``set_goal``. The offline dispatcher takes the first; a model may use what it knows.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+from pydantic import Field
+
+from haltnav_agent.agent.context import NavContext
+from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
+from haltnav_agent.agent.tools.results import FindPlacesOutput, PlaceOption
+from haltnav_agent.errors import HaltnavError
+from haltnav_agent.grounding import Candidate, RouteCost, ground
+from haltnav_agent.osmag.model import OsmAGMap
+
+if TYPE_CHECKING:
+    from haltnav_agent.planning.planner import PlaceLike, Planner
+
+__all__ = ["TOOL", "FindPlacesArgs", "find_places", "rank_by_cost", "route_cost_from"]
+
+MAX_CANDIDATES = 10
+
+
+class FindPlacesArgs(ToolArgs):
+    """Arguments of find_places."""
+
+    query: str = Field(
+        min_length=1,
+        max_length=300,
+        description="The user's words for the goal (or your own: a room, an object, a need).",
+    )
+    k: int = Field(5, ge=1, le=MAX_CANDIDATES, description="How many candidates to list.")
+
+
+def route_cost_from(planner: Planner, start: PlaceLike) -> RouteCost:
+    """Route cost in metres from ``start`` to an area id, ``None`` where there is no route.
+
+    Each area is planned once per call of the returned function's owner (grounding asks for
+    the same area more than once when it holds several matching objects).
+    """
+    memo: dict[str, float | None] = {}
+
+    def cost(area_id: str) -> float | None:
+        if area_id not in memo:
+            try:
+                memo[area_id] = round(planner.route(start, area_id).cost_m, 2)
+            except HaltnavError:  # no route, or an area the planner cannot reach at all
+                memo[area_id] = None
+        return memo[area_id]
+
+    return cost
+
+
+def rank_by_cost(candidates: Sequence[Candidate]) -> list[Candidate]:
+    """Best score first; among equal scores the nearest by route (unreachable ones last).
+
+    Equal scores are the grounder's way of saying "any of these": a generic facility in
+    several rooms. A person means the nearest one.
+    """
+    return sorted(
+        candidates,
+        key=lambda c: (-c.score, c.cost_m is None, c.cost_m if c.cost_m is not None else 0.0),
+    )
+
+
+def _refs(m: OsmAGMap, cands: Sequence[Candidate], query: str) -> list[str]:
+    """A short reference per candidate that ``set_goal`` reads back; unique among them."""
+    base = []
+    for c in cands:
+        p = c.place
+        if p.kind == "point":
+            base.append(query)
+        elif p.object_name:
+            base.append(f"{p.object_name} in {p.name}")
+        else:
+            base.append(p.name or p.area_id)
+    refs = []
+    for ref, c in zip(base, cands, strict=True):
+        if base.count(ref) > 1:
+            ref = f"{ref}@{c.place.level}" if c.place.level is not None else ref
+        if ref in refs:  # same name on the same level: only the id tells them apart
+            ref = f"{ref} ({c.place.area_id})"
+        refs.append(ref)
+    return refs
+
+
+def find_places(ctx: NavContext, args: FindPlacesArgs) -> FindPlacesOutput:
+    """Find the places on the map that the user's words may mean, best first.
+
+    Each candidate has a ref for set_goal, its area, level, the evidence (name, room kind,
+    object...) and the route cost from the robot. It ranks; you choose with set_goal.
+    """
+    ctx.searched += 1
+    p = ctx.pose
+    g = ground(ctx.map, args.query, route_cost=route_cost_from(ctx.planner, (p.x, p.y, p.level)))
+    ranked = rank_by_cost(g.candidates)[: args.k]
+    refs = _refs(ctx.map, ranked, g.query)
+    ctx.candidates = {ref: c.place for ref, c in zip(refs, ranked, strict=True)}
+    options = [
+        PlaceOption(
+            ref=ref,
+            area=c.place.area_id,
+            name=c.place.name,
+            level=c.place.level,
+            object=c.place.object_name,
+            score=round(c.score, 3),
+            cost_m=c.cost_m,
+            why=[f"{e.source}: {e.detail}" for e in c.evidence],
+        )
+        for ref, c in zip(refs, ranked, strict=True)
+    ]
+    return FindPlacesOutput(status=g.status, query=g.query, candidates=options, message=g.message)
+
+
+def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
+    """Offered while no goal is set, with the user's words; not again right after a search.
+
+    A small model given the same words again would only repeat the search it just made.
+    """
+    if ctx.goal is not None or isinstance(last, FindPlacesOutput):
+        return None
+    words = (ctx.instruction,) if ctx.instruction.strip() else ()
+    return Offer({"query": words} if words else {}, drop=("k",))
+
+
+TOOL: Tool[NavContext] = Tool.from_function(find_places, prepare=prepare)
