@@ -7,7 +7,7 @@ import io
 import pytest
 
 from haltnav_agent.agent.chat import ChatSession, open_chat, tolerant_input
-from haltnav_agent.agent.events import Event, SnippetDispatched
+from haltnav_agent.agent.events import Event, GoalSet, SnippetDispatched
 from haltnav_agent.agent.factory import build_sim_session
 from haltnav_agent.errors import BackendError
 
@@ -33,7 +33,8 @@ def test_a_choice_is_ascii_digits_in_range(chat: ChatSession) -> None:
 def test_long_numbers_without_a_question_get_an_answer(chat: ChatSession) -> None:
     for line in ("9" * 5000, "1," + "9" * 5000, "9" * 5000 + ",1,1", "1e999,1e999", "nan,nan"):
         turn = chat.handle(line)
-        assert turn.lines and turn.lines[0].startswith("I could not find that")
+        # The dispatcher got the words and asked back; the chat shows its question.
+        assert turn.lines and turn.lines[0].startswith("I could not find '")
 
 
 def test_a_failing_robot_is_told_and_the_chat_goes_on(
@@ -62,11 +63,28 @@ def test_a_goal_keeps_its_words_and_its_object() -> None:
     chat = ChatSession(session, echo=lambda line: None)
     seen: list[Event] = []
     session.navigator.subscribe(seen.append)
-    turn = chat.handle("go to the fridge in the kitchen")
-    assert any(line.startswith("Arrived at kitchen") for line in turn.lines), turn.lines
-    last_leg = [e for e in seen if isinstance(e, SnippetDispatched)][-1]
-    # The episode goal is the fridge (its last leg says so), not the kitchen's id.
-    assert last_leg.target_passage is None and "fridge" in last_leg.instruction
+    words = "go to the fridge in the kitchen"
+    turn = chat.handle(words)
+    assert any(line.startswith("Arrived at the fridge in kitchen") for line in turn.lines), turn
+    legs = [e for e in seen if isinstance(e, SnippetDispatched)]
+    # The episode goal is the fridge (its last leg says so, and so does every snippet before),
+    # not the kitchen's id nor its middle.
+    assert legs[-1].target_passage is None and all("fridge" in e.instruction for e in legs)
+    # The dispatcher got the person's words and grounded them itself.
+    goal_set = [e for e in seen if isinstance(e, GoalSet)]
+    assert [e.instruction for e in goal_set] == [words] and goal_set[0].object == "fridge"
+    p = session.navigator.observation.pose  # type: ignore[union-attr]
+    fridge = session.map.object_index["fridge"][0]
+    assert session.map.area_at(p.x, p.y, p.level).id == fridge  # type: ignore[union-attr]
+
+
+def test_words_no_place_fits_go_to_the_dispatcher_which_asks_back() -> None:
+    session = build_sim_session("home_apartment", monitor="none")
+    session.navigator.start_at("study")
+    chat = ChatSession(session, echo=lambda line: None)
+    turn = chat.handle("I'd like a swim")
+    assert len(turn.lines) == 1 and turn.lines[0].endswith("?")
+    assert "I'd like a swim" in turn.lines[0] and not chat.handle("where am i").done
 
 
 def test_a_picked_candidate_is_driven_to_as_grounded() -> None:

@@ -102,7 +102,9 @@ def test_chat_takes_the_same_options(server: FakeOpenAIServer) -> None:
     assert not nav.config.loop.guided and nav.config.loop.settings.max_tokens == 5
 
 
-def test_the_goal_is_grounded_once_per_run(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_dispatcher_grounds_the_words_and_nothing_grounds_them_again(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     phrases: list[str] = []
     phrase = grounder._phrase
 
@@ -111,7 +113,12 @@ def test_the_goal_is_grounded_once_per_run(monkeypatch: pytest.MonkeyPatch) -> N
         return phrase(*args)
 
     monkeypatch.setattr(grounder, "_phrase", counted)
-    ep = run_episode("home_apartment", "take me to the restroom", monitor="none").episode
+    lines: list[str] = []
+    words = "take me to the restroom"
+    ep = run_episode("home_apartment", words, monitor="none", echo=lines.append).episode
     assert ep.success, ep.message
-    # The default start, the episode goal and every get_route share the one grounding.
-    assert phrases == ["take me to the restroom"]
+    # The default start grounds the words once, the dispatcher's find_places once; set_goal,
+    # get_route and every snippet carry the place it set.
+    assert phrases == [words, words]
+    # The live account prints the grounding the dispatcher used.
+    assert any(line.startswith(f"goal {words!r} -> ") for line in lines), lines

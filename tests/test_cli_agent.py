@@ -91,8 +91,10 @@ def test_run_bad_input_names_it() -> None:
     assert out.exit_code == 2 and "-1" in out.output
     out = CliRunner().invoke(cli, ["run", "no_such_map", "--goal", "kitchen"])
     assert out.exit_code == 2 and "no_such_map" in out.output
+    # Words no place fits still reach the dispatcher (from the first room), which asks back.
     out = CliRunner().invoke(cli, ["run", "home_apartment", "--goal", "swimming pool"])
-    assert out.exit_code == 2 and "swimming pool" in out.output
+    assert out.exit_code == 1 and "swimming pool" in out.output
+    assert "[UNRESOLVED_GOAL] I could not find 'swimming pool'" in out.output
     args = ["run", "home_apartment", "--goal", "swimming pool", "--from", "study", "--json"]
     out = CliRunner().invoke(cli, args)
     assert out.exit_code == 1 and json.loads(out.output)["status"] == "unresolved_goal"
@@ -142,15 +144,21 @@ def test_chat_over_stdin_script() -> None:
     assert "In kitchen: fridge" in out
     assert "Which one do you mean?" in out and "1. kids_bedroom" in out
     assert "Arrived at master_bedroom" in out
-    assert "Arrived at kitchen" in out
-    assert "I could not find that" in out
+    assert "Arrived at the fridge in kitchen" in out
+    assert "I could not find 'the swimming pool' on this map" in out
     assert out.rstrip().endswith("Bye.")
 
 
 def test_chat_answers_any_line_from_real_stdin() -> None:
     # A superscript two (a digit to str.isdigit(), not to int()), a number past int()'s 4300
     # digits and bytes that are not UTF-8, under a strict stdin decoder.
-    lines = [b"take me to the desk", "\u00b2".encode(), b"9" * 5000, b"\xff\xfe", b"where am i"]
+    lines = [
+        b"take me to the meeting room",
+        "\u00b2".encode(),
+        b"9" * 5000,
+        b"\xff\xfe",
+        b"where am i",
+    ]
     proc = subprocess.run(
         [sys.executable, "-m", "haltnav_agent", "chat", "office_floor"],
         input=b"\n".join([*lines, b"quit"]) + b"\n", capture_output=True, timeout=300,
@@ -190,7 +198,9 @@ def test_run_openai_guided_with_the_served_model_and_limits(monkeypatch) -> None
 
     monkeypatch.setenv("HALTNAV_LLM_MAX_TOKENS", "21")
     with FakeOpenAIServer(models=("/srv/smol",)) as srv:
-        srv.reply(("get_route", {"goal": "toilet"}))
+        srv.reply(("find_places", {"query": "toilet"}))
+        srv.reply(("set_goal", {"place": "toilet in bathroom"}))
+        srv.reply(("get_route", {"goal": "goal"}))
         srv.reply(("dispatch_snippet", {"instruction": "Go to the toilet.", "goal": "goal"}))
         srv.reply(("finish", {"success": True}))
         out = CliRunner().invoke(cli, [*OPENAI_RUN, "--base-url", srv.base_url, "--json"])
@@ -200,10 +210,15 @@ def test_run_openai_guided_with_the_served_model_and_limits(monkeypatch) -> None
     assert [r.method for r in srv.requests][0] == "GET"  # /v1/models: no --model given
     first = chats[0]
     assert first["model"] == "/srv/smol" and first["max_tokens"] == 21
-    # A loopback server is guided: one tool a turn, its id narrowed to the goal.
-    assert [t["function"]["name"] for t in first["tools"]] == ["get_route"]
-    assert first["tools"][0]["function"]["parameters"]["properties"]["goal"]["enum"] == ["toilet"]
+    # A loopback server is guided: one tool a turn, the words and then the ids narrowed.
+    assert [t["function"]["name"] for t in first["tools"]] == ["find_places"]
+    assert first["tools"][0]["function"]["parameters"]["properties"]["query"]["enum"] == ["toilet"]
     assert first["tool_choice"] == "required"
+    place = chats[1]["tools"][0]["function"]["parameters"]["properties"]["place"]
+    assert [t["function"]["name"] for t in chats[1]["tools"]] == ["set_goal"]
+    assert place["enum"][0] == "toilet in bathroom"
+    route = chats[2]["tools"][0]["function"]["parameters"]["properties"]["goal"]
+    assert route["enum"] == ["goal"]
 
 
 def test_run_openai_unguided_without_enums() -> None:
@@ -216,7 +231,7 @@ def test_run_openai_unguided_without_enums() -> None:
         out = CliRunner().invoke(cli, args)
         assert out.exit_code == 1 and json.loads(out.output)["status"] == "failed", out.output
         (req,) = srv.requests
-    assert len(req.body["tools"]) == 8 and req.body["max_tokens"] == 64
+    assert len(req.body["tools"]) == 10 and req.body["max_tokens"] == 64
     assert req.body["tool_choice"] == "auto" and "enum" not in json.dumps(req.body["tools"])
 
 

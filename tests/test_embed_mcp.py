@@ -108,7 +108,9 @@ async def test_bad_calls_are_error_results() -> None:
         early = await c.call_tool("finish", {"success": True})
         assert early.is_error and "not at the goal" in early.content[0].text  # type: ignore[union-attr]
         goal = await c.call_tool("start_episode", {"goal": "the moon"})
-        assert goal.is_error
+        assert not goal.is_error and (goal.structured_content or {})["status"] == "no_goal"
+        empty = await c.call_tool("start_episode", {"goal": ""})
+        assert not empty.is_error and (empty.structured_content or {})["status"] == "no_goal"
 
 
 @pytest.mark.anyio

@@ -31,7 +31,9 @@ def test_definitions_are_chat_completions_tools() -> None:
     specs = make_toolbox().specs
     assert [d["function"]["name"] for d in defs] == [s.name for s in specs]
     assert all(d["type"] == "function" for d in defs)
-    assert defs[1]["function"]["parameters"] == specs[1].parameters
+    # A schema without a top-level oneOf (which the wire strips) goes out as it is.
+    i = next(i for i, sp in enumerate(specs) if sp.name == "get_route")
+    assert defs[i]["function"]["parameters"] == specs[i].parameters
     with_session = openai_tool_definitions(session_tools=True)
     assert [d["function"]["name"] for d in with_session[:2]] == ["start_episode", "navigate"]
 

@@ -401,5 +401,9 @@ def test_execute_without_a_placed_robot_is_an_error_result() -> None:
     assert out.is_error and "start_episode" in out.content
     started = s.start_episode("study", start="kitchen")
     assert started.status == "ok" and started.goal_area is not None
-    bad = s.start_episode("the moon")
-    assert bad.status == "error"
+    # Words no place fits open the episode without a goal: the model grounds them or asks.
+    moon = s.start_episode("the moon")
+    assert moon.status == "no_goal" and moon.goal_area is None and s.episode_open
+    assert "find_places" in moon.to_text()
+    found = s.execute(ToolCall(id="c2", name="find_places", arguments={"query": "the moon"}))
+    assert not found.is_error and found.data is not None and found.data["status"] == "unknown"

@@ -67,3 +67,42 @@ def test_a_template_missing_a_value_names_it(tmp_path: Path) -> None:
     )
     with pytest.raises(UserError, match=r"route_to_object needs a value for \$room"):
         phrase_leg("goal", KITCHEN, KITCHEN, goal_object="fridge", directory=folder)
+
+
+# ---- the dispatcher's voice over a real two-floor map -------------------------------------
+
+
+@pytest.fixture(scope="module")
+def townhouse():  # type: ignore[no-untyped-def]
+    from haltnav_agent.osmag.parse import load_map
+    from haltnav_agent.resources import bundled_map
+
+    return load_map(bundled_map("home_townhouse"))
+
+
+def test_a_change_of_floor_says_up_or_down_and_the_level(townhouse) -> None:
+    from haltnav_agent.osmag.model import level_sort_key
+    from haltnav_agent.osmag.phrasing import phrase_snippet
+
+    m = townhouse
+    between = [p for p in m.passages.values() if len({m.areas[a].level for a in p.areas}) == 2]
+    assert between
+    for p in between:
+        low, high = sorted(p.areas, key=lambda a: level_sort_key(m.areas[a].level))
+        up = phrase_snippet(m, low, p)
+        down = phrase_snippet(m, high, p)
+        assert up == f"Take the stairs up to level {m.areas[high].level}."
+        assert down == f"Take the stairs down to level {m.areas[low].level}."
+        # Never "Go from the ST-1 to the ST-1": the shaft has one name on both floors.
+        assert m.areas[low].label not in up + down
+
+
+def test_an_object_goal_stays_in_every_snippet(townhouse) -> None:
+    from haltnav_agent.osmag.phrasing import phrase_snippet
+
+    m = townhouse
+    for p in list(m.passages.values())[:6]:
+        text = phrase_snippet(m, p.areas[0], p, target="toilet")
+        assert text.endswith(", on the way to the toilet.") and ".," not in text
+    last = phrase_snippet(m, m.leaf_ids[0], None, to_area=m.leaf_ids[0], target="toilet")
+    assert "toilet" in last

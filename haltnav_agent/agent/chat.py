@@ -116,6 +116,11 @@ class ChatSession:
                 return ChatTurn(("We have not been anywhere yet.",))
             return self._go(ground_area(self.session.map, self._previous_area))
         res = self._ground(text)
+        if self._pending is not None and res.status == "unknown":
+            # An answer to the question that names nothing: ask again rather than drive off.
+            return ChatTurn(
+                (f"Pick a number from 1 to {len(self._pending.top)}, or name the place.",)
+            )
         if res.status == "ambiguous" and self._choice_matters(res):
             self._pending = res
             opts = [

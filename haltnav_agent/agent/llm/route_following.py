@@ -28,6 +28,7 @@ from haltnav_agent.agent.tools import (
     SubgraphOutput,
     make_toolbox,
 )
+from haltnav_agent.agent.tools.find_places import QUERY_CHARS
 from haltnav_agent.messages import (
     AssistantMessage,
     LLMResponse,
@@ -49,7 +50,9 @@ _BOX = make_toolbox()
 
 _GOAL = re.compile(r"^GOAL:\s*(.+)$", re.MULTILINE)
 _GOAL_SET = re.compile(r"^Goal set:\s*(.+)$", re.MULTILINE)
-# The finish message is capped at 400 characters; the grounder's message goes in part.
+# The finish message is capped at 400 characters: the words and the grounder's message go in
+# part.
+_WORDS_CHARS = 80
 _QUESTION_CHARS = 200
 
 
@@ -123,7 +126,7 @@ class RouteFollowingLLM:
         calls = {c.id: c for m in messages if isinstance(m, AssistantMessage) for c in m.tool_calls}
         if not results:
             if has_goal is False:
-                return "find_places", {"query": goal, "k": 5}
+                return "find_places", {"query": goal[:QUERY_CHARS], "k": 5}
             return "query_osmag_subgraph", {"center": "robot", "hops": 2}
         last = results[-1]
         if last.is_error:
@@ -242,15 +245,16 @@ def _next_for(has_goal: bool | None, words: str) -> tuple[str, dict[str, Any]]:
         return "get_route", {"goal": words}
     if has_goal:
         return "get_route", {"goal": "goal"}
-    return "find_places", {"query": words, "k": 5}
+    return "find_places", {"query": words[:QUERY_CHARS], "k": 5}
 
 
 def _choose(found: FindPlacesOutput) -> tuple[str, dict[str, Any]]:
     """Take the top candidate (the tool ranks ties nearest first); with none, ask back."""
     if found.candidates:
         return "set_goal", {"place": found.candidates[0].ref}
-    why = found.message[:_QUESTION_CHARS]
-    question = f"I could not find {found.query!r} on this map ({why}). Where should I go?"
+    words = found.query if len(found.query) <= _WORDS_CHARS else found.query[:_WORDS_CHARS] + "..."
+    why = found.message.replace(found.query, words)[:_QUESTION_CHARS]
+    question = f"I could not find {words!r} on this map ({why}). Where should I go?"
     return "finish", {"success": False, "message": question}
 
 

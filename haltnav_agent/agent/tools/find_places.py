@@ -22,9 +22,19 @@ from haltnav_agent.osmag.model import OsmAGMap
 if TYPE_CHECKING:
     from haltnav_agent.planning.planner import PlaceLike, Planner
 
-__all__ = ["TOOL", "FindPlacesArgs", "find_places", "rank_by_cost", "route_cost_from"]
+__all__ = [
+    "MAX_CANDIDATES",
+    "QUERY_CHARS",
+    "TOOL",
+    "FindPlacesArgs",
+    "find_places",
+    "rank_by_cost",
+    "route_cost_from",
+]
 
 MAX_CANDIDATES = 10
+QUERY_CHARS = 300
+"""The longest query: a request, not a document."""
 
 
 class FindPlacesArgs(ToolArgs):
@@ -32,7 +42,7 @@ class FindPlacesArgs(ToolArgs):
 
     query: str = Field(
         min_length=1,
-        max_length=300,
+        max_length=QUERY_CHARS,
         description="The user's words for the goal (or your own: a room, an object, a need).",
     )
     k: int = Field(5, ge=1, le=MAX_CANDIDATES, description="How many candidates to list.")

@@ -7,7 +7,7 @@ from pydantic import Field
 from haltnav_agent.agent.context import EpisodeGoal, NavContext
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
 from haltnav_agent.agent.tools.finish import reached_goal
-from haltnav_agent.agent.tools.goal import next_alternative, tool_goal
+from haltnav_agent.agent.tools.goal import GOAL_KEYWORD, next_alternative, tool_goal
 from haltnav_agent.agent.tools.ids import GoalRef
 from haltnav_agent.agent.tools.results import (
     BeliefOutput,
@@ -74,7 +74,7 @@ def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
         return None  # no goal yet: find_places and set_goal come first
     if isinstance(last, DispatchOutput) and (reached_goal(ctx, last) or last.halted_at):
         return None  # finish, or the halt rule's answers
-    return Offer({"goal": (ctx.goal.query,) if ctx.goal else ()})
+    return Offer({"goal": (GOAL_KEYWORD,)})  # the goal set_goal committed
 
 
 TOOL: Tool[NavContext] = Tool.from_function(get_route, prepare=prepare)
