@@ -60,7 +60,7 @@ def test_episode_model_and_tool_spans(exporter: Any, provider: TracerProvider) -
     assert chat.attributes["gen_ai.usage.output_tokens"] > 0
     assert sum(s.attributes["gen_ai.usage.input_tokens"] for s in chats) == ep.prompt_tokens
     names = [s.attributes["gen_ai.tool.name"] for s in tools]
-    assert names[0] == "query_osmag_subgraph" and names[-1] == "finish"
+    assert names[:2] == ["find_places", "set_goal"] and names[-1] == "finish"
     assert all(str(s.attributes["gen_ai.tool.call.id"]).startswith("call_") for s in tools)
     assert len({s.attributes["gen_ai.tool.call.id"] for s in tools}) == len(tools)
     halted = [e for s in tools for e in s.events if e.name == "haltnav.halt"]
