@@ -18,8 +18,8 @@ from haltnav_agent.agent.tools import (
     HaltRule,
     RouteOutput,
     SetGoalOutput,
-    make_toolbox,
     commit_goal,
+    make_toolbox,
 )
 from haltnav_agent.agent.tools.ids import allowed_values
 from haltnav_agent.messages import ToolCall, ToolResultMessage, message_adapter
