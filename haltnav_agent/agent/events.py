@@ -19,6 +19,7 @@ __all__ = [
     "HaltRaised",
     "LLMCalled",
     "MapUpdated",
+    "PROGRESS_EVENTS",
     "Replanned",
     "SnippetDispatched",
     "SnippetEnded",
@@ -173,6 +174,9 @@ Event = (
     | LLMCalled
     | EpisodeFinished
 )
+
+PROGRESS_EVENTS = (SnippetDispatched, SnippetEnded, Replanned, MapUpdated, EpisodeFinished)
+"""The events that mark an episode's progress: not steps, tool or model calls, nor halts."""
 
 
 @dataclass
