@@ -24,7 +24,7 @@ from haltnav_agent.agent.tools import (
     commit_goal,
 )
 from haltnav_agent.agent.tools.ids import PassageId, allowed_values
-from haltnav_agent.messages import LLMSettings, Message, ToolResultMessage, ToolSpec
+from haltnav_agent.messages import LLMSettings, Message, ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.testing import FunctionLLM, ScriptedLLM
 
 
@@ -43,11 +43,32 @@ def result(out: ToolOutput, name: str = "some_tool", error: bool = False) -> Too
 
 
 def test_start_and_errors_offer_a_route_to_the_goal(ctx: NavContext) -> None:
+    # A goal set before the first turn (a chosen grounding): the route to it, named "goal".
     for transcript in ([], [result(SubgraphOutput(status="ok"))]):
         g = guide_turn(ctx, transcript)
-        assert g.tools == ("get_route",) and g.allowed_values == {"goal": ("kitchen",)}
+        assert g.tools == ("get_route",) and g.allowed_values == {"goal": ("goal",)}
     failed = DispatchOutput(status="error")
     assert guide_turn(ctx, [result(failed, error=True)]).tools == ("get_route",)
+
+
+def test_without_a_goal_the_words_are_grounded_first() -> None:
+    s = build_sim_session("home_apartment", llm=ScriptedLLM([]), monitor="none")
+    c = s.navigator.open_context(start="study")
+    c.instruction = "I want a snack"
+    g = guide_turn(c, [])
+    assert g.tools == ("find_places",) and g.allowed_values == {"query": ("I want a snack",)}
+    assert g.drop == {"find_places": ("k",)}
+    found = s.navigator.toolbox.execute(
+        c, ToolCall(id="f", name="find_places", arguments={"query": "the fridge"})
+    )
+    after = guide_turn(c, [found])
+    assert after.tools == ("set_goal",) and after.allowed_values["place"][0] == "fridge in kitchen"
+    empty = s.navigator.toolbox.execute(
+        c, ToolCall(id="e", name="find_places", arguments={"query": "a unicorn"})
+    )
+    # Nothing fits: finish(success=false), the question in its message; no search again.
+    asked = guide_turn(c, [empty])
+    assert asked.tools == ("finish",) and asked.allowed_values == {"success": ("false",)}
 
 
 def test_after_a_route_the_next_passage_comes_first(ctx: NavContext) -> None:
