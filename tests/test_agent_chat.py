@@ -96,3 +96,19 @@ def test_a_picked_candidate_is_driven_to_as_grounded() -> None:
     second = ask.lines[2].split(". ", 1)[1].split(" (")[0]
     turn = chat.handle("2")
     assert any(line.startswith(f"Arrived at {second}") for line in turn.lines), turn.lines
+
+
+def test_the_coffee_machine_is_the_goal_not_the_middle_of_the_room() -> None:
+    # Issue 14: chat replaced the words with the kitchenette's id and drove to its middle.
+    session = build_sim_session("office_floor", monitor="none")
+    session.navigator.start_at("office_311")
+    chat = ChatSession(session, echo=lambda line: None)
+    seen: list[Event] = []
+    session.navigator.subscribe(seen.append)
+    turn = chat.handle("take me to the coffee machine")
+    assert any("the coffee machine in" in line for line in turn.lines), turn.lines
+    legs = [e for e in seen if isinstance(e, SnippetDispatched)]
+    assert legs and all("coffee machine" in e.instruction for e in legs)
+    # The goal the dispatcher set is the object, from the words as typed.
+    (goal,) = [e for e in seen if isinstance(e, GoalSet)]
+    assert goal.object == "coffee machine" and goal.instruction == "take me to the coffee machine"
