@@ -8,7 +8,7 @@ from planning_support import two_floor_map
 from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.events import SnippetDispatched
 from haltnav_agent.agent.factory import build_sim_session
-from haltnav_agent.agent.tools import DispatchOutput, RouteOutput, make_toolbox, set_goal
+from haltnav_agent.agent.tools import DispatchOutput, RouteOutput, commit_goal, make_toolbox
 from haltnav_agent.errors import UnknownArea
 from haltnav_agent.messages import ToolCall, ToolResultMessage
 from haltnav_agent.planning.constraints import PROFILES, RouteConstraints
@@ -126,7 +126,7 @@ def test_the_planner_profile_is_not_relaxable(two_floors) -> None:
 )
 def test_bad_constraints_are_errors_the_model_can_fix(apartment, args, words) -> None:  # type: ignore[no-untyped-def]
     ctx = context(apartment, "study")
-    set_goal(ctx, "kitchen")
+    commit_goal(ctx, "kitchen")
     before = ctx.route_request
     res = call(ctx, "get_route", goal="kitchen", **args)
     assert res.is_error
@@ -166,7 +166,7 @@ def test_guided_turns_keep_the_constraints_out_of_the_schema(apartment) -> None:
     from haltnav_agent.agent.gating import guide_turn
 
     ctx = context(apartment, "study")
-    set_goal(ctx, "kitchen")
+    commit_goal(ctx, "kitchen")
     g = guide_turn(ctx, [])
     assert g.tools == ("get_route",) and g.drop == {"get_route": ("via", "avoid")}
     # Omitted in the guided call, an episode's constraints stay in force.

@@ -1,9 +1,12 @@
 """``RouteFollowingLLM``: a deterministic, model-free dispatcher.
 
-It produces the tool calls a good dispatcher would: look at the neighbourhood, get a route,
-dispatch the next snippet, and on a halt invalidate the passage (or the blocked stretch inside an
-area) and replan. It reads only the messages it is sent, like a real model, so it is the offline
-default and a reference for what a model should do.
+It produces the tool calls a good dispatcher would: ground the user's words (``find_places``,
+then ``set_goal`` with the top candidate, which among equally good ones is the nearest), get a
+route, dispatch the next snippet, and on a halt invalidate the passage (or the blocked stretch
+inside an area) and replan. When no place fits the words it finishes with ``success=false`` and a
+question for the user as the message (the episode ends ``unresolved_goal``: the model's answer,
+not the loop's); it does not guess. It reads only the messages it is sent, like a real model, so
+it is the offline default and a reference for what a model should do.
 """
 
 from __future__ import annotations
@@ -14,14 +17,18 @@ import re
 from collections.abc import Sequence
 from typing import Any
 
+from haltnav_agent.agent.loop import NO_GOAL_STATE
 from haltnav_agent.agent.tools import (
     BeliefOutput,
     DispatchOutput,
+    FindPlacesOutput,
     HaltRule,
     RouteOutput,
+    SetGoalOutput,
     SubgraphOutput,
     make_toolbox,
 )
+from haltnav_agent.agent.tools.find_places import QUERY_CHARS
 from haltnav_agent.grounding import ground
 from haltnav_agent.messages import (
     AssistantMessage,
@@ -44,6 +51,11 @@ __all__ = ["RouteFollowingLLM", "kinds_to_avoid", "rooms_to_pass"]
 _BOX = make_toolbox()
 
 _GOAL = re.compile(r"^GOAL:\s*(.+)$", re.MULTILINE)
+_GOAL_SET = re.compile(r"^Goal set:\s*(.+)$", re.MULTILINE)
+# The finish message is capped at 400 characters: the words and the grounder's message go in
+# part.
+_WORDS_CHARS = 80
+_QUESTION_CHARS = 200
 
 
 def _estimate_tokens(text: str) -> int:
@@ -111,10 +123,13 @@ class RouteFollowingLLM:
 
     def _decide(self, messages: list[Message]) -> tuple[str, dict[str, Any]]:
         goal = _goal(messages)
-        route_call = ("get_route", self._route_args(goal, messages))
+        has_goal = _goal_is_set(messages)
+        nxt = self._next(has_goal, goal, messages)
         results = [m for m in messages if isinstance(m, ToolResultMessage)]
         calls = {c.id: c for m in messages if isinstance(m, AssistantMessage) for c in m.tool_calls}
         if not results:
+            if has_goal is False:
+                return "find_places", {"query": goal[:QUERY_CHARS], "k": 5}
             return "query_osmag_subgraph", {"center": "robot", "hops": 2}
         last = results[-1]
         if last.is_error:
@@ -125,21 +140,48 @@ class RouteFollowingLLM:
                 streak += 1
             if streak >= 2:
                 return "finish", {"success": False, "message": f"giving up: {last.content[:300]}"}
-            return route_call
+            return nxt
         out = _BOX.output_of(last)
-        if isinstance(out, SubgraphOutput):
-            return route_call
+        if isinstance(out, FindPlacesOutput):
+            return _choose(out)
+        if isinstance(out, SetGoalOutput | SubgraphOutput):
+            return nxt
         if isinstance(out, RouteOutput):
-            if out.status == "unmet" and _only_via(out) and route_call[1].get("via"):
+            if out.status == "unmet" and _only_via(out) and nxt[1].get("via"):
                 # Rooms read from the instruction are a wish: drop them rather than fail.
-                return "get_route", {**route_call[1], "via": []}
+                return "get_route", {**nxt[1], "via": []}
             return self._follow(out)
         if isinstance(out, BeliefOutput):
             return self.rule.then, {}
         if isinstance(out, DispatchOutput):
             call = calls.get(last.tool_call_id)
-            return self._after_dispatch(out, call, results, calls, route_call)
-        return route_call
+            return self._after_dispatch(out, call, results, calls, nxt)
+        return nxt
+
+    def _next(
+        self, has_goal: bool | None, goal: str, messages: list[Message]
+    ) -> tuple[str, dict[str, Any]]:
+        """The default next call, a route carrying the instruction's route constraints.
+
+        Rooms are read from the instruction only with a map to ground them in; once a call
+        has dropped them (``via=[]``, after no route could pass them), they stay dropped.
+        """
+        name, args = _next_for(has_goal, goal)
+        if name != "get_route":
+            return name, args
+        dropped = any(
+            c.name == "get_route" and (c.arguments or {}).get("via") == []
+            for m in messages
+            if isinstance(m, AssistantMessage)
+            for c in m.tool_calls
+        )
+        via = rooms_to_pass(self.map, goal) if self.map is not None and not dropped else []
+        if via:
+            args["via"] = via
+        avoid = kinds_to_avoid(goal)
+        if avoid:
+            args["avoid"] = avoid
+        return name, args
 
     def _follow(self, route: RouteOutput) -> tuple[str, dict[str, Any]]:
         if route.status != "ok":
@@ -166,7 +208,7 @@ class RouteFollowingLLM:
         call: ToolCall | None,
         results: list[ToolResultMessage],
         calls: dict[str, ToolCall],
-        route_call: tuple[str, dict[str, Any]],
+        nxt: tuple[str, dict[str, Any]],
     ) -> tuple[str, dict[str, Any]]:
         args = (call.arguments or {}) if call else {}
         passage = out.passage or args.get("target_passage")
@@ -174,7 +216,7 @@ class RouteFollowingLLM:
             where = out.area_name or "the goal"
             return "finish", {"success": True, "message": f"arrived in {where}"}
         if out.status == "arrived":
-            return route_call
+            return nxt
         tries = _attempts(results, calls, passage, args.get("goal"))
         if out.status == "halted":
             answer = self.rule.answer(
@@ -200,28 +242,7 @@ class RouteFollowingLLM:
         if passage is None and tries > self.rule.collision_retries:
             msg = f"could not reach the goal: {out.status}"
             return "finish", {"success": False, "message": msg}
-        return route_call
-
-    def _route_args(self, goal: str, messages: list[Message]) -> dict[str, Any]:
-        """``get_route``'s arguments: the goal, the rooms to pass and the kinds of area to avoid.
-
-        Rooms are read from the instruction only with a map to ground them in; once a call
-        has dropped them (``via=[]``, after no route could pass them), they stay dropped.
-        """
-        args: dict[str, Any] = {"goal": goal}
-        dropped = any(
-            c.name == "get_route" and (c.arguments or {}).get("via") == []
-            for m in messages
-            if isinstance(m, AssistantMessage)
-            for c in m.tool_calls
-        )
-        via = rooms_to_pass(self.map, goal) if self.map is not None and not dropped else []
-        if via:
-            args["via"] = via
-        avoid = kinds_to_avoid(goal)
-        if avoid:
-            args["avoid"] = avoid
-        return args
+        return nxt
 
     def _phrase(self, route: RouteOutput) -> str:
         names = route.area_names
@@ -230,12 +251,96 @@ class RouteFollowingLLM:
 
             try:
                 p = self.map.passage(route.passages[0])
-                return phrase_snippet(self.map, route.areas[0], p)
+                return phrase_snippet(self.map, route.areas[0], p, target=route.goal_object)
             except Exception:  # phrasing is cosmetic; never let it stop the episode
                 pass
         src = names[0] if names else "area"
         dst = names[1] if len(names) > 1 else "next area"
         return f"Leave the {src} through the door into the {dst}."
+
+
+def _text(m: Message) -> str:
+    if isinstance(m, AssistantMessage):
+        return (m.content or "") + "".join(c.name + c.raw_arguments for c in m.tool_calls)
+    return m.content
+
+
+def _next_for(has_goal: bool | None, words: str) -> tuple[str, dict[str, Any]]:
+    """The default next call: a route to the goal set, or the search that sets it.
+
+    Where the prompt does not say (``None``: a prompts folder without the goal line), the route
+    names the words, and ``get_route`` grounds them.
+    """
+    if has_goal is None:
+        return "get_route", {"goal": words}
+    if has_goal:
+        return "get_route", {"goal": "goal"}
+    return "find_places", {"query": words[:QUERY_CHARS], "k": 5}
+
+
+def _choose(found: FindPlacesOutput) -> tuple[str, dict[str, Any]]:
+    """Take the top candidate (the tool ranks ties nearest first); with none, ask back."""
+    if found.candidates:
+        return "set_goal", {"place": found.candidates[0].ref}
+    words = found.query if len(found.query) <= _WORDS_CHARS else found.query[:_WORDS_CHARS] + "..."
+    why = found.message.replace(found.query, words)[:_QUESTION_CHARS]
+    question = f"I could not find {words!r} on this map ({why}). Where should I go?"
+    return "finish", {"success": False, "message": question}
+
+
+def _goal_is_set(messages: list[Message]) -> bool | None:
+    """Whether the latest task message says a goal is set (it is rendered fresh each turn).
+
+    ``None`` when no task message has the line.
+    """
+    for m in reversed(messages):
+        if isinstance(m, UserMessage):
+            hit = _GOAL_SET.search(m.content)
+            if hit:
+                return not hit.group(1).strip().startswith(NO_GOAL_STATE.split("(")[0].strip())
+    return None
+
+
+def _goal(messages: list[Message]) -> str:
+    for m in messages:
+        if isinstance(m, UserMessage):
+            hit = _GOAL.search(m.content)
+            if hit:
+                return hit.group(1).strip()
+    return "goal"
+
+
+def _attempts(
+    results: list[ToolResultMessage],
+    calls: dict[str, ToolCall],
+    passage: str | None,
+    goal_arg: object,
+) -> int:
+    """How many dispatches toward the same target failed in a row, counting back."""
+    n = 0
+    for r in reversed(results):
+        out = _BOX.output_of(r)
+        if isinstance(out, BeliefOutput):
+            break  # the belief changed: earlier tries do not count
+        if r.name != "dispatch_snippet":
+            continue
+        c = calls.get(r.tool_call_id)
+        a = (c.arguments or {}) if c else {}
+        same = a.get("target_passage") == passage if passage else a.get("goal") == goal_arg
+        if not same or (isinstance(out, DispatchOutput) and out.status == "arrived"):
+            break
+        n += 1
+    return n
+
+
+def _entry_passage(results: list[ToolResultMessage], calls: dict[str, ToolCall]) -> str | None:
+    """The passage the robot last arrived through (where the current area was entered)."""
+    for r in reversed(results):
+        out = _BOX.output_of(r)
+        if isinstance(out, DispatchOutput) and out.status == "arrived":
+            c = calls.get(r.tool_call_id)
+            return ((c.arguments or {}) if c else {}).get("target_passage")
+    return None
 
 
 # "go past the A, the B and the C to ...", "through the A", "via the A": a list of rooms.
@@ -309,51 +414,3 @@ def _only_via(out: RouteOutput) -> bool:
     return bool(out.unmet) and all(
         u.constraint.startswith("via ") for u in out.unmet if u.relaxable
     )
-
-
-def _text(m: Message) -> str:
-    if isinstance(m, AssistantMessage):
-        return (m.content or "") + "".join(c.name + c.raw_arguments for c in m.tool_calls)
-    return m.content
-
-
-def _goal(messages: list[Message]) -> str:
-    for m in messages:
-        if isinstance(m, UserMessage):
-            hit = _GOAL.search(m.content)
-            if hit:
-                return hit.group(1).strip()
-    return "goal"
-
-
-def _attempts(
-    results: list[ToolResultMessage],
-    calls: dict[str, ToolCall],
-    passage: str | None,
-    goal_arg: object,
-) -> int:
-    """How many dispatches toward the same target failed in a row, counting back."""
-    n = 0
-    for r in reversed(results):
-        out = _BOX.output_of(r)
-        if isinstance(out, BeliefOutput):
-            break  # the belief changed: earlier tries do not count
-        if r.name != "dispatch_snippet":
-            continue
-        c = calls.get(r.tool_call_id)
-        a = (c.arguments or {}) if c else {}
-        same = a.get("target_passage") == passage if passage else a.get("goal") == goal_arg
-        if not same or (isinstance(out, DispatchOutput) and out.status == "arrived"):
-            break
-        n += 1
-    return n
-
-
-def _entry_passage(results: list[ToolResultMessage], calls: dict[str, ToolCall]) -> str | None:
-    """The passage the robot last arrived through (where the current area was entered)."""
-    for r in reversed(results):
-        out = _BOX.output_of(r)
-        if isinstance(out, DispatchOutput) and out.status == "arrived":
-            c = calls.get(r.tool_call_id)
-            return ((c.arguments or {}) if c else {}).get("target_passage")
-    return None

@@ -16,11 +16,12 @@ from pydantic import Field
 from haltnav_agent.agent.context import EpisodeGoal, NavContext, RouteRequest
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
 from haltnav_agent.agent.tools.finish import reached_goal
-from haltnav_agent.agent.tools.goal import tool_goal
+from haltnav_agent.agent.tools.goal import GOAL_KEYWORD, next_alternative, tool_goal
 from haltnav_agent.agent.tools.ids import AvoidRef, GoalRef, PlaceRef
 from haltnav_agent.agent.tools.results import (
     BeliefOutput,
     DispatchOutput,
+    FindPlacesOutput,
     RouteOutput,
     UnmetConstraint,
 )
@@ -100,7 +101,8 @@ def route_to(ctx: NavContext, goal: EpisodeGoal) -> RouteOutput:
     """Plan from the robot to the grounded goal under the episode's route request.
 
     The planner takes the place as it is; places to pass that the robot has entered since
-    they were asked for are left out.
+    they were asked for are left out. When no route reaches a goal that set_goal listed with
+    candidates to try in turn, the next candidate is planned.
     """
     req = ctx.route_request
     via = req.via_left(ctx.areas_entered(req.since))
@@ -110,6 +112,12 @@ def route_to(ctx: NavContext, goal: EpisodeGoal) -> RouteOutput:
     )
     route = plan.route
     via_names, avoid = [v.name or v.text for v in via], list(req.avoid)
+    if route is None and plan.status == "no_route":
+        nxt = next_alternative(ctx) if goal is ctx.goal else None
+        if nxt is not None:
+            out = route_to(ctx, nxt)
+            skipped = f"no route to {goal.place.name} ({plan.message}); next candidate"
+            return out.model_copy(update={"message": f"{skipped}: {out.message or 'ok'}"})
     if route is None:
         ctx.last_route = None
         ctx.no_route_message = plan.message
@@ -155,17 +163,17 @@ def get_route(ctx: NavContext, args: RouteArgs) -> RouteOutput:
 
 
 def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
-    """The guided default: a route to the episode goal.
+    """The guided default once a goal is set: a route to it.
 
-    Offered at the start and after a snippet that neither reached the goal nor halted (and so
+    Offered after set_goal and after a snippet that neither reached the goal nor halted (and so
     after a call that failed for another reason than being rejected).
     """
-    if isinstance(last, BeliefOutput | RouteOutput):
-        return None
+    if ctx.goal is None or isinstance(last, BeliefOutput | RouteOutput | FindPlacesOutput):
+        return None  # no goal yet: find_places and set_goal come first
     if isinstance(last, DispatchOutput) and (reached_goal(ctx, last) or last.halted_at):
         return None  # finish, or the halt rule's answers
-    # The guided default keeps the episode's constraints: omitted via/avoid leave them as they are.
-    return Offer({"goal": (ctx.goal.query,) if ctx.goal else ()}, drop=("via", "avoid"))
+    # The goal set_goal committed; omitted via/avoid keep the episode's constraints.
+    return Offer({"goal": (GOAL_KEYWORD,)}, drop=("via", "avoid"))
 
 
 TOOL: Tool[NavContext] = Tool.from_function(get_route, prepare=prepare)
