@@ -147,3 +147,27 @@ def test_unknown_method_and_engine(tmp_path, tasks) -> None:
         run_bench(tasks, tmp_path, BenchConfig(methods=("nope",)))
     with pytest.raises(UserError, match="unknown engine"):
         run_bench(tasks, tmp_path, BenchConfig(engine="spark"))
+
+
+def test_a_dispatcher_that_gives_up_near_the_goal_is_not_a_success(tmp_path) -> None:
+    from haltnav_agent.agent.llm.scripted import ScriptedLLM
+    from haltnav_agent.bench.methods import run_episode_spec
+    from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec
+    from tests.bench_support import write_building
+
+    # The robot starts 2 m from the goal point; the instruction names the Vault, which no
+    # passage reaches, so the route tool says no route and the dispatcher gives up.
+    path = write_building(tmp_path / "b.osm")
+    task = BenchTask(
+        task_id="t", map=str(path), difficulty="easy", start=(6.0, 3.0, "1", 0.0),
+        start_area="-12", goal_area="-12", goal_point=(6.0, 5.0, "1"),
+        instructions={"L0": "Go to the Vault.", "L1": "Go to the Vault.", "L2": "Go to the Vault."},
+    )  # fmt: skip
+    llm = ScriptedLLM(
+        [("get_route", {"goal": "Vault"}), ("finish", {"success": False, "message": "no way"})]
+    )
+    spec = EpisodeSpec(task=task, level="L2", setting="B", method="haltnav")
+    rec = run_episode_spec(spec, llm=llm)
+    assert rec["status"] == "no_route" and rec["ne"] < 3.0
+    assert rec["stop_called"] is False and rec["sr"] == 0.0 and rec["spl"] == 0.0
+    assert rec["os"] == 1.0  # it was within the radius: OS needs no STOP

@@ -79,3 +79,54 @@ def test_bench_tasks_into_a_path_through_a_file_exits_4(tmp_path) -> None:
     )
     assert out.exit_code == 4, out.output
     assert f"error: cannot write {target}: {blocker} is a file, not a folder" in out.stderr
+
+
+def test_bench_tasks_on_a_map_without_rooms_exits_1_and_writes_nothing(tmp_path) -> None:
+    from tests.osm_support import area_tags, box, node, osm, way
+
+    nodes, ring = box("-a", 0, 0, 10, 2)
+    text = osm(node("-1", 0, 0, "root='true'"), *nodes, way("-10", ring, area_tags("Hall", "1")))
+    (tmp_path / "hall.osm").write_text(text)
+    target = tmp_path / "tasks.jsonl"
+    out = CliRunner().invoke(
+        cli, ["bench-tasks", str(tmp_path / "hall.osm"), "--per-map", "2", "--out", str(target)]
+    )
+    assert out.exit_code == 1, out.output
+    assert "0 of 2 tasks: the map has no room with a passage" in out.stderr
+    assert "nothing written" in out.stderr and not target.exists()
+
+
+def test_bench_tasks_then_bench_on_a_map_file_runs_from_anywhere(tmp_path, monkeypatch) -> None:
+    from tests.bench_support import write_building
+
+    write_building(tmp_path / "maps" / "b.osm")
+    monkeypatch.chdir(tmp_path)
+    made = CliRunner().invoke(
+        cli, ["bench-tasks", "maps/b.osm", "--per-map", "1", "--out", "tasks/t.jsonl"]
+    )
+    assert made.exit_code == 0, made.output
+    monkeypatch.chdir(tmp_path / "maps")
+    out = CliRunner().invoke(
+        cli, [*ONE, "--suite", str(tmp_path / "tasks" / "t.jsonl"), "--out", str(tmp_path / "o")]
+    )
+    assert out.exit_code == 0, out.output
+    rec = json.loads((tmp_path / "o" / "episodes.jsonl").read_text().splitlines()[0])
+    assert rec["status"] != "error", rec
+
+
+def test_bench_where_every_episode_errors_exits_1(tmp_path) -> None:
+    from haltnav_agent.bench.tasks import BenchTask, save_tasks
+    from tests.bench_support import write_building
+
+    path = write_building(tmp_path / "b.osm")
+    # Starts inside the Office's column: every reset fails, so every episode is an error.
+    task = BenchTask(
+        task_id="t", map="b.osm", difficulty="easy", start=(2.0, 4.0, "1", 0.0),
+        start_area="-11", goal_area="-12", goal_point=(6.0, 4.0, "1"),
+        instructions={"L0": "Go to the Lab.", "L1": "Go to the Lab.", "L2": "Go to the Lab."},
+    )  # fmt: skip
+    suite = save_tasks([task], path.parent / "t.jsonl")
+    out = CliRunner().invoke(cli, [*ONE, "--suite", str(suite), "--out", str(tmp_path / "o")])
+    assert out.exit_code == 1, out.output
+    assert "error: all 1 episodes ended in an error" in out.stderr
+    assert "cannot reset at (2.00, 4.00)" in out.stderr

@@ -11,7 +11,7 @@ from typing import Any, Literal
 from haltnav_agent.bench.generate import builtin_suite_path
 from haltnav_agent.bench.report import ReportFiles, report_markdown, write_report
 from haltnav_agent.bench.runner import EPISODES_FILE, BenchConfig, BenchRun, run_bench
-from haltnav_agent.bench.tasks import expand_episodes, load_tasks
+from haltnav_agent.bench.tasks import check_task_maps, expand_episodes, load_tasks
 from haltnav_agent.errors import OutputError
 from haltnav_agent.planning.budget import StepBudget
 
@@ -28,7 +28,8 @@ class BenchReport:
         markdown: The report text (as ``report.md`` holds it, or would).
         files: Where the report went, if it was written.
         error: Why it was not.
-        notes: What a person should know about the resume (skipped lines, retried errors).
+        notes: What a person should know about the resume (skipped lines, retried errors)
+            and about the task maps (changed since the tasks were made, when accepted).
     """
 
     status: Literal["written", "write_failed"]
@@ -37,6 +38,24 @@ class BenchReport:
     files: ReportFiles | None = None
     error: OutputError | None = None
     notes: tuple[str, ...] = ()
+
+    @property
+    def errored(self) -> int:
+        """Episodes recorded with status ``error`` (they ran into an exception, not a failure)."""
+        return sum(1 for r in self.run.records if r.get("status") == "error")
+
+    @property
+    def all_errored(self) -> bool:
+        """True when there were episodes and every one of them ended in an error."""
+        return bool(self.run.records) and self.errored == len(self.run.records)
+
+    def first_error(self) -> str:
+        """The error text of the first errored episode (empty when none)."""
+        return next(
+            (f"{r['key']}: {r.get('error', '')}" for r in self.run.records
+             if r.get("status") == "error"),
+            "",
+        )  # fmt: skip
 
 
 def run_and_report(
@@ -55,19 +74,23 @@ def run_and_report(
     snippet_budget: StepBudget | None = None,
     scorer: str | None = None,
     scorer_options: Mapping[str, Any] | None = None,
+    accept_changed_maps: bool = False,
 ) -> BenchReport:
     """Run ``suite`` (``builtin`` or a JSONL file) and write the report into ``out_dir``.
 
     ``scorer`` (a registry name, with ``scorer_options``) is the full monitor's visual scorer;
-    None keeps the default (depth geometry).
+    None keeps the default (depth geometry). A task map whose geometry changed since its
+    tasks were made is refused unless ``accept_changed_maps``.
 
     Raises:
-        UserError: A bad suite, method, engine or scorer.
+        UserError: A bad suite, method, engine or scorer; a task map that cannot be found or
+            has changed.
         OutputError: ``out_dir`` or its episode log cannot be written; a report that cannot be
             written is returned as ``write_failed`` instead, with its text.
     """
     path = builtin_suite_path() if suite == "builtin" else Path(suite)
     tasks = load_tasks(path)[: limit if limit is not None else None]
+    map_notes = check_task_maps(tasks, path, accept_changed=accept_changed_maps)
     cfg = BenchConfig(
         methods=tuple(methods), levels=tuple(levels), settings=tuple(settings),
         workers=workers, engine=engine, llm=llm, seed=seed, snippet_budget=snippet_budget,
@@ -89,9 +112,9 @@ def run_and_report(
         "methods": ", ".join(methods), "dispatcher": llm,
         **({"visual scorer": scorer} if scorer is not None else {}), "engine": engine,
         "workers": workers, "seed": seed, "wall time (s)": round(time.perf_counter() - began, 1),
-        "success radius": "3.0 m geodesic (strict), STOP = finish()",
+        "success radius": "3.0 m geodesic (strict), STOP = finish(success=true)",
     }  # fmt: skip
-    notes = []
+    notes = list(map_notes)
     if run.retried:
         meta["retried (status error before)"] = run.retried
         notes.append(f"retried {run.retried} episode(s) recorded with status error")

@@ -20,9 +20,17 @@ from haltnav_agent.errors import UserError
 from haltnav_agent.executor.sim.placing import block_passage
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.budget import StepBudget
+from haltnav_agent.protocols import LLMBackend
 from haltnav_agent.types import Pose, Snippet, Target
 
-__all__ = ["METHODS", "MethodSpec", "clear_obstacles", "inject_obstacle", "run_episode_spec"]
+__all__ = [
+    "METHODS",
+    "MethodSpec",
+    "clear_obstacles",
+    "dispatcher_stopped",
+    "inject_obstacle",
+    "run_episode_spec",
+]
 
 
 @dataclass(frozen=True)
@@ -48,6 +56,17 @@ METHODS: dict[str, MethodSpec] = {
 }
 
 
+def dispatcher_stopped(status: str) -> bool:
+    """Whether a dispatcher episode that ended with ``status`` counts as a STOP for the metrics.
+
+    Only ``finish(success=true)`` (status ``succeeded``) is the VLN STOP, the claim "I am at
+    the goal". A dispatcher that gives up (``failed``, ``no_route``) or runs out of a budget
+    made no such claim, so SR (STOP-gated) is 0 even where the robot came to rest within the
+    radius; OS still counts where it got to.
+    """
+    return status == "succeeded"
+
+
 def inject_obstacle(sim: Any, m: OsmAGMap, obs: ObstacleSpec) -> None:
     """Put a task's O-setting obstacle into the simulator (see ``placing.block_passage``)."""
     block_passage(sim, m, obs.kind, obs.passage, area=obs.area)
@@ -62,7 +81,7 @@ def clear_obstacles(sim: Any) -> None:
 def run_episode_spec(
     spec: EpisodeSpec,
     *,
-    llm: str = "route",
+    llm: str | LLMBackend = "route",
     llm_options: Mapping[str, Any] | None = None,
     max_steps: int = 3000,
     keep_trajectory: bool = True,
@@ -125,8 +144,7 @@ def run_episode_spec(
         )  # fmt: skip
         ep = nav.run(spec.instruction, start=start)
         poses = list(ep.trajectory)
-        # finish() is the dispatcher's STOP; budgets and errors end without one.
-        stop = ep.status in ("succeeded", "failed", "no_route")
+        stop = dispatcher_stopped(ep.status)
         counters = {
             "status": ep.status, "steps": ep.steps, "collisions": ep.collisions,
             "halts": ep.halts, "replans": ep.replans, "invalidated": len(ep.invalidated),

@@ -8,7 +8,8 @@ at one instruction level in one setting (B: the world as the map says; O: with t
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable, Iterator
+import os
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Literal
 
@@ -16,6 +17,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.outputs import write_text
+from haltnav_agent.resources import bundled_maps, maps_dir
 
 __all__ = [
     "LEVELS",
@@ -23,8 +25,10 @@ __all__ = [
     "BenchTask",
     "EpisodeSpec",
     "ObstacleSpec",
+    "check_task_maps",
     "expand_episodes",
     "load_tasks",
+    "map_reference",
     "save_tasks",
 ]
 
@@ -56,7 +60,10 @@ class BenchTask(BaseModel):
 
     Attributes:
         task_id: Unique in the suite.
-        map: A bundled map name or a path.
+        map: A bundled map name, or the map file's path relative to the task file's folder
+            (:func:`load_tasks` turns it into a path that opens from anywhere).
+        map_hash: The map's ``content_hash`` when the tasks were made; ``bench`` refuses a map
+            whose geometry has changed since (the start poses and routes may no longer fit).
         difficulty: ``easy`` (the adjacent room), ``medium`` (several rooms away).
         start: ``[x, y, level, yaw]``.
         start_area: The start area id.
@@ -74,6 +81,7 @@ class BenchTask(BaseModel):
 
     task_id: str
     map: str
+    map_hash: str | None = None
     difficulty: Literal["easy", "medium"]
     start: tuple[float, float, str | None, float]
     start_area: str
@@ -108,28 +116,114 @@ class EpisodeSpec(BaseModel):
         return self.task.instructions[self.level]
 
 
+def map_reference(map_file: str | Path, task_file: str | Path) -> str:
+    """How a task file records a map file: its path relative to the task file's folder.
+
+    A map on another drive than the task file (Windows) is recorded by its absolute path.
+    """
+    target = Path(map_file).resolve()
+    try:
+        return Path(os.path.relpath(target, Path(task_file).resolve().parent)).as_posix()
+    except ValueError:
+        return str(target)
+
+
+def _is_bundled_name(ref: str) -> bool:
+    return "/" not in ref and "\\" not in ref and (maps_dir() / f"{ref}.osm").is_file()
+
+
+def _resolve_map(ref: str, base: Path) -> str | None:
+    """A map reference as an opening path (or a bundled name); None when neither exists."""
+    p = Path(ref)
+    cand = p if p.is_absolute() else base / p
+    if cand.is_file():
+        return str(cand.resolve())
+    if _is_bundled_name(ref) or (p.suffix == ".osm" and _is_bundled_name(p.stem)):
+        return p.stem
+    return None
+
+
 def load_tasks(path: str | Path) -> list[BenchTask]:
-    """Read a JSON Lines task file.
+    """Read a JSON Lines task file; each task's map is resolved against the file's folder.
 
     Raises:
-        UserError: The file is missing, or a line is not a valid task (its number is named).
+        UserError: The file is missing, a line is not a valid task (its number is named), or
+            a task's map is neither a file relative to the task file nor a bundled map.
     """
     p = Path(path)
     if not p.is_file():
         raise UserError(f"task file {p} does not exist")
+    base = p.resolve().parent
+    resolved: dict[str, str | None] = {}
     tasks: list[BenchTask] = []
     for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1):
         if not line.strip():
             continue
         try:
-            tasks.append(BenchTask.model_validate(json.loads(line)))
+            task = BenchTask.model_validate(json.loads(line))
         except (json.JSONDecodeError, ValidationError) as exc:
             raise UserError(f"{p}, line {i}: not a valid task: {exc}") from None
+        if task.map not in resolved:
+            resolved[task.map] = _resolve_map(task.map, base)
+        where = resolved[task.map]
+        if where is None:
+            names = ", ".join(m.stem for m in bundled_maps()) or "none"
+            raise UserError(
+                f"{p}, line {i}: task {task.task_id!r}: its map {task.map!r} is neither a file "
+                f"relative to the task file (no {base / task.map}) nor a bundled map ({names}); "
+                f"put the map there, or make the tasks again with "
+                f"`haltnav bench-tasks MAP --out {p}`"
+            )
+        tasks.append(task if where == task.map else task.model_copy(update={"map": where}))
     ids = [t.task_id for t in tasks]
     if len(set(ids)) != len(ids):
         dup = next(i for i in ids if ids.count(i) > 1)
         raise UserError(f"{p}: task id {dup!r} appears more than once")
     return tasks
+
+
+def check_task_maps(
+    tasks: Sequence[BenchTask], source: str | Path, *, accept_changed: bool = False
+) -> tuple[str, ...]:
+    """Check each task map against the content hash its tasks recorded.
+
+    Args:
+        tasks: Tasks as :func:`load_tasks` returns them (maps resolved).
+        source: The task file, for messages.
+        accept_changed: Run tasks on a changed map anyway (a note says so) instead of refusing.
+
+    Returns:
+        Notes for a person: maps that changed (when accepted), maps without a recorded hash.
+
+    Raises:
+        UserError: A map's geometry changed since its tasks were made (unless accepted).
+    """
+    from haltnav_agent.osmag.parse import load_map
+    from haltnav_agent.resources import bundled_map
+
+    notes: list[str] = []
+    recorded: dict[str, set[str | None]] = {}
+    for t in tasks:
+        recorded.setdefault(t.map, set()).add(t.map_hash)
+    for ref, hashes in recorded.items():
+        wanted = sorted(h for h in hashes if h is not None)
+        if not wanted:
+            continue  # tasks made before maps were hashed (the built-in suite's bundled maps)
+        now = load_map(bundled_map(ref)).content_hash
+        if all(h == now for h in wanted):
+            continue
+        msg = (
+            f"{source}: the map {ref} has changed since its tasks were made (content hash "
+            f"{', '.join(wanted)} then, {now} now): start poses, goals and obstacles may no "
+            f"longer fit it"
+        )
+        if not accept_changed:
+            raise UserError(
+                msg + "; make the tasks again with `haltnav bench-tasks`, or pass "
+                "--accept-changed-maps to run them anyway"
+            )
+        notes.append(msg + "; run anyway (--accept-changed-maps)")
+    return tuple(notes)
 
 
 def save_tasks(tasks: Iterable[BenchTask], path: str | Path) -> Path:

@@ -7,7 +7,7 @@ import time
 import click
 
 from haltnav_agent.commands.choices import RegistryChoice
-from haltnav_agent.commands.common import EXIT_OUTPUT, fail, snippet_budget_options
+from haltnav_agent.commands.common import EXIT_FAILED, EXIT_OUTPUT, fail, snippet_budget_options
 from haltnav_agent.errors import HaltnavError
 from haltnav_agent.registry import LLMS, SCORERS
 
@@ -39,15 +39,23 @@ def _csv(value: str) -> tuple[str, ...]:
 @click.option("--seed", type=int, default=0, show_default=True)
 @snippet_budget_options
 @click.option(
+    "--accept-changed-maps", is_flag=True,
+    help="Run tasks whose map has changed since they were made (default: refuse).",
+)  # fmt: skip
+@click.option(
     "--out", "out_dir", default="bench-out", show_default=True,
     help="Output folder (made if missing); run again with the same one to resume.",
 )  # fmt: skip
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
     limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...], seed: int,
-    snippet_steps: int | None, snippet_factor: float | None, out_dir: str,
+    snippet_steps: int | None, snippet_factor: float | None, accept_changed_maps: bool,
+    out_dir: str,
 ) -> None:  # fmt: skip
-    """Run the robustness benchmark and write report.md, report.csv, episodes.json and plots."""
+    """Run the robustness benchmark and write report.md, report.csv, episodes.json and plots.
+
+    Exits 1 when every episode ended in an error (a broken set-up, not a weak method).
+    """
     from haltnav_agent.agent.context import SNIPPET_STEP_BUDGET
     from haltnav_agent.bench.api import run_and_report
     from haltnav_agent.planning.budget import StepBudget
@@ -69,7 +77,7 @@ def bench_cmd(
                 suite, out_dir, methods=_csv(methods), levels=_csv(levels),
                 settings=_csv(settings), workers=workers, engine=engine, limit=limit, llm=llm,
                 seed=seed, progress=progress, snippet_budget=budget, scorer=scorer,
-                scorer_options=scorer_options,
+                scorer_options=scorer_options, accept_changed_maps=accept_changed_maps,
             )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)
@@ -82,6 +90,12 @@ def bench_cmd(
         click.echo(f"error: {report.error.message}", err=True)
         raise SystemExit(EXIT_OUTPUT)
     click.echo(f"{wall}; wrote {out_dir}/")
+    if report.all_errored:
+        click.echo(
+            f"error: all {report.errored} episodes ended in an error, so the table measures "
+            f"nothing; the first: {report.first_error()}", err=True,
+        )  # fmt: skip
+        raise SystemExit(EXIT_FAILED)
 
 
 @click.command("bench-tasks")
@@ -90,17 +104,30 @@ def bench_cmd(
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--out", "out_file", required=True, help="JSONL file to write (folders made).")
 def bench_tasks_cmd(maps: tuple[str, ...], per_map: int, seed: int, out_file: str) -> None:
-    """Generate benchmark tasks (easy, medium, with obstacle variants) for osmAG maps."""
-    from haltnav_agent.bench.generate import generate_tasks
-    from haltnav_agent.bench.tasks import save_tasks
+    """Generate benchmark tasks (easy, medium, with obstacle variants) for osmAG maps.
+
+    Goals are the maps' rooms (and their placed objects, where a map has them). Exits 1 when
+    a map gives no task at all (the others are written).
+    """
+    from haltnav_agent.bench.generate import make_task_file
 
     try:
-        tasks = [t for m in maps for t in generate_tasks(m, per_map, seed=seed)]
-        save_tasks(tasks, out_file)
+        made = make_task_file(maps, per_map, out_file, seed=seed)
     except HaltnavError as exc:
         fail(exc)
+    for mt in made.maps:
+        if mt.status != "ok":
+            click.echo(
+                f"warning: {mt.map}: {len(mt.tasks)} of {mt.asked} tasks: {mt.reason}", err=True
+            )
+    if made.status == "none":
+        click.echo(f"error: no task on any map; nothing written to {out_file}", err=True)
+        raise SystemExit(EXIT_FAILED)
+    tasks = made.tasks
     with_o = sum(t.obstacle is not None for t in tasks)
-    click.echo(f"wrote {len(tasks)} tasks ({with_o} with an O variant) to {out_file}")
+    click.echo(f"wrote {len(tasks)} tasks ({with_o} with an O variant) to {made.path}")
+    if made.status == "partial":
+        raise SystemExit(EXIT_FAILED)
 
 
 def register(cli: click.Group) -> None:

@@ -1,11 +1,14 @@
-"""Where obstacles go: the one placer of the benchmark, the RVH frame sets and the training data.
+"""Where obstacles go, and where a robot can stand in the simulator.
+
+This is the one placer of the benchmark, the RVH frame sets and the training data.
 
 Placements are made in a :class:`PassageFrame`, a local frame at a passage's midpoint with a
 ``normal`` (towards the robot, or into the area it approaches from) and a lateral axis. Every
 source builds its obstacle specs here: the benchmark's fixed O-setting obstacle with
 :func:`block_passage`; the frame sets and the training data with :func:`make_obstacle` and
 :func:`row_across` at sizes, counts and offsets they draw from their own seeded generators (so
-each keeps its documented distribution).
+each keeps its documented distribution). :func:`standing_point` finds where the simulator
+itself lets a robot start in an area (the benchmark's start and goal points).
 """
 
 from __future__ import annotations
@@ -15,6 +18,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+import cv2
+import numpy as np
+
 from haltnav_agent.errors import UserError
 from haltnav_agent.executor.sim.obstacles import (
     BoxSpec,
@@ -22,7 +28,8 @@ from haltnav_agent.executor.sim.obstacles import (
     PeopleSpec,
     WetFloorSignSpec,
 )
-from haltnav_agent.osmag.model import OsmAGMap, Passage
+from haltnav_agent.osmag.model import Area, OsmAGMap, Passage
+from haltnav_agent.osmag.placement import CLEARANCE_M, clear_point
 
 if TYPE_CHECKING:
     from haltnav_agent.executor.sim.simulator import Simulator
@@ -33,6 +40,8 @@ __all__ = [
     "block_passage",
     "make_obstacle",
     "row_across",
+    "stands_at",
+    "standing_point",
 ]
 
 MOVABLE_KINDS: tuple[str, ...] = ("box", "people", "wet_floor_sign")
@@ -174,3 +183,57 @@ def block_passage(
         raise UserError(
             f"unknown obstacle kind {kind!r}; choose door or {', '.join(MOVABLE_KINDS)}"
         )
+
+
+def stands_at(sim: Simulator, area: Area, x: float, y: float) -> bool:
+    """Whether ``sim.reset`` accepts a robot at ``(x, y)`` and places it in ``area``.
+
+    The same checks as the reset (no wall or obstacle within the robot's radius, inside an
+    area), plus that the smallest area there is ``area`` itself and not one drawn inside it.
+    """
+    world = sim.world
+    level = world.resolve_level(x, y, area.level)
+    if world.collides(x, y, level, sim.robot_radius):
+        return False
+    at = world.area_at(x, y, level)
+    return at is not None and at.id == area.id
+
+
+def standing_point(
+    sim: Simulator,
+    area: Area,
+    near: tuple[float, float] | None = None,
+    clearance: float = CLEARANCE_M,
+) -> tuple[float, float] | None:
+    """A point of ``area`` where the simulator lets the robot stand, nearest ``near``.
+
+    The polygon's own clear point (:func:`clear_point`, ``clearance`` inside the outline) comes
+    first. Walls the outline does not show (a smaller area drawn inside it, another area's wall
+    crossing it, an injected obstacle) can make that point a wall; then the answer is the free
+    cell of the simulator's geodesic grid inside ``area`` nearest ``near`` among those with
+    the most room up to ``clearance``. ``None`` when the area has no such cell.
+    """
+    tx, ty = near if near is not None else area.centroid
+    x, y = clear_point(area, tx, ty, clearance)
+    if stands_at(sim, area, x, y):
+        return (x, y)
+    level = sim.world.resolve_level(x, y, area.level)
+    grid, free = sim.geodesic.free_mask(level)
+    inside = np.zeros(grid.shape, np.uint8)
+    grid.fill_polygons(inside, [np.asarray(area.polygon, np.float64)], 1)
+    ok = free & (inside > 0)
+    if not ok.any():
+        return None
+    # Room around each free cell (to the nearest blocked one), capped so that any cell with
+    # ``clearance`` to spare ranks alike and the nearest of them wins.
+    room = cv2.distanceTransform(ok.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    room = np.minimum(room * grid.res, clearance)
+    ys, xs = np.nonzero(ok)
+    cx = grid.x0 + (xs + 0.5) * grid.res
+    cy = grid.y0 + (ys + 0.5) * grid.res
+    order = np.lexsort((np.hypot(cx - tx, cy - ty), -room[ys, xs]))
+    for k in order[:64]:
+        px, py = float(cx[k]), float(cy[k])
+        if stands_at(sim, area, px, py):
+            return (px, py)
+    return None
