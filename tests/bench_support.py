@@ -9,21 +9,28 @@ the simulator has walls there). ``Vault`` (20..24 x 0..4) has no passage at all.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from tests.osm_support import area_tags, box, node, osm, passage_tags, way
 
 ROOMS = {"-11": "Office", "-12": "Lab", "-13": "Store"}
 
 
-def building_xml(*, shift_store: float = 0.0) -> str:
-    """The building's osmAG text; ``shift_store`` moves the Store's far wall (a changed map)."""
+def building_xml(*, shift_store: float = 0.0, objects: dict[str, str] | None = None) -> str:
+    """The building's osmAG text.
+
+    Args:
+        shift_store: Moves the Store's far wall (a changed map).
+        objects: ``haltnav:objects`` values by area id (none by default, as real maps).
+    """
     nodes = [node("-1", 0, 0, "root='true'")]
     ways = []
 
     def area(wid: str, name: str, xy: tuple[float, float, float, float]) -> None:
         ns, ring = box(f"-{wid.strip('-')}n", *xy)
         nodes.extend(ns)
-        ways.append(way(wid, ring, area_tags(name, "1")))
+        more = {"haltnav:objects": objects[wid]} if objects and wid in objects else {}
+        ways.append(way(wid, ring, area_tags(name, "1", **more)))
 
     def door(wid: str, a: str, b: str, p: tuple[float, float, float, float]) -> None:
         u, v = f"{wid}u", f"{wid}v"
@@ -43,7 +50,7 @@ def building_xml(*, shift_store: float = 0.0) -> str:
     return osm(*nodes, *ways)
 
 
-def write_building(path: Path, **kw: float) -> Path:
+def write_building(path: Path, **kw: Any) -> Path:
     """Write the building to ``path`` (folders made) and return it."""
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(building_xml(**kw), encoding="utf-8")

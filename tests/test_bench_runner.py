@@ -171,3 +171,19 @@ def test_a_dispatcher_that_gives_up_near_the_goal_is_not_a_success(tmp_path) -> 
     assert rec["status"] == "no_route" and rec["ne"] < 3.0
     assert rec["stop_called"] is False and rec["sr"] == 0.0 and rec["spl"] == 0.0
     assert rec["os"] == 1.0  # it was within the radius: OS needs no STOP
+
+
+def test_report_gives_grounding_accuracy_per_level() -> None:
+    from haltnav_agent.bench.report import report_markdown, summarise
+
+    def rec(task: str, level: str, setting: str, grounded: bool | None) -> dict[str, object]:
+        return {"key": f"haltnav/{task}/{level}/{setting}", "method": "haltnav", "task_id": task,
+                "level": level, "setting": setting, "status": "succeeded", "sr": 1.0,
+                "spl": 1.0, "os": 1.0, "ne": 0.5, "grounded": grounded}  # fmt: skip
+
+    recs = [rec(t, lv, st, lv == "L0" or t == "a") for t in "ab" for lv in ("L0", "L2p")
+            for st in "BO"]  # fmt: skip
+    rows = {r["level"]: r for r in summarise(recs)}
+    assert rows["L0"]["grounding"] == 100.0 and rows["L2p"]["grounding"] == 50.0
+    assert rows["L2p"]["sr_B"] == 100.0  # driven as well; understood half as often
+    assert "| Grounding |" in report_markdown(recs)

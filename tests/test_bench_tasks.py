@@ -178,3 +178,13 @@ def test_a_map_recorded_by_a_stem_that_is_nowhere_names_the_fix(tmp_path) -> Non
     save_tasks([task], p)
     with pytest.raises(UserError, match="line 1.*'clinic' is neither a file.*bench-tasks"):
         load_tasks(p)
+
+
+def test_new_tasks_have_a_paraphrase_level_and_old_files_skip_it(tmp_path) -> None:
+    from haltnav_agent.bench.tasks import LEVELS
+
+    task = generate_map_tasks(write_building(tmp_path / "b.osm"), 1).tasks[0]
+    assert set(task.instructions) == set(LEVELS) == {"L0", "L1", "L2", "L2p"}
+    old = task.model_copy(update={"instructions": {k: task.instructions[k] for k in LEVELS[:3]}})
+    eps = list(expand_episodes([task, old], ["haltnav"], LEVELS, ["B"]))
+    assert [e.level for e in eps] == ["L0", "L1", "L2", "L2p", "L0", "L1", "L2"]

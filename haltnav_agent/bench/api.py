@@ -63,7 +63,7 @@ def run_and_report(
     out_dir: str | Path,
     *,
     methods: Sequence[str] = ("haltnav",),
-    levels: Sequence[str] = ("L0", "L1", "L2"),
+    levels: Sequence[str] = ("L0", "L1", "L2", "L2p"),
     settings: Sequence[str] = ("B", "O"),
     workers: int = 2,
     engine: str = "local",

@@ -1,20 +1,58 @@
-"""Instructions at three levels of detail for a route (the paper's L0, L1 and L2).
+"""Instructions at three levels of detail for a route (the paper's L0, L1 and L2), and a paraphrase.
 
 - L0 (step by step): each door in order with the turn to take and the room it leads into.
 - L1 (landmarks): the rooms passed on the way and the goal room.
-- L2 (goal only): the target object, and its room only where the object is not distinctive.
+- L2 (goal only): the target object, and its room only where the object is not distinctive and
+  the room's name is (a room named like others does not help); for a room goal, the room.
+- L2p: L2 as people ask: by what they want to do there where the object or the room says it
+  ("somewhere to heat my lunch"), else the same goal in other words ("Could you take me to ...").
+  The words need not match the map's: that is what it tests.
 """
 
 from __future__ import annotations
 
 import math
+import re
+import zlib
 from collections.abc import Sequence
 
 from haltnav_agent.osmag.classify import is_door
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.text import area_kind
 
-__all__ = ["instructions_for_route", "turn_word"]
+__all__ = ["NEEDS", "instructions_for_route", "paraphrase", "turn_word"]
+
+# What one does with an object or in a kind of room, as a request says it: words (of the object
+# or the room's name) to the need. General household and building vocabulary; first match wins.
+NEEDS: tuple[tuple[tuple[str, ...], str], ...] = (
+    (("microwave", "oven", "stove", "cooker", "kitchen", "kitchenette"), "heat my lunch"),
+    (("toilet", "wc", "restroom", "lavatory", "washroom"), "use the toilet"),
+    (("sink", "washbasin", "basin"), "wash my hands"),
+    (("shower", "bathtub", "bath", "bathroom"), "take a shower"),
+    (("bed", "bedroom", "nap", "sleeping"), "lie down"),
+    (("sofa", "couch", "armchair", "lounge", "living"), "sit down and relax"),
+    (("printer", "copier", "print"), "print a document"),
+    (("fridge", "refrigerator"), "get something cold from the fridge"),
+    (("coffee", "espresso", "kettle", "pantry", "tea"), "make a coffee"),
+    (("dining", "table", "canteen", "cafeteria"), "eat my meal"),
+    (("washing", "laundry", "dryer"), "do my laundry"),
+    (("tv", "television"), "watch tv"),
+    (("meeting", "conference", "seminar"), "hold a meeting"),
+    (("classroom", "lecture", "auditorium"), "attend a class"),
+    (("desk", "office", "study", "workstation"), "sit and work for a while"),
+    (("lab", "laboratory"), "run an experiment"),
+    (("library", "bookshelf", "reading"), "read a book"),
+    (("storage", "store", "closet", "wardrobe", "cupboard"), "put my things away"),
+    (("garage", "car"), "get to my car"),
+    (("garden", "patio", "balcony", "terrace"), "get some fresh air"),
+)
+_NEED_ASKS = ("I need somewhere to {}.", "Take me somewhere I can {}.", "Where can I {}?")
+_PLACE_ASKS = (
+    "Could you take me to the {}, please?",
+    "I need to get to the {}.",
+    "Bring me to the {}.",
+)
+_WORD = re.compile(r"[a-z]+")
 
 
 def _name(m: OsmAGMap, area_id: str) -> str:
@@ -74,10 +112,29 @@ def instructions_for_route(
     l1 = f"Go past the {', the '.join(via)} to the {goal}" if via else f"Go into the {goal}"
     l1 += f" and stop at the {goal_object}." if goal_object else " and stop there."
 
-    if goal_object and len(holders) <= 1:
-        l2 = f"Go to the {goal_object}."
-    elif goal_object:
+    named_alike = sum(1 for a in m.areas.values() if _name(m, a.id).casefold() == goal.casefold())
+    if goal_object and len(holders) > 1 and named_alike == 1:
         l2 = f"Go to the {goal_object} in the {goal}."
     else:
-        l2 = f"Go to the {goal}."
-    return {"L0": l0, "L1": l1, "L2": l2}
+        l2 = f"Go to the {target}."
+    return {"L0": l0, "L1": l1, "L2": l2, "L2p": paraphrase(target, goal)}
+
+
+def _pick(options: Sequence[str], key: str) -> str:
+    # A stable choice by the words (not Python's salted hash): the same task, the same text.
+    return options[zlib.crc32(key.encode()) % len(options)]
+
+
+def paraphrase(target: str, room: str) -> str:
+    """The L2 goal as people ask for it: the need where the target or the room names one.
+
+    Args:
+        target: The goal object, or the goal room's name.
+        room: The goal room's name.
+    """
+    for words in (target, room):
+        found = set(_WORD.findall(words.casefold()))
+        for keys, need in NEEDS:
+            if any(k in found or f"{k}s" in found for k in keys):
+                return _pick(_NEED_ASKS, target).format(need)
+    return _pick(_PLACE_ASKS, target).format(target)

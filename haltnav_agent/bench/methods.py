@@ -113,6 +113,7 @@ def run_episode_spec(
     policy = build_policy("builtin", seed=spec.seed)
     began = time.perf_counter()
     counters: dict[str, Any]
+    grounded_area: str | None = None
     if method.map_free:
         obs0 = sim.reset(start)
         ex = Executor(sim, policy, monitor=None)
@@ -145,6 +146,7 @@ def run_episode_spec(
         ep = nav.run(spec.instruction, start=start)
         poses = list(ep.trajectory)
         stop = dispatcher_stopped(ep.status)
+        grounded_area = ep.goal_area
         counters = {
             "status": ep.status, "steps": ep.steps, "collisions": ep.collisions,
             "halts": ep.halts, "replans": ep.replans, "invalidated": len(ep.invalidated),
@@ -168,6 +170,9 @@ def run_episode_spec(
         "obstacle_passage": t.obstacle.passage if (t.obstacle and spec.setting == "O") else None,
         "goal_point": list(goal_xyl),
         "stop_called": stop, "seconds": round(seconds, 3), **score_episode(trace),
+        # Whether the dispatcher's goal was the task's (None: a method that grounds nothing).
+        "grounded_area": grounded_area,
+        "grounded": None if method.map_free else grounded_area == t.goal_area,
     }  # fmt: skip
     if keep_trajectory:
         step = max(1, len(poses) // 200)

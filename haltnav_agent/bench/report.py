@@ -2,7 +2,9 @@
 
 B and O columns are computed over the *paired* tasks (those with an O variant), so that Drop
 (B - O) compares the same tasks; the B-only tasks are reported in a line of their own. SR and OS
-are in percent, SPL in [0, 1], NE in metres (ne_delta = NE_O - NE_B).
+are in percent, SPL in [0, 1], NE in metres (ne_delta = NE_O - NE_B). ``grounding`` is the
+percentage of the level's episodes (all tasks, both settings) whose dispatcher committed to the
+task's goal area: how well the instruction was understood, apart from how well it was driven.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ __all__ = ["CSV_COLUMNS", "ReportFiles", "report_markdown", "summarise", "write_
 
 CSV_COLUMNS = (
     "method", "level", "episodes", "sr_B", "sr_O", "sr_drop", "spl_B", "spl_O", "spl_drop",
-    "os_B", "os_O", "os_drop", "ne_B", "ne_O", "ne_delta",
+    "os_B", "os_O", "os_drop", "ne_B", "ne_O", "ne_delta", "grounding",
 )  # fmt: skip
 
 
@@ -52,9 +54,12 @@ def summarise(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     groups: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = defaultdict(
         lambda: {"B": [], "O": []}
     )
+    grounded: dict[tuple[str, str], list[float]] = defaultdict(list)
     for r in recs:
         if (r["method"], r["task_id"]) in paired:
             groups[(r["method"], r["level"])][r["setting"]].append(r)
+        if r.get("grounded") is not None:
+            grounded[(r["method"], r["level"])].append(100.0 * bool(r["grounded"]))
     rows = []
     for (method, level), by in sorted(groups.items()):
         b, o = by["B"], by["O"]
@@ -70,6 +75,7 @@ def summarise(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
             row[f"{key}_B"], row[f"{key}_O"], row[f"{key}_drop"] = vb, vo, vb - vo
         nb, no = m(b, "ne"), m(o, "ne")
         row["ne_B"], row["ne_O"], row["ne_delta"] = nb, no, no - nb
+        row["grounding"] = _mean(grounded.get((method, level), []))
         rows.append(row)
     return rows
 
@@ -82,7 +88,7 @@ def _fmt(v: Any, key: str) -> str:
             f"{v:.3f}"
             if key.startswith("spl")
             else f"{v:.1f}"
-            if key.startswith(("sr", "os"))
+            if key.startswith(("sr", "os", "grounding"))
             else f"{v:.2f}"
         )
     return str(v)
@@ -97,11 +103,12 @@ def _markdown(
     lines += [
         "",
         "SR and OS in %, SPL in [0, 1], NE in m; B and O over the same (paired) tasks; "
-        "Drop = B - O, NE delta = O - B.",
+        "Drop = B - O, NE delta = O - B; Grounding: % of the level's episodes whose "
+        "dispatcher chose the task's goal area.",
         "",
         "| method | level | episodes | SR B | SR O | SR Drop | SPL B | SPL O | SPL Drop | "
-        "OS B | OS O | OS Drop | NE B | NE O | NE delta |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "OS B | OS O | OS Drop | NE B | NE O | NE delta | Grounding |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append("| " + " | ".join(_fmt(r[c], c) for c in CSV_COLUMNS) + " |")

@@ -57,7 +57,7 @@ class BenchConfig:
     """
 
     methods: tuple[str, ...] = ("haltnav",)
-    levels: tuple[str, ...] = ("L0", "L1", "L2")
+    levels: tuple[str, ...] = ("L0", "L1", "L2", "L2p")
     settings: tuple[str, ...] = ("B", "O")
     workers: int = 1
     engine: str = "local"

@@ -1,7 +1,8 @@
 """The benchmark's task format: one physical task per JSON line, expanded into episodes.
 
-A task fixes a map, a start pose, a goal (area, object and point), three instructions (L0 step by
-step, L1 landmarks, L2 goal only) and the obstacle of its O setting. An *episode* is a task run
+A task fixes a map, a start pose, a goal (area, object and point), its instructions (L0 step by
+step, L1 landmarks, L2 goal only, and L2p, L2 as a person asks; task files made before L2p have
+three) and the obstacle of its O setting. An *episode* is a task run
 at one instruction level in one setting (B: the world as the map says; O: with the obstacle).
 """
 
@@ -32,9 +33,9 @@ __all__ = [
     "save_tasks",
 ]
 
-Level = Literal["L0", "L1", "L2"]
+Level = Literal["L0", "L1", "L2", "L2p"]
 Setting = Literal["B", "O"]
-LEVELS: tuple[Level, ...] = ("L0", "L1", "L2")
+LEVELS: tuple[Level, ...] = ("L0", "L1", "L2", "L2p")
 SETTINGS: tuple[Setting, ...] = ("B", "O")
 
 
@@ -70,7 +71,7 @@ class BenchTask(BaseModel):
         goal_area: The goal area id.
         goal_object: The goal object, if the goal is an object.
         goal_point: ``[x, y, level]`` the metrics measure distance to.
-        instructions: ``L0``, ``L1`` and ``L2`` texts.
+        instructions: ``L0``, ``L1``, ``L2`` and ``L2p`` texts (``L2p`` may be missing).
         obstacle: The O setting's obstacle (a door on the shortest route whose closing leaves a
             detour); ``None`` when the task has no O variant.
         route_areas: The shortest route's areas at generation time (for reports).
@@ -245,13 +246,18 @@ def expand_episodes(
     *,
     seed: int = 0,
 ) -> Iterator[EpisodeSpec]:
-    """Every (method, task, level, setting) episode; O only for tasks with an obstacle."""
+    """Every (method, task, level, setting) episode; O only for tasks with an obstacle.
+
+    A level a task has no instruction for (L2p in task files made before it) is left out.
+    """
     lv = [lvl for lvl in LEVELS if lvl in set(levels)]
     st = [s for s in SETTINGS if s in set(settings)]
     tl = list(tasks)
     for method in methods:
         for t in tl:
             for level in lv:
+                if level not in t.instructions:
+                    continue
                 for setting in st:
                     if setting == "O" and t.obstacle is None:
                         continue

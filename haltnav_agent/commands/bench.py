@@ -19,7 +19,10 @@ def _csv(value: str) -> tuple[str, ...]:
 @click.command("bench")
 @click.option("--suite", default="builtin", show_default=True, help="builtin or a JSONL file.")
 @click.option("--methods", default="haltnav", show_default=True, help="Comma-separated.")
-@click.option("--levels", default="L0,L1,L2", show_default=True)
+@click.option(
+    "--levels", default="L0,L1,L2,L2p", show_default=True,
+    help="L2p (L2 as people ask) only runs for tasks that have it.",
+)  # fmt: skip
 @click.option("--settings", default="B,O", show_default=True)
 @click.option("--workers", type=int, default=2, show_default=True)
 @click.option("--engine", type=click.Choice(("local", "ray")), default="local", show_default=True)
