@@ -255,8 +255,8 @@ def generate_map_tasks(
     else:
         path = bundled_map(map_ref)
         world, stem = sim_world(load_map(path)), path.stem
-        # The random stream follows the map's name, not where it was recorded from.
     record_as = map_name or stem
+    # The random stream follows the map file's name, not the path the tasks record.
     rng = random.Random(f"{seed}:{stem}")
     sampler = _Sampler(world, rng, record_as)
     if not sampler.goals:
@@ -282,6 +282,8 @@ def generate_map_tasks(
                 route = world.planner.route(*pair)
             except NoRoute:
                 route = None
+        if route is not None and not route.passages:
+            route = None  # start and goal are one place (overlapping copies): no task
         is_easy = route is not None and len(route.passages) == 1
         fits = (is_easy and easy_open) or (not is_easy and not want_easy and medium_room)
         task = sampler.task(*pair, route) if pair is not None and route and fits else None
