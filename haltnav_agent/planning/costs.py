@@ -608,7 +608,7 @@ def build_costs(
                 stacklevel=2,
             )
     todo = [aid for aid in m.leaf_ids if m.passages_of(aid)]
-    done, n_workers = parallel_build(m, todo, params, workers)
+    done, n_workers = parallel_build(m, todo, params, compute_area_costs, workers)
     built: dict[str, AreaCosts] = {}
     for aid in todo:  # the map's order, whoever computed the area
         ac, grid = done[aid] if aid in done else compute_area_costs(m, aid, params)

@@ -19,16 +19,15 @@ from __future__ import annotations
 import multiprocessing
 import os
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from haltnav_agent.errors import UserError
 
 if TYPE_CHECKING:
     from haltnav_agent.osmag.model import OsmAGMap
-    from haltnav_agent.planning.costs import AreaCosts
     from haltnav_agent.planning.grid import AreaGrid, GridParams
 
 __all__ = [
@@ -83,29 +82,36 @@ def area_work(m: OsmAGMap, area_id: str, params: GridParams) -> float:
     return cells * max(len(m.passages_of(area_id)) - 1, 1)
 
 
+AreaCompute = Callable[["OsmAGMap", str, "GridParams"], tuple[Any, "AreaGrid"]]
+"""One area's costs and grid (``costs.compute_area_costs``, passed in so that this module
+does not import the module that imports it); a module-level function, so workers can load it."""
+
 _MAP: OsmAGMap | None = None
 _PARAMS: GridParams | None = None
+_COMPUTE: AreaCompute | None = None
 
 
-def _init(m: OsmAGMap, params: GridParams) -> None:
-    global _MAP, _PARAMS
-    _MAP, _PARAMS = m, params
+def _init(m: OsmAGMap, params: GridParams, compute: AreaCompute) -> None:
+    global _MAP, _PARAMS, _COMPUTE
+    _MAP, _PARAMS, _COMPUTE = m, params, compute
 
 
-def _compute(area_id: str) -> tuple[str, AreaCosts, AreaGrid] | tuple[str, None, None]:
-    from haltnav_agent.planning.costs import compute_area_costs
-
-    assert _MAP is not None and _PARAMS is not None
+def _compute(area_id: str) -> tuple[str, Any, AreaGrid] | tuple[str, None, None]:
+    assert _MAP is not None and _PARAMS is not None and _COMPUTE is not None
     try:
-        ac, grid = compute_area_costs(_MAP, area_id, _PARAMS)
+        ac, grid = _COMPUTE(_MAP, area_id, _PARAMS)
     except Exception:  # the parent recomputes the area and raises the error itself
         return area_id, None, None
     return area_id, ac, grid
 
 
 def parallel_build(
-    m: OsmAGMap, area_ids: Sequence[str], params: GridParams, workers: int | str | None = None
-) -> tuple[dict[str, tuple[AreaCosts, AreaGrid]], int]:
+    m: OsmAGMap,
+    area_ids: Sequence[str],
+    params: GridParams,
+    compute: AreaCompute,
+    workers: int | str | None = None,
+) -> tuple[dict[str, tuple[Any, AreaGrid]], int]:
     """The areas computed in worker processes, and how many processes computed them.
 
     Nothing (and 1) when :func:`plan_workers` says 1, for a single area, below
@@ -117,13 +123,13 @@ def parallel_build(
     n = min(plan_workers(workers), len(area_ids))
     if n < 2 or sum(area_work(m, a, params) for a in area_ids) < MIN_PARALLEL_WORK:
         return {}, 1
-    done = build_in_workers(m, area_ids, params, n)
+    done = build_in_workers(m, area_ids, params, compute, n)
     return (done, n) if done is not None else ({}, 1)
 
 
 def build_in_workers(
-    m: OsmAGMap, area_ids: Sequence[str], params: GridParams, workers: int
-) -> dict[str, tuple[AreaCosts, AreaGrid]] | None:
+    m: OsmAGMap, area_ids: Sequence[str], params: GridParams, compute: AreaCompute, workers: int
+) -> dict[str, tuple[Any, AreaGrid]] | None:
     """Each area's costs and grid, computed by ``workers`` processes.
 
     Returns ``None`` (with a warning) when the processes cannot be started or die, so that the
@@ -132,11 +138,11 @@ def build_in_workers(
     """
     order = sorted(area_ids, key=lambda a: -area_work(m, a, params))  # longest first
     ctx = multiprocessing.get_context("spawn")
-    out: dict[str, tuple[AreaCosts, AreaGrid]] = {}
+    out: dict[str, tuple[Any, AreaGrid]] = {}
     try:
         with ProcessPoolExecutor(
             max_workers=min(workers, len(order)), mp_context=ctx, initializer=_init,
-            initargs=(m, params),
+            initargs=(m, params, compute),
         ) as pool:  # fmt: skip
             for aid, ac, grid in pool.map(_compute, order):
                 if ac is not None and grid is not None:
