@@ -21,10 +21,10 @@ from haltnav_agent.agent.tools import (
     FinishOutput,
     RouteOutput,
     SubgraphOutput,
-    set_goal,
+    commit_goal,
 )
 from haltnav_agent.agent.tools.ids import PassageId, allowed_values
-from haltnav_agent.messages import LLMSettings, Message, ToolResultMessage, ToolSpec
+from haltnav_agent.messages import LLMSettings, Message, ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.testing import FunctionLLM, ScriptedLLM
 
 
@@ -32,7 +32,7 @@ from haltnav_agent.testing import FunctionLLM, ScriptedLLM
 def ctx() -> NavContext:
     s = build_sim_session("home_apartment", llm=ScriptedLLM([]), monitor="none")
     c = s.navigator.open_context(start="study")
-    set_goal(c, "kitchen")
+    commit_goal(c, "kitchen")
     return c
 
 
@@ -43,11 +43,32 @@ def result(out: ToolOutput, name: str = "some_tool", error: bool = False) -> Too
 
 
 def test_start_and_errors_offer_a_route_to_the_goal(ctx: NavContext) -> None:
+    # A goal set before the first turn (a chosen grounding): the route to it, named "goal".
     for transcript in ([], [result(SubgraphOutput(status="ok"))]):
         g = guide_turn(ctx, transcript)
-        assert g.tools == ("get_route",) and g.allowed_values == {"goal": ("kitchen",)}
+        assert g.tools == ("get_route",) and g.allowed_values == {"goal": ("goal",)}
     failed = DispatchOutput(status="error")
     assert guide_turn(ctx, [result(failed, error=True)]).tools == ("get_route",)
+
+
+def test_without_a_goal_the_words_are_grounded_first() -> None:
+    s = build_sim_session("home_apartment", llm=ScriptedLLM([]), monitor="none")
+    c = s.navigator.open_context(start="study")
+    c.instruction = "I want a snack"
+    g = guide_turn(c, [])
+    assert g.tools == ("find_places",) and g.allowed_values == {"query": ("I want a snack",)}
+    assert g.drop == {"find_places": ("k",)}
+    found = s.navigator.toolbox.execute(
+        c, ToolCall(id="f", name="find_places", arguments={"query": "the fridge"})
+    )
+    after = guide_turn(c, [found])
+    assert after.tools == ("set_goal",) and after.allowed_values["place"][0] == "fridge in kitchen"
+    empty = s.navigator.toolbox.execute(
+        c, ToolCall(id="e", name="find_places", arguments={"query": "a unicorn"})
+    )
+    # Nothing fits: finish(success=false), the question in its message; no search again.
+    asked = guide_turn(c, [empty])
+    assert asked.tools == ("finish",) and asked.allowed_values == {"success": ("false",)}
 
 
 def test_after_a_route_the_next_passage_comes_first(ctx: NavContext) -> None:
@@ -148,7 +169,16 @@ def test_guided_episode_offers_one_tool_a_turn_and_fixes_success() -> None:
     s = build_sim_session("home_studio_loft", llm=llm, config=GUIDED)
     ep = s.navigator.run("toilet", start="bathroom")
     assert ep.status == "succeeded", ep.message
-    assert offered(llm) == [("get_route",), ("dispatch_snippet",), ("finish",)]
+    # The words are grounded first: find_places with them, set_goal with the top candidate.
+    assert offered(llm) == [
+        ("find_places",),
+        ("set_goal",),
+        ("get_route",),
+        ("dispatch_snippet",),
+        ("finish",),
+    ]
+    assert llm.requests[0].settings.allowed_values["query"] == ("toilet",)
+    assert llm.requests[1].settings.allowed_values["place"][0] == "toilet in bathroom"
     finish = llm.requests[-1]
     assert finish.settings.allowed_values["success"] == ("true",)
     assert finish.settings.tool_choice == "required"
@@ -160,7 +190,7 @@ def test_a_rejected_finish_is_offered_again() -> None:
     ep = s.navigator.run("toilet", start="bathroom")
     assert ep.status == "succeeded", ep.message
     # Not a new route to where the robot already stands: finish again, the error to read.
-    assert offered(llm)[2:] == [("finish",), ("finish",)]
+    assert offered(llm)[4:] == [("finish",), ("finish",)]
     assert llm.requests[-1].settings.allowed_values["success"] == ("true",)
 
 
@@ -179,6 +209,6 @@ def test_a_rejected_dispatch_is_offered_again_with_the_same_ids() -> None:
     ep = s.navigator.run("toilet", start="sleeping_area")
     assert ep.status == "succeeded", ep.message
     names = offered(llm)
-    assert names[:3] == [("get_route",), ("dispatch_snippet",), ("dispatch_snippet",)]
-    first, again = llm.requests[1].settings, llm.requests[2].settings
+    assert names[2:5] == [("get_route",), ("dispatch_snippet",), ("dispatch_snippet",)]
+    first, again = llm.requests[3].settings, llm.requests[4].settings
     assert first.allowed_values["target_passage"] == again.allowed_values["target_passage"]

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 
 import pytest
 
@@ -11,10 +12,12 @@ from haltnav_agent.bench.runner import (
     BenchConfig,
     load_records,
     read_episode_log,
+    resume_key,
     run_bench,
 )
 from haltnav_agent.bench.tasks import expand_episodes
 from haltnav_agent.errors import OutputError, UserError
+from haltnav_agent.planning.budget import StepBudget
 
 
 @pytest.fixture(scope="module")
@@ -96,6 +99,42 @@ def test_errored_episodes_are_retried_and_the_newest_record_counts(tmp_path, tas
     assert [r["status"] for r in load_records(tmp_path)] == [run.records[0]["status"]]
 
 
+def test_resume_runs_again_what_other_settings_recorded(tmp_path, tasks) -> None:
+    first = run_bench(tasks[:1], tmp_path, ONE)
+    assert first.ran == 1 and first.records[0]["resume_key"]
+    # Another scorer: the old record is not this run's result (it used to be reused).
+    other = replace(ONE, scorer="depth")
+    second = run_bench(tasks[:1], tmp_path, other)
+    assert second.ran == 1 and second.superseded == 1 and second.retried == 0
+    assert second.records[0]["resume_key"] != first.records[0]["resume_key"]
+    again = run_bench(tasks[:1], tmp_path, other)
+    assert again.ran == 0 and again.skipped == 1 and again.superseded == 0
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"llm": "openai"},
+        {"llm_options": {"model": "m"}},
+        {"max_steps": 100},
+        {"snippet_budget": StepBudget(fixed=50)},
+        {"scorer": "people"},
+        {"scorer_options": {"threshold": 0.4}},
+    ],
+)
+def test_resume_key_changes_with_every_option_that_changes_a_result(tasks, change) -> None:
+    spec = next(expand_episodes(tasks[:1], ONE.methods, ONE.levels, ONE.settings))
+    base = {"llm": "route", "llm_options": None, "max_steps": 3000, "snippet_budget": None,
+            "scorer": None, "scorer_options": None}  # fmt: skip
+    key = resume_key(spec, **base)
+    assert key == resume_key(spec, **base)
+    assert resume_key(spec, **{**base, **change}) != key
+    seeded = spec.model_copy(update={"seed": 1})
+    assert resume_key(seeded, **base) != key
+    moved = spec.model_copy(update={"task": spec.task.model_copy(update={"route_cost_m": 99.0})})
+    assert resume_key(moved, **base) != key
+
+
 def test_a_folder_in_place_of_the_log_is_a_clear_error(tmp_path, tasks) -> None:
     (tmp_path / "episodes.jsonl").mkdir()
     with pytest.raises(OutputError) as info:
@@ -147,3 +186,43 @@ def test_unknown_method_and_engine(tmp_path, tasks) -> None:
         run_bench(tasks, tmp_path, BenchConfig(methods=("nope",)))
     with pytest.raises(UserError, match="unknown engine"):
         run_bench(tasks, tmp_path, BenchConfig(engine="spark"))
+
+
+def test_a_dispatcher_that_gives_up_near_the_goal_is_not_a_success(tmp_path) -> None:
+    from haltnav_agent.agent.llm.scripted import ScriptedLLM
+    from haltnav_agent.bench.methods import run_episode_spec
+    from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec
+    from tests.bench_support import write_building
+
+    # The robot starts 2 m from the goal point; the instruction names the Vault, which no
+    # passage reaches, so the route tool says no route and the dispatcher gives up.
+    path = write_building(tmp_path / "b.osm")
+    task = BenchTask(
+        task_id="t", map=str(path), difficulty="easy", start=(6.0, 3.0, "1", 0.0),
+        start_area="-12", goal_area="-12", goal_point=(6.0, 5.0, "1"),
+        instructions={"L0": "Go to the Vault.", "L1": "Go to the Vault.", "L2": "Go to the Vault."},
+    )  # fmt: skip
+    llm = ScriptedLLM(
+        [("get_route", {"goal": "Vault"}), ("finish", {"success": False, "message": "no way"})]
+    )
+    spec = EpisodeSpec(task=task, level="L2", setting="B", method="haltnav")
+    rec = run_episode_spec(spec, llm=llm)
+    assert rec["status"] == "no_route" and rec["ne"] < 3.0
+    assert rec["stop_called"] is False and rec["sr"] == 0.0 and rec["spl"] == 0.0
+    assert rec["os"] == 1.0  # it was within the radius: OS needs no STOP
+
+
+def test_report_gives_grounding_accuracy_per_level() -> None:
+    from haltnav_agent.bench.report import report_markdown, summarise
+
+    def rec(task: str, level: str, setting: str, grounded: bool | None) -> dict[str, object]:
+        return {"key": f"haltnav/{task}/{level}/{setting}", "method": "haltnav", "task_id": task,
+                "level": level, "setting": setting, "status": "succeeded", "sr": 1.0,
+                "spl": 1.0, "os": 1.0, "ne": 0.5, "grounded": grounded}  # fmt: skip
+
+    recs = [rec(t, lv, st, lv == "L0" or t == "a") for t in "ab" for lv in ("L0", "L2p")
+            for st in "BO"]  # fmt: skip
+    rows = {r["level"]: r for r in summarise(recs)}
+    assert rows["L0"]["grounding"] == 100.0 and rows["L2p"]["grounding"] == 50.0
+    assert rows["L2p"]["sr_B"] == 100.0  # driven as well; understood half as often
+    assert "| Grounding |" in report_markdown(recs)

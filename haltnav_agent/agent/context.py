@@ -30,6 +30,7 @@ __all__ = [
     "EpisodeGoal",
     "HistoryEntry",
     "NavContext",
+    "RouteRequest",
 ]
 
 # The dispatcher's budgets: NavigatorConfig's defaults, and NavContext's for a context built by
@@ -48,11 +49,14 @@ class EpisodeGoal:
         query: The goal as the user gave it.
         place: The grounded goal (the planner routes to it as it is).
         point: The goal point ``(x, y, level)`` (an object's or the area's free point).
+        alternatives: Candidates to try in turn after this one (``set_goal(candidates=...)``),
+            best first; a route that finds none of the goal moves on to the next.
     """
 
     query: str
     place: Place
     point: tuple[float, float, str | None]
+    alternatives: tuple[Place, ...] = ()
 
     @property
     def area_id(self) -> str:
@@ -75,13 +79,38 @@ class HistoryEntry:
     status: str
     area_after: str | None
     note: str = ""
+    area_name: str | None = None
 
     def summary(self) -> str:
-        """One compact line for the prompt."""
+        """One compact line for the prompt; the area by its name (ids mean little to a model)."""
         via = f" via {self.target_passage}" if self.target_passage else ""
         note = f" ({self.note})" if self.note else ""
         head = f"{self.index}. {self.instruction}{via}"
-        return f"{head} -> {self.status}, now in {self.area_after}{note}"
+        return f"{head} -> {self.status}, now in {self.area_name or self.area_after}{note}"
+
+
+@dataclass(frozen=True)
+class RouteRequest:
+    """The constraints routes of this episode follow until a call asks for others.
+
+    Attributes:
+        via: Places to pass, grounded, in order.
+        avoid: Area names, ids or kinds to avoid.
+        since: The history length when ``via`` was asked for: areas entered from then on
+            count as passing them.
+    """
+
+    via: tuple[Place, ...] = ()
+    avoid: tuple[str, ...] = ()
+    since: int = 0
+
+    def via_left(self, entered: list[str | None]) -> tuple[Place, ...]:
+        """The places still to pass after entering ``entered`` (area ids, in order)."""
+        left = list(self.via)
+        for aid in entered:
+            if left and aid in left[0].area_ids:
+                left.pop(0)
+        return tuple(left)
 
 
 FinishStatus = Literal["succeeded", "failed"]
@@ -97,12 +126,18 @@ class NavContext:
         executor: Runs snippets on the backend with the local policy and the monitor.
         events: The episode's event stream.
         observation: The latest observation.
-        goal: The episode goal, once set.
+        goal: The episode goal, once the dispatcher set it (``set_goal``).
+        instruction: The user's instruction, verbatim (the dispatcher grounds it).
+        candidates: The places the last ``find_places`` listed, by the reference it gave
+            each (``set_goal`` takes them as listed, without grounding again).
+        searched: ``find_places`` calls so far.
         goal_radius_m: How close to the goal point counts as there for ``finish``.
         snippet_max_steps: One step budget for every snippet (``None``: ``snippet_budget``).
         snippet_budget: Scales a snippet's budget with its leg's planned length.
         max_total_steps: Step budget for the whole episode.
         cancel: Set by the host app to stop the episode cooperatively.
+        route_request: The constraints routes follow (the episode's, then the last
+            ``get_route`` call's).
     """
 
     map: OsmAGMap
@@ -111,6 +146,9 @@ class NavContext:
     events: EventBus
     observation: Observation
     goal: EpisodeGoal | None = None
+    instruction: str = ""
+    candidates: dict[str, Place] = field(default_factory=dict)
+    searched: int = 0
     goal_radius_m: float = GOAL_RADIUS_M
     snippet_max_steps: int | None = None
     snippet_budget: StepBudget = field(
@@ -118,6 +156,7 @@ class NavContext:
     )
     max_total_steps: int = EPISODE_MAX_STEPS
     cancel: threading.Event = field(default_factory=threading.Event)
+    route_request: RouteRequest = field(default_factory=RouteRequest)
     history: list[HistoryEntry] = field(default_factory=list)
     snippet_results: list[SnippetResult] = field(default_factory=list)
     halts: list[Halt] = field(default_factory=list)
@@ -194,6 +233,10 @@ class NavContext:
         return (
             self.robot_area() == self.goal.area_id or self.distance_to_goal() <= self.goal_radius_m
         )
+
+    def areas_entered(self, since: int = 0) -> list[str | None]:
+        """The areas the snippets from history entry ``since`` on ended in, and the robot's."""
+        return [h.area_after for h in self.history[since:]] + [self.robot_area()]
 
     def backend_failures(self) -> int:
         """Snippets at the end of the episode that a backend failed, in a row."""

@@ -17,6 +17,7 @@ from haltnav_agent.agent.context import (
     GOAL_RADIUS_M,
     SNIPPET_STEP_BUDGET,
     NavContext,
+    RouteRequest,
 )
 from haltnav_agent.agent.episode import Episode, EpisodeStatus
 from haltnav_agent.agent.events import EpisodeFinished, Event, EventBus, StepTaken
@@ -25,11 +26,12 @@ from haltnav_agent.agent.prompts import PromptSet
 from haltnav_agent.agent.toolkit import ToolBox
 from haltnav_agent.agent.tools import make_toolbox
 from haltnav_agent.agent.tools.goal import goal_from
-from haltnav_agent.errors import ExecutorError, ToolRetry
+from haltnav_agent.errors import ExecutorError
 from haltnav_agent.grounding import Grounding, Place, ground
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.placement import start_pose
 from haltnav_agent.planning.budget import StepBudget
+from haltnav_agent.planning.constraints import RouteConstraints, area_kind
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
 from haltnav_agent.types import Observation, Pose
 
@@ -53,6 +55,8 @@ class NavigatorConfig:
         goal_radius_m: How close to the goal point counts as arrived for ``finish``.
         prompts_dir: Another prompts folder, for prompt experiments.
         keep_step_events: Keep every step in the episode's event log.
+        route: Places every episode's routes pass and areas they avoid, until the dispatcher
+            asks for others (``get_route``'s ``via`` and ``avoid``).
     """
 
     loop: LoopConfig = field(default_factory=LoopConfig)
@@ -64,6 +68,7 @@ class NavigatorConfig:
     goal_radius_m: float = GOAL_RADIUS_M
     prompts_dir: Path | None = None
     keep_step_events: bool = False
+    route: RouteConstraints = field(default_factory=RouteConstraints)
 
 
 class Navigator:
@@ -150,30 +155,42 @@ class Navigator:
         start: Pose | Place | str | None = None,
         on_event: Callable[[Event], None] | None = None,
         cancel: threading.Event | None = None,
+        route: RouteConstraints | None = None,
     ) -> Episode:
-        """Navigate to ``goal`` (an area, an object or ``x,y[,level]``) and return the episode.
+        """Navigate to ``goal`` and return the episode; the dispatcher grounds the words.
+
+        Words go to the dispatcher verbatim: grounding is its first job (``find_places``,
+        ``set_goal``), so a goal the map does not name is a tool result the model answers (it
+        may ask back), not an episode end. The episode ends ``unresolved_goal`` when the model
+        searched (``find_places``) and finished with ``success=false`` without setting a goal.
 
         Args:
-            goal: The goal in words the map knows, or grounded already (it is not grounded
-                again; the dispatcher sees its words).
+            goal: The user's words, or a grounding someone already chose (a person picking
+                among candidates): its place is set as the goal and the dispatcher sees its
+                words. An unresolved grounding counts as its words.
             start: Where to start; by default the robot stays where the last run left it.
             on_event: Receives this episode's events as they happen.
             cancel: Set it to stop this episode (default: a fresh event :meth:`cancel` sets).
+            route: Places to pass and areas to avoid (default: the config's).
 
         Raises:
             ExecutorError: No start was given and the robot has never been placed.
+            UnknownArea, AmbiguousArea, UserError: A place to pass or an area to avoid is not
+                in the map.
         """
-        ctx = self.open_context(start=start, on_event=on_event, cancel=cancel)
+        ctx = self.open_context(start=start, on_event=on_event, cancel=cancel, route=route)
         start_pose_ = ctx.pose
-        grounding = goal if isinstance(goal, Grounding) else ground(self.map, goal)
         words = goal if isinstance(goal, str) else goal.query
-        try:
-            goal_from(ctx, grounding)
-        except ToolRetry as exc:
-            return self.close_context(ctx, start_pose_, words, "unresolved_goal", exc.message)
+        ctx.instruction = words
+        if isinstance(goal, Grounding) and goal.place is not None:
+            goal_from(ctx, goal)
         loop = run_loop(self.llm, ctx, self.toolbox, self.prompts, words, self.config.loop)
         status = loop.status
-        if status == "failed" and ctx.no_route_message:
+        if status == "failed" and ctx.goal is None and ctx.searched:
+            # finish(success=false) after find_places and before any goal was set: the model
+            # could not ground the words (its message says why, or asks what the user means).
+            status = "unresolved_goal"
+        elif status == "failed" and ctx.no_route_message:
             # finish(success=false) right after the planner said no route is left.
             status = "no_route"
         return self.close_context(ctx, start_pose_, words, status, loop.message, loop)
@@ -184,16 +201,21 @@ class Navigator:
         start: Pose | Place | str | None = None,
         on_event: Callable[[Event], None] | None = None,
         cancel: threading.Event | None = None,
+        route: RouteConstraints | None = None,
     ) -> NavContext:
         """A fresh episode context at the robot's pose, its event stream wired to subscribers.
 
         ``run`` uses it; apps whose own model drives the tools (MCP, OpenAI tool calls) use it
         too and then end the episode with :meth:`close_context`. ``cancel`` stops the episode
-        when set; by default it gets a fresh event, which :meth:`cancel` sets.
+        when set; by default it gets a fresh event, which :meth:`cancel` sets. ``route``
+        (default: the config's) is what the episode's routes pass and avoid.
 
         Raises:
             ExecutorError: No start was given and the robot has never been placed.
+            UnknownArea, AmbiguousArea, UserError: A place to pass or an area to avoid is not
+                in the map.
         """
+        request = self.route_request(self.config.route if route is None else route)
         if start is not None:
             self.start_at(start)
         if self.observation is None:
@@ -219,7 +241,20 @@ class Navigator:
             snippet_budget=self.config.snippet_budget,
             max_total_steps=self.config.max_total_steps,
             cancel=self.cancel_event,
+            route_request=request,
         )
+
+    def route_request(self, route: RouteConstraints) -> RouteRequest:
+        """The grounded request an episode starts with.
+
+        Raises:
+            UnknownArea, AmbiguousArea, UserError: A place to pass or an area to avoid is not
+                in the map.
+        """
+        for word in route.avoid:
+            if area_kind(word) is None:
+                self.planner.avoided_areas(word)
+        return RouteRequest(tuple(self.planner.place(v) for v in route.via), route.avoid)
 
     def close_context(
         self,
@@ -241,6 +276,8 @@ class Navigator:
             success=status == "succeeded",
             goal=goal,
             goal_area=ctx.goal.area_id if ctx.goal else None,
+            goal_name=ctx.goal.place.name if ctx.goal else None,
+            goal_object=ctx.goal.object_name if ctx.goal else None,
             message=message,
             steps=ctx.total_steps,
             snippets=len(ctx.snippet_results),

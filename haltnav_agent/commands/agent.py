@@ -15,6 +15,7 @@ from haltnav_agent.commands.common import (
     episode_exit_code,
     exit_after_writes,
     fail,
+    route_options,
     snippet_budget_options,
 )
 from haltnav_agent.errors import HaltnavError
@@ -102,7 +103,7 @@ def _episode_options(fn: F) -> F:
         click.option(
             "--timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True),
             envvar="HALTNAV_LLM_TIMEOUT", default=None, show_envvar=True,
-            help="Seconds to wait for one model reply (openai; default 60).",
+            help="Seconds to wait for one model reply (openai; default 60, 600 on a local server).",
         ),
         click.option(
             "--max-tokens", type=click.IntRange(min=1), envvar="HALTNAV_LLM_MAX_TOKENS",
@@ -126,6 +127,7 @@ def _episode_options(fn: F) -> F:
 )  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True)
 @snippet_budget_options
+@route_options
 @click.option(
     "--write-map", default=None,
     help="Write the map with the belief to this .osm file (after the episode; exit 4 if it fails).",
@@ -140,10 +142,16 @@ def run_cmd(
     seed: int,
     snippet_steps: int | None,
     snippet_factor: float | None,
+    via: tuple[str, ...],
+    avoid: tuple[str, ...],
+    profile: str,
     write_map: str | None,
     as_json: bool,
 ) -> None:
     """Run one navigation episode in the built-in simulator.
+
+    Routes pass --via in order and never enter --avoid or what --profile cannot use; when no
+    route can, the episode ends no_route saying why.
 
     Exit status: 0 succeeded, 1 any other ending, 2 bad usage, 3 the episode ended no_route,
     4 --write-map could not be written.
@@ -159,7 +167,7 @@ def run_cmd(
         run = run_episode(
             map_ref, goal, start=start, policy=policy, seed=seed,
             echo=None if as_json else click.echo, write_map=write_map, snippet_budget=budget,
-            **episode.kwargs(),
+            via=via, avoid=avoid, profile=profile, **episode.kwargs(),
         )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)

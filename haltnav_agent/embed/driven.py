@@ -7,6 +7,7 @@ calls and results as a transcript and becomes an :class:`Episode` once ``finish`
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
@@ -108,7 +109,14 @@ class SessionControl(Protocol):
         """Open a tool-driven episode."""
         ...
 
-    def navigate(self, goal: str, start: str | None = None) -> NavigateOutput:
+    def navigate(
+        self,
+        goal: str,
+        start: str | None = None,
+        *,
+        via: Sequence[str] = (),
+        avoid: Sequence[str] = (),
+    ) -> NavigateOutput:
         """Run a whole episode with the session's own dispatcher."""
         ...
 
@@ -120,7 +128,9 @@ class _Args(BaseModel):
 class StartArgs(_Args):
     """Arguments of start_episode."""
 
-    goal: str = Field(description="An area name or id, an object name, or 'x,y[,level]'.")
+    goal: str = Field(
+        description="The user's words for the goal (a room, an object, a need), or 'x,y[,level]'."
+    )
     start: str | None = Field(
         None, description="Where to place the robot first (area or 'x,y[,level]'); default: stay."
     )
@@ -129,11 +139,20 @@ class StartArgs(_Args):
 class NavigateArgs(StartArgs):
     """Arguments of navigate."""
 
+    via: list[str] = Field(
+        default_factory=list, max_length=6, description="Areas or objects to pass, in order."
+    )
+    avoid: list[str] = Field(
+        default_factory=list,
+        max_length=8,
+        description="Areas (names or ids) or kinds (stairs, elevator, corridor) to avoid.",
+    )
+
 
 class StartOutput(ToolOutput):
     """The episode that was opened."""
 
-    status: Literal["ok", "error"]
+    status: Literal["ok", "no_goal", "error"]
     goal: str = ""
     goal_area: str | None = None
     robot_area: str | None = None
@@ -142,8 +161,13 @@ class StartOutput(ToolOutput):
 
     def to_text(self) -> str:
         """One line for the model."""
-        if self.status != "ok":
+        if self.status == "error":
             return f"ERROR: {self.message}"
+        if self.status == "no_goal":
+            return (
+                f"{self.message}; robot in {self.robot_area}; next: find_places with the user's "
+                "words (or yours), then set_goal, or finish(success=false) asking the user"
+            )
         return (
             f"episode started: goal {self.goal} (area {self.goal_area}); robot in "
             f"{self.robot_area}; next: query_osmag_subgraph or get_route"
@@ -178,7 +202,7 @@ def start_episode(ctx: SessionControl, args: StartArgs) -> StartOutput:
 
 def navigate(ctx: SessionControl, args: NavigateArgs) -> NavigateOutput:
     """Navigate to a goal in one call, letting the robot's own dispatcher choose the snippets."""
-    return ctx.navigate(args.goal, args.start)
+    return ctx.navigate(args.goal, args.start, via=args.via, avoid=args.avoid)
 
 
 SESSION_TOOLS: tuple[Tool[SessionControl], ...] = (

@@ -28,7 +28,8 @@ from haltnav_agent.agent.episode import Episode, EpisodeStatus
 from haltnav_agent.agent.events import PROGRESS_EVENTS, Event, HaltRaised
 from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
 from haltnav_agent.agent.toolkit import Tool, ToolBox
-from haltnav_agent.agent.tools import set_goal
+from haltnav_agent.agent.tools.find_places import route_cost_from
+from haltnav_agent.agent.tools.goal import goal_from
 from haltnav_agent.embed.driven import (
     DrivenEpisode,
     NavigateOutput,
@@ -40,6 +41,7 @@ from haltnav_agent.errors import BeliefFileError, HaltnavError, MapError, UserEr
 from haltnav_agent.grounding import Place, ground
 from haltnav_agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.planning.constraints import RobotProfile, RouteConstraints, parse_profile
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
 from haltnav_agent.types import Pose
 
@@ -108,6 +110,7 @@ class NavSession:
         start: Pose | str | None = None,
         config: NavigatorConfig | None = None,
         seed: int | None = 0,
+        profile: RobotProfile | str = "default",
     ) -> NavSession:
         """A session in the built-in simulator.
 
@@ -121,6 +124,7 @@ class NavSession:
             start: Where to place the robot (an area or a Pose); ``None`` leaves it unplaced.
             config: Episode settings.
             seed: Seed of the built-in policy's noise.
+            profile: What the robot can pass (see :attr:`profile`).
         """
         from haltnav_agent.agent.compose import build_sim_session
 
@@ -129,6 +133,7 @@ class NavSession:
             policy=policy, config=config, seed=seed,
         )  # fmt: skip
         session = cls.from_sim(sim)
+        session.profile = profile
         if start is not None:
             session.place(start)
         return session
@@ -151,6 +156,15 @@ class NavSession:
     def map(self) -> OsmAGMap:
         """The map."""
         return self.navigator.map
+
+    @property
+    def profile(self) -> RobotProfile:
+        """What the robot can pass (stairs, door width); every route of the session honours it."""
+        return self.navigator.planner.profile
+
+    @profile.setter
+    def profile(self, value: RobotProfile | str) -> None:
+        self.navigator.planner.profile = parse_profile(value) if isinstance(value, str) else value
 
     # ---- events ------------------------------------------------------------------------------
 
@@ -192,6 +206,8 @@ class NavSession:
         *,
         start: Pose | str | None = None,
         cancel: threading.Event | None = None,
+        via: Sequence[str] = (),
+        avoid: Sequence[str] = (),
     ) -> Episode:
         """Navigate to ``goal`` with the session's dispatcher model; blocks until it ends.
 
@@ -199,10 +215,13 @@ class NavSession:
             goal: The goal in words the map knows.
             start: Where to place the robot first; by default it stays where it is.
             cancel: Set it (from any thread) to stop this episode; :meth:`cancel` works too.
+            via: Places the routes pass, in order.
+            avoid: Areas or area kinds (stairs, elevator, corridor) the routes never enter.
 
         Raises:
             UserError: Another episode is running or a tool-driven episode is open.
             ExecutorError: The robot was never placed and no ``start`` was given.
+            UnknownArea, AmbiguousArea: A place to pass or an area to avoid is not in the map.
         """
         if not self._busy.acquire(blocking=False):
             raise UserError("an episode is already running in this session; cancel it first")
@@ -211,7 +230,7 @@ class NavSession:
                 raise UserError(
                     "a tool-driven episode is open; finish it (or start_episode anew) first"
                 )
-            return self._run(goal, start, cancel)
+            return self._run(goal, start, cancel, RouteConstraints.of(via, avoid))
         finally:
             self._busy.release()
 
@@ -374,30 +393,50 @@ class NavSession:
             self._close_driven("cancelled", "superseded by a new episode")
         try:
             driven = self._open_driven(start)
-            g = set_goal(driven.ctx, goal)
         except HaltnavError as exc:
-            if self._driven is not None:
-                self._close_driven("unresolved_goal", exc.message)
             return StartOutput(status="error", goal=goal, message=exc.message)
-        area = driven.ctx.robot_area()
+        ctx = driven.ctx
+        ctx.instruction = goal
+        p = ctx.pose
+        g = ground(self.map, goal, route_cost=route_cost_from(ctx.planner, (p.x, p.y, p.level)))
+        area = ctx.robot_area()
+        if g.place is None:
+            # The words stay with the episode: the model grounds them (find_places, set_goal)
+            # or asks the user; nothing ends here.
+            return StartOutput(
+                status="no_goal",
+                goal=goal,
+                robot_area=area,
+                pose=list(p.as_list()),
+                message=f"episode started, goal not set: {g.message}",
+            )
+        committed = goal_from(ctx, g)
         return StartOutput(
             status="ok",
             goal=goal,
-            goal_area=g.area_id,
+            goal_area=committed.area_id,
             robot_area=area,
-            pose=list(driven.ctx.pose.as_list()),
+            pose=list(p.as_list()),
             message="episode started",
         )
 
-    def navigate(self, goal: str, start: str | None = None) -> NavigateOutput:
+    def navigate(
+        self,
+        goal: str,
+        start: str | None = None,
+        *,
+        via: Sequence[str] = (),
+        avoid: Sequence[str] = (),
+    ) -> NavigateOutput:
         """Run a whole episode with the session's own dispatcher (the ``navigate`` tool).
 
         Called through :meth:`execute`, the episode stops when that call's cancel event is set.
+        ``via`` and ``avoid`` are as for :meth:`go`.
         """
         with self._busy:
             if self._driven is not None:
                 self._close_driven("cancelled", "superseded by navigate")
-            ep = self._run(goal, start, self._call_cancel)
+            ep = self._run(goal, start, self._call_cancel, RouteConstraints.of(via, avoid))
         return NavigateOutput(
             status=ep.status,
             success=ep.success,
@@ -406,13 +445,19 @@ class NavSession:
             summary=ep.summary(),
         )
 
-    def _run(self, goal: str, start: Pose | str | None, cancel: threading.Event | None) -> Episode:
+    def _run(
+        self,
+        goal: str,
+        start: Pose | str | None,
+        cancel: threading.Event | None,
+        route: RouteConstraints | None = None,
+    ) -> Episode:
         where = self._start(start) if start is not None else None
         event = cancel if cancel is not None else threading.Event()
         self._running = True
         try:
             with self._working(event):
-                episode = self.navigator.run(goal, start=where, cancel=event)
+                episode = self.navigator.run(goal, start=where, cancel=event, route=route)
         finally:
             self._running = False
         self.last_episode = episode
