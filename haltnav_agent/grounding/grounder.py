@@ -729,4 +729,58 @@ def _ground(m: OsmAGMap, query: str, tolerance_m: float, opts: _Opts) -> Groundi
         if level is not None and area.level != level:
             return _unknown(raw, "no_match", f"no area {ref!r} on level {level!r}")
         return _area_grounding(m, area, raw, ev)
+    dest = _destination(m, ref, level)
+    if dest is not None:
+        named = m.areas_named(dest, level)
+        if len(named) == 1:
+            return _area_grounding(m, named[0], raw, Evidence("name", dest, NAME_WEIGHT))
+        return _phrase(m, raw, dest, level, opts)
     return _phrase(m, raw, ref, level, opts)
+
+
+# Words before a place that make it one to pass or to leave, not the goal ("go past the A",
+# "leave the A", "through the A", "from the A").
+_NOT_GOAL = re.compile(
+    r"\b(?:past|through|via|by way of|along|avoid|avoiding|without|leave|leaving|from|out of|"
+    r"exit|exiting)(?: the| a| an)?\s*$"
+)
+# What may stand between two places of one list ("the A, the B and the C").
+_LIST_JOIN = re.compile(r"^(?:\s|the|and|or|then)*$")
+
+
+def _destination(m: OsmAGMap, text: str, level: str | None) -> str | None:
+    """The goal's name in a route description that names several areas, else ``None``.
+
+    "Go past the A, the B to the C and stop there" names C; "take me to the C through the A"
+    names C too: the goal is the last area named that no word marks as one to pass or leave
+    (places in one list share their mark). A text naming one area is left to the phrase stage,
+    which knows kinds, objects and the nearest instance.
+    """
+    low = normalise(text)
+    names: dict[str, str] = {}
+    for a in m.leaf_areas():
+        if a.name and (level is None or a.level == level):
+            n = normalise(a.name)
+            # A one-character name ("A", "1") would match articles and numbers in any text.
+            if len(n) >= 2 and query_words(n):
+                names.setdefault(n, a.name)
+    taken = [False] * len(low)
+    spans: list[tuple[int, int, str]] = []
+    for n in sorted(names, key=len, reverse=True):  # "kitchen 2" before "kitchen"
+        for mt in re.finditer(rf"(?<![a-z0-9]){re.escape(n)}(?![a-z0-9])", low):
+            if not any(taken[mt.start() : mt.end()]):
+                taken[mt.start() : mt.end()] = [True] * (mt.end() - mt.start())
+                spans.append((mt.start(), mt.end(), n))
+    spans.sort()
+    if len({n for _, _, n in spans}) < 2:
+        return None
+    goal: str | None = None
+    end, passing = 0, False
+    for start, stop, n in spans:
+        gap = low[end:start]
+        if not _LIST_JOIN.match(gap) or end == 0:
+            passing = bool(_NOT_GOAL.search(gap))
+        if not passing:
+            goal = n
+        end = stop
+    return names[goal if goal is not None else spans[-1][2]]

@@ -129,7 +129,7 @@ class RouteFollowingLLM:
         calls = {c.id: c for m in messages if isinstance(m, AssistantMessage) for c in m.tool_calls}
         if not results:
             if has_goal is False:
-                return "find_places", {"query": goal[:QUERY_CHARS], "k": 5}
+                return "find_places", {"query": _query(goal), "k": 5}
             return "query_osmag_subgraph", {"center": "robot", "hops": 2}
         last = results[-1]
         if last.is_error:
@@ -275,7 +275,16 @@ def _next_for(has_goal: bool | None, words: str) -> tuple[str, dict[str, Any]]:
         return "get_route", {"goal": words}
     if has_goal:
         return "get_route", {"goal": "goal"}
-    return "find_places", {"query": words[:QUERY_CHARS], "k": 5}
+    return "find_places", {"query": _query(words), "k": 5}
+
+
+def _query(words: str) -> str:
+    """The words for find_places; a long route description keeps its end, where the goal is."""
+    if len(words) <= QUERY_CHARS:
+        return words
+    tail = words[-QUERY_CHARS:]
+    cut = tail.find(" ")
+    return tail[cut + 1 :] if 0 <= cut < len(tail) - 1 else tail
 
 
 def _choose(found: FindPlacesOutput) -> tuple[str, dict[str, Any]]:
