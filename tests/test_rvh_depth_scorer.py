@@ -106,15 +106,84 @@ def test_approach_from_an_angle_off_the_door_normal() -> None:
     assert closed.score < 0.5, closed.explanation
 
 
+def corridor_to(door_x: float, half: float) -> list[Quad]:
+    """Side walls at y = +-half from x = 0.6 up to the door wall."""
+    return [(0.6, -half, door_x, -half, 0.0, 2.6), (0.6, half, door_x, half, 0.0, 2.6)]
+
+
 @pytest.mark.parametrize(("side", "height"), [(0.5, 0.5), (0.4, 1.7), (0.3, 0.6)])
 def test_obstacle_in_the_corridor_blocks(side: float, height: float) -> None:
+    # A 1 m corridor to the door: beside the obstacle less than the needed 0.45 m is left.
     pose = Pose(0.0, 0.0)
     snip = door_snippet(3.0, 0.45)
-    quads = wall_with_door(3.0, 0.45, False) + box(1.8, 0.0, side, height)
+    quads = wall_with_door(3.0, 0.45, False) + corridor_to(3.0, 0.5) + box(1.8, 0.0, side, height)
     res = DepthGeometryScorer().score(RGB, render_depth(pose, quads), snip, pose)
     assert res.score < 0.5, res.explanation
     assert res.evidence["nearest_obstacle_m"] == pytest.approx(1.8 - side / 2, abs=0.1)
     assert res.explanation.startswith("blocked 1.")
+    open_s = DepthGeometryScorer().score(
+        RGB,
+        render_depth(pose, wall_with_door(3.0, 0.45, False) + corridor_to(3.0, 0.5)),
+        snip,
+        pose,
+    )
+    assert open_s.score >= 0.5, open_s.explanation
+
+
+def test_obstacle_the_robot_drives_round_does_not_block() -> None:
+    # In an open room a box on the straight line to the door leaves a way round it: the robot
+    # drives that way, so the passage is not blocked (a halt would invalidate an open door).
+    pose = Pose(0.0, 0.0)
+    snip = door_snippet(3.5, 0.45)
+    quads = wall_with_door(3.5, 0.45, False) + box(1.5, 0.0, 0.5, 0.8)
+    res = DepthGeometryScorer().score(RGB, render_depth(pose, quads), snip, pose)
+    assert res.score >= 0.5, res.explanation
+    assert res.evidence["way_m"] > 3.5 - 0.3
+    # Closed, the door still blocks, though the box hides part of it.
+    closed = wall_with_door(3.5, 0.45, True) + box(1.5, 0.0, 0.5, 0.8)
+    assert DepthGeometryScorer().score(RGB, render_depth(pose, closed), snip, pose).score < 0.5
+
+
+def test_wall_corner_between_robot_and_door_is_driven_round() -> None:
+    # The real-map false halt: the robot drives up a corridor (walls x = -0.6 and x = 0.6, up to
+    # y = 3) towards a door in the top wall of the room it opens into, left of the corridor's
+    # end; the straight line to the door's midpoint grazes the corridor's left wall end, the way
+    # the robot drives (up, then left) does not. A little further up it sees the closed door.
+    quads: list[Quad] = [
+        (-0.6, -5.0, -0.6, 3.0, 0.0, 2.6),
+        (0.6, -5.0, 0.6, 3.0, 0.0, 2.6),
+        (-6.0, 3.0, -0.6, 3.0, 0.0, 2.6),  # the room's bottom wall, left of the corridor
+        (0.6, 3.0, 6.0, 3.0, 0.0, 2.6),
+        (-6.0, 5.0, -2.3, 5.0, 0.0, 2.6),  # the room's top wall, with the door at x -2.3..-1.4
+        (-1.4, 5.0, 6.0, 5.0, 0.0, 2.6),
+        (-6.0, 9.0, 6.0, 9.0, 0.0, 2.6),  # far wall beyond the door
+    ]
+    door: Quad = (-2.3, 5.0, -1.4, 5.0, 0.0, 2.0)
+    snip = Snippet(
+        instruction="through the door",
+        target=Target(-1.85, 5.6),
+        target_passage="top",
+        passage_segment=((-2.3, 5.0), (-1.4, 5.0)),
+    )
+    scorer = DepthGeometryScorer()
+    for y in (2.3, 2.7):
+        pose = Pose(-0.1, y, yaw=math.atan2(5.0 - y, -1.85 + 0.1))
+        open_s = scorer.score(RGB, render_depth(pose, quads), snip, pose)
+        assert open_s.score >= 0.5, open_s.explanation
+    closed = scorer.score(RGB, render_depth(pose, [*quads, door]), snip, pose)
+    assert closed.score < 0.5, closed.explanation
+
+
+def test_door_hidden_behind_a_wall_is_not_judged_blocked() -> None:
+    # A wall stub 1.4 m wide stands 1.5 m before the door and hides it: the robot will drive
+    # round the stub, and nothing it sees says the door is blocked.
+    pose = Pose(0.0, 0.0)
+    snip = door_snippet(3.5, 0.45)
+    stub: Quad = (2.0, -0.9, 2.0, 0.5, 0.0, 2.6)
+    for closed in (False, True):
+        quads = [*wall_with_door(3.5, 0.45, closed), stub]
+        res = DepthGeometryScorer().score(RGB, render_depth(pose, quads), snip, pose)
+        assert res.score >= 0.5, res.explanation
 
 
 def test_obstacle_beside_the_corridor_or_behind_the_robot_does_not_block() -> None:
@@ -192,6 +261,10 @@ def test_bad_arguments_are_named() -> None:
 
 
 def test_precision_and_recall_on_labelled_simulator_frames() -> None:
+    from haltnav_agent.executor.sim.obstacles import obstacle_from_dict
+    from haltnav_agent.executor.sim.simulator import Simulator
+    from haltnav_agent.osmag.parse import load_map
+    from haltnav_agent.resources import bundled_map
     from haltnav_agent.rvh.evaluation import evaluate_scorer
     from haltnav_agent.synth.frameset import FrameSetSpec, generate_frames
 
@@ -201,10 +274,35 @@ def test_precision_and_recall_on_labelled_simulator_frames() -> None:
     blocked = sum(f.label.blocked for f in frames)
     assert 15 <= blocked <= 25  # both classes well represented
     assert {f.label.category for f in frames} >= {"closed_door", "box", "people", "clear"}
-    report = evaluate_scorer(DepthGeometryScorer(), frames, threshold=0.5)
+    scorer = DepthGeometryScorer()
+    report = evaluate_scorer(scorer, frames, threshold=0.5)
     assert report.n == 40 and report.not_ok == 0
-    assert report.precision >= 0.95, report.errors
-    assert report.recall >= 0.95, report.errors
+    # The frame set labels an obstacle on the straight line to the passage blocked; the scorer
+    # judges the way the robot drives, so the truth for those is the simulator's own geodesic:
+    # blocked when the obstacle lengthens the robot's shortest path by more than the detour.
+    sims: dict[str, Simulator] = {}
+    agree = truly_blocked = caught = 0
+    for f in frames:
+        lb = f.label
+        truth = lb.blocked
+        if lb.obstacle is not None and lb.obstacle.get("placement") == "on_the_way":
+            sim = sims.setdefault(lb.map, Simulator(load_map(bundled_map(lb.map))))
+            start, goal = (lb.pose[0], lb.pose[1], lb.pose[2]), tuple(lb.target)
+            before = sim.geodesic_distance(start, goal)
+            oid = sim.add_obstacle(
+                obstacle_from_dict({k: v for k, v in lb.obstacle.items() if k != "placement"})
+            )
+            truth = not sim.geodesic_distance(start, goal) <= before + scorer.detour_m
+            sim.remove_obstacle(oid)
+        x, y, level, yaw = lb.pose
+        snip = Snippet(lb.instruction, Target(*lb.target), lb.passage, lb.passage_segment)
+        said = scorer.score(f.rgb, f.depth, snip, Pose(x, y, level, yaw)).score < 0.5
+        agree += said == truth
+        truly_blocked += truth
+        caught += truth and said
+    assert truly_blocked >= 5  # the closed doors at least
+    assert caught / truly_blocked >= 0.95
+    assert agree / len(frames) >= 0.95
 
 
 @pytest.mark.parametrize(("along", "off"), [(3.0, 0.9), (2.0, 0.5), (1.0, 0.9), (0.5, 0.5)])
@@ -233,4 +331,5 @@ def test_door_in_the_side_wall_of_a_corridor(along: float, off: float) -> None:
     assert open_s.score >= 0.5, open_s.explanation
     assert closed.score < 0.5, closed.explanation
     if math.degrees(math.atan2(along, off)) > 50:
-        assert open_s.evidence["legs"] == 2
+        # The way found is about as long as the robot drives it (the grid's octagonal metric).
+        assert open_s.evidence["way_m"] >= math.hypot(along, off) - 0.2

@@ -334,7 +334,9 @@ def test_monitors_on_the_simulator_with_the_builtin_policy() -> None:
         res = run_with("full", scene)
         assert res.status == "halted" and res.halt is not None, (scene, res)
         assert res.halt.halt_kind == "visual" and res.halt.passage == door.id
-        assert res.steps <= 2
+        # Seen 73 degrees off its normal, part of the opening is hidden behind its own frame
+        # (it might be open there); a few steps on, the robot sees it all.
+        assert res.steps <= 6, (scene, res.steps)
     wander = run_with("collision", "box")
     assert wander.halt is None or wander.halt.halt_kind == "collision"
     assert wander.steps > 20

@@ -4,7 +4,8 @@ Runs ``haltnav run``-style episodes (route-following dispatcher, built-in policy
 monitor) between room pairs drawn with a fixed seed, half of them on different floors where the
 map has several, and counts halts per episode. Setting ``B`` injects nothing, so every halt is
 false; setting ``O`` closes one door of the planned route whose closing leaves a detour, and a
-halt at any other passage is false. Each halt is written as a JSON line (pose, snippet, reason)
+halt at any other passage is false; a halt at the closed door is a detection (by the visual or
+the collision term). Each halt is written as a JSON line (pose, snippet, reason)
 so it can be replayed against a scorer.
 
     PYTHONPATH=$PWD python tools/measure_false_halts.py ../shared/maps/real/*.osm \
@@ -37,8 +38,10 @@ def _rooms(m: OsmAGMap) -> list[str]:
     )
 
 
-def _pairs(m: OsmAGMap, pl: Planner, n: int, rng: random.Random) -> list[tuple[str, str]]:
-    """``n`` routable room pairs at least 15 m apart (so they cross corridors and wings).
+def _pairs(
+    m: OsmAGMap, pl: Planner, n: int, rng: random.Random, min_route_m: float = 15.0
+) -> list[tuple[str, str]]:
+    """``n`` routable room pairs ``min_route_m`` apart (so they cross corridors and wings).
 
     Half go across floors where the map has several (fewer where few such pairs are routable).
     """
@@ -57,7 +60,7 @@ def _pairs(m: OsmAGMap, pl: Planner, n: int, rng: random.Random) -> list[tuple[s
                 r = pl.route(a, b)
             except NoRoute:
                 continue
-            if r.cost_m >= 15.0:
+            if r.cost_m >= min_route_m:
                 out.append((a, b))
     return out
 
@@ -86,6 +89,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=13)
     ap.add_argument("--setting", choices=("B", "O"), default="B")
     ap.add_argument("--out", default=None, help="JSONL file for the halts")
+    ap.add_argument(
+        "--min-route-m", type=float, default=15.0, help="shortest route between a pair's rooms"
+    )
     args = ap.parse_args(argv)
     rows: list[dict[str, Any]] = []
     halts_out = open(args.out, "w") if args.out else None  # noqa: SIM115
@@ -94,7 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         session = build_sim_session(m, monitor="full")
         pl, nav, sim = session.planner, session.navigator, session.simulator
         rng = random.Random(f"{args.seed}:{Path(path).name}")
-        for a, b in _pairs(m, pl, args.pairs, rng):
+        for a, b in _pairs(m, pl, args.pairs, rng, args.min_route_m):
             pl.reset_belief()
             for oid in list(sim.obstacles):
                 sim.remove_obstacle(oid)
@@ -106,11 +112,14 @@ def main(argv: list[str] | None = None) -> int:
             began = time.perf_counter()
             ep = nav.run(b, start=a)
             false_halts = visual = 0
+            detected = "-"
             for r in ep.snippet_results:
                 h = r.halt
                 if h is None:
                     continue
                 false = h.passage != obstacle
+                if obstacle is not None and not false and detected == "-":
+                    detected = h.halt_kind
                 false_halts += false
                 visual += false and h.halt_kind == "visual"
                 if halts_out is not None:
@@ -134,6 +143,7 @@ def main(argv: list[str] | None = None) -> int:
                     "halts": ep.halts,
                     "false_halts": false_halts,
                     "false_visual": visual,
+                    "detected": detected if obstacle is not None else "n/a",
                     "steps": ep.steps,
                     "s": round(time.perf_counter() - began, 1),
                 }
@@ -142,14 +152,15 @@ def main(argv: list[str] | None = None) -> int:
     if halts_out is not None:
         halts_out.close()
     print(
-        "\n| map | from | to | floors | obstacle | status | halts | false | false visual | steps |"
+        "\n| map | from | to | floors | obstacle | status | halts | false | false visual | "
+        "detected by | steps |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(
             f"| {r['map']} | {r['from']} | {r['to']} | {r['floors']} | {r['obstacle']} | "
             f"{r['status']} | {r['halts']} | {r['false_halts']} | {r['false_visual']} | "
-            f"{r['steps']} |"
+            f"{r['detected']} | {r['steps']} |"
         )
     n = len(rows)
     total = sum(r["false_halts"] for r in rows)
@@ -159,6 +170,14 @@ def main(argv: list[str] | None = None) -> int:
         f"\n{n} episodes, {ok} succeeded, {total} false halts ({total / max(n, 1):.2f} per "
         f"episode), {vis} of them visual"
     )
+    with_obstacle = [r for r in rows if r["obstacle"] != "-"]
+    if with_obstacle:
+        seen = sum(r["detected"] == "visual" for r in with_obstacle)
+        bumped = sum(r["detected"] == "collision" for r in with_obstacle)
+        print(
+            f"obstacle detected at its passage: {seen} of {len(with_obstacle)} by the visual term,"
+            f" {bumped} by the collision term"
+        )
     return 0
 
 

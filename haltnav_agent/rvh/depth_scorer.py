@@ -1,29 +1,38 @@
-"""Depth-geometry traversability scorer: is the way to the target passage wide enough?
+"""Depth-geometry traversability scorer: is there a way, wide enough, through the target passage?
 
-Model-free and fast (well under a millisecond per 320x240 frame). The depth image is
-back-projected through a level pinhole camera (see :mod:`haltnav_agent.rvh.geometry`); points on
-the floor or above the robot are dropped, and the remaining obstacle points are expressed in a
-*path frame* whose ``s`` axis runs from the robot to the passage midpoint and whose ``t`` axis is
-lateral. Seen so far off the passage normal that a straight corridor would not fit through the
-opening, the way has two legs instead, to a point before the passage on its normal and then
-through, each scanned the same way. Points with
-``0 < s < leg length (+ passage_tolerance_m on the last leg)`` and ``|t|`` inside a window a
-little wider than the robot mark lateral bins as occupied; the **free width** is the widest run
-of free bins (the narrowest over the legs). A closed door fills every bin at ``s`` about the
-passage distance; an open door leaves its opening free because what is seen through it lies
-beyond the tolerance.
+Model-free and fast (a few milliseconds per 320x240 frame). The depth image is back-projected
+through a level pinhole camera (see :mod:`haltnav_agent.rvh.geometry`); points on the floor or
+above the robot are dropped, and the remaining obstacle points are marked on a small grid in the
+robot frame around the way to the passage.
+
+The scorer judges the way the robot will drive, not a straight line to the passage midpoint
+(real maps put doors off their wall gaps, corridors bend, and a wall corner often stands between
+the robot and a door it will drive round): it searches the grid for a path from the robot to just
+beyond the passage line, no longer than the straight distance plus ``detour_m``, whose cells all
+keep a clearance ``c`` from every obstacle point. Each image column sees free space up to its
+nearest obstacle point; what lies behind that point is hidden. The path may run through free
+cells, and through hidden cells whose hiding point is not at the passage (the robot may drive
+round what hides them and judge again from closer), but never through cells beyond the passage
+line hidden by something at the passage itself (a closed door, a box or people in the opening:
+the passage is seen blocked), nor outside the view, nor across the passage line beside the
+opening. The **free
+width** is ``2 c`` for the largest ``c`` with such a path. An open door leaves the cells just
+beyond it seen free; a closed door hides them.
 
 Score: piecewise linear in the free width, 0 when nothing is free (a closed door), exactly 0.5
 when the free width equals the needed width (robot width + margin) and 1 when the whole window
 is free. The monitor's default threshold 0.5 therefore halts when less than the needed width is
-free.
+free. A snippet that ends at a point rather than a passage is judged along the straight line to
+it.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Literal
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -32,6 +41,51 @@ from haltnav_agent.rvh.geometry import CameraModel, PassageView, passage_view
 from haltnav_agent.types import Pose, Snippet, TraversabilityScore
 
 __all__ = ["DepthGeometryScorer"]
+
+
+_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+_SQUARE = np.ones((3, 3), np.uint8)
+
+
+@dataclass(frozen=True)
+class _Way:
+    """What the way search found (private).
+
+    Attributes:
+        free_m: Twice the largest clearance with which a way exists (0 when none).
+        nearest_m: Distance to the obstacle where the needed-width way ends, if it ends.
+        unseen_m: Width of the opening whose far side is outside the view.
+        points: Obstacle points on the search grid.
+        length_m: Length of the needed-width way, when there is one.
+    """
+
+    free_m: float
+    nearest_m: float | None
+    unseen_m: float
+    points: int
+    length_m: float | None
+
+
+def _grow(
+    seed: npt.NDArray[np.uint8],
+    passable: npt.NDArray[np.uint8],
+    goal: npt.NDArray[np.bool_],
+    steps: int,
+) -> tuple[npt.NDArray[np.uint8], int | None]:
+    """Cells reachable from ``seed`` in ``steps`` moves, and the move that first reached ``goal``.
+
+    Alternating 4- and 8-neighbour growth makes the reached set an octagon, within 8 % of a
+    Euclidean disc, so ``steps`` bounds the path length in cells.
+    """
+    reach = seed & passable
+    for k in range(1, steps + 1):
+        grown = cv2.dilate(reach, _CROSS if k % 2 else _SQUARE) & passable
+        if goal[grown.astype(bool)].any():
+            return grown, k
+        if np.array_equal(grown, reach):
+            break
+        reach = grown
+    return reach, None
 
 
 def _widest_free_run(occupied: npt.NDArray[np.bool_]) -> int:
@@ -67,11 +121,12 @@ class DepthGeometryScorer:
         col_step: Use every ``col_step``-th image column.
         depth_kind: ``z`` when depth is the distance along the optical axis (Habitat, this
             project's simulator), ``range`` when it is the distance along the pixel's ray.
-        door_approach_m: Seen so far off the passage normal that the straight corridor would
-            not fit through the opening, the way is checked as two legs: to the point this far
-            before the passage on its normal, then through.
-        straight_margin_m: Spare width each side that the straight corridor needs in the
-            opening's projection to count as fitting.
+        cell_m: Cell size of the way search's grid.
+        detour_m: How much longer than the straight distance to the passage the way may be.
+        passage_wall_m: Obstacle points this close to the passage segment belong to the
+            passage (its door, its jambs, what stands in it): what they hide is blocked.
+        opening_slack_m: The way may cross the passage line this far beyond either end of the
+            map's segment (door nodes are often off the wall gap).
         name: The scorer's name in scores and monitor statistics.
     """
 
@@ -93,8 +148,10 @@ class DepthGeometryScorer:
         row_step: int = 2,
         col_step: int = 2,
         depth_kind: Literal["z", "range"] = "z",
-        door_approach_m: float = 0.7,
-        straight_margin_m: float = 0.05,
+        cell_m: float = 0.1,
+        detour_m: float = 1.5,
+        passage_wall_m: float = 0.5,
+        opening_slack_m: float = 0.2,
         name: str = "depth",
     ) -> None:
         positive = {
@@ -103,12 +160,16 @@ class DepthGeometryScorer:
             "hfov_deg": hfov_deg,
             "bin_m": bin_m,
             "robot_height_m": robot_height_m,
+            "cell_m": cell_m,
         }
         for arg, value in positive.items():
             if not value > 0:
                 raise UserError(f"DepthGeometryScorer: {arg} must be > 0, got {value}")
-        if margin_m < 0 or lateral_slack_m < 0:
-            raise UserError("DepthGeometryScorer: margin_m and lateral_slack_m must be >= 0")
+        if min(margin_m, lateral_slack_m, detour_m, passage_wall_m, opening_slack_m) < 0:
+            raise UserError(
+                "DepthGeometryScorer: margin_m, lateral_slack_m, detour_m, passage_wall_m and"
+                " opening_slack_m must be >= 0"
+            )
         if row_step < 1 or col_step < 1 or min_points_per_bin < 1:
             raise UserError("DepthGeometryScorer: row_step, col_step, min_points_per_bin >= 1")
         if depth_kind not in ("z", "range"):
@@ -131,8 +192,10 @@ class DepthGeometryScorer:
         self.row_step = row_step
         self.col_step = col_step
         self.depth_kind = depth_kind
-        self.door_approach_m = door_approach_m
-        self.straight_margin_m = straight_margin_m
+        self.cell_m = cell_m
+        self.detour_m = detour_m
+        self.passage_wall_m = passage_wall_m
+        self.opening_slack_m = opening_slack_m
 
     @property
     def needed_width_m(self) -> float:
@@ -170,22 +233,31 @@ class DepthGeometryScorer:
 
         dist = view.distance_m
         half = needed / 2.0 + self.lateral_slack_m
-        legs = self._legs(view)
-        scans = []
-        offset = 0.0
-        for i, (start, end, extra) in enumerate(legs):
-            scans.append(
-                self._scan(fwd, left, start, end, extra, half, self.min_range_m if i == 0 else 0.0)
+        if view.kind == "passage":
+            dx, dy = snippet.target.x - pose.x, snippet.target.y - pose.y
+            c, sn = math.cos(pose.yaw), math.sin(pose.yaw)
+            target = (c * dx + sn * dy, -sn * dx + c * dy)
+            way = self._way(fwd, left, keep, z, slope_x, cam, view, half, target)
+            free_w, nearest, unseen_w, n_points = (
+                way.free_m,
+                way.nearest_m,
+                way.unseen_m,
+                way.points,
             )
-        free_w = min(sc[0] for sc in scans)
-        nearest = None
-        for (start, end, _), (_, near, _, _) in zip(legs, scans, strict=True):
-            if near is not None:
-                nearest = offset + near
-                break
-            offset += math.hypot(end[0] - start[0], end[1] - start[1])
-        unseen_w = max(sc[2] for sc in scans)
-        n_points = sum(sc[3] for sc in scans)
+            extra: dict[str, object] = {
+                "way_m": None if way.length_m is None else round(way.length_m, 2)
+            }
+        else:
+            free_w, nearest, unseen_w, n_points = self._scan(
+                fwd,
+                left,
+                (0.0, 0.0),
+                (view.forward_m, view.left_m),
+                -self.target_tolerance_m,
+                half,
+                self.min_range_m,
+            )
+            extra = {}
 
         window = 2.0 * half
         if free_w < needed or window <= needed:
@@ -211,48 +283,136 @@ class DepthGeometryScorer:
             "corridor_points": int(n_points),
             "unseen_width_m": round(unseen_w, 3),
             "target_kind": view.kind,
-            "legs": len(legs),
+            **extra,
         }
         return TraversabilityScore(
             score=float(score), explanation=explanation, scorer=self.name, evidence=evidence
         )
 
-    def _legs(
-        self, view: PassageView
-    ) -> list[tuple[tuple[float, float], tuple[float, float], float]]:
-        """The way as ``(start, end, extra)`` legs in the robot frame.
+    def _way(
+        self,
+        fwd: npt.NDArray[np.float32],
+        left: npt.NDArray[np.float32],
+        keep: npt.NDArray[np.bool_],
+        z: npt.NDArray[np.float32],
+        slope_x: npt.NDArray[np.float32],
+        cam: CameraModel,
+        view: PassageView,
+        half: float,
+        target: tuple[float, float],
+    ) -> _Way:
+        """Search the robot-frame grid for the widest way through the passage (module doc)."""
+        cell = self.cell_m
+        ea, eb = np.asarray(view.end_a), np.asarray(view.end_b)
+        mid = (ea + eb) / 2.0
+        width = float(np.hypot(*(eb - ea)))
+        u = (eb - ea) / width if width > 1e-6 else np.array([-mid[1], mid[0]]) / view.distance_m
+        n = np.array([-u[1], u[0]])
+        # The normal points to the side the snippet ends on (away from the robot when the target
+        # lies on the line): on a curved wall the robot may stand on that side of the line's
+        # extension, outside the room.
+        side = float(n @ (np.asarray(target) - mid))
+        if side < 0.0 or (abs(side) < 0.05 and float(n @ mid) < 0.0):
+            n = -n
+        pad = 1.0 + self.detour_m / 2.0
+        lo = np.minimum(np.minimum(ea, eb), 0.0) - pad
+        hi = np.maximum(np.maximum(ea, eb), 0.0) + pad
+        nx, ny = (int(math.ceil(v)) for v in (hi - lo) / cell)
+        xs = lo[0] + (np.arange(nx) + 0.5) * cell
+        ys = lo[1] + (np.arange(ny) + 0.5) * cell
+        gf, gl = np.meshgrid(xs, ys)  # forward, left of each cell centre; rows are ``left``
 
-        Straight to the passage midpoint, unless the robot sees the passage so far off its
-        normal that the straight corridor would not fit through the opening (with
-        ``straight_margin_m`` to spare each side): then first to the approach point
-        ``door_approach_m`` before the passage on its normal (or as far out as the robot is),
-        then straight through, as a robot drives it.
-        ``extra`` extends a leg past its end (the passage tolerance) or, negative, stops it
-        short of a target point.
-        """
-        mid = (view.forward_m, view.left_m)
-        if view.kind != "passage":
-            return [((0.0, 0.0), mid, -self.target_tolerance_m)]
-        (ax, ay), (bx, by) = view.end_a, view.end_b
-        w = math.hypot(bx - ax, by - ay)
-        if w > 1e-6:
-            nx, ny = -(by - ay) / w, (bx - ax) / w
-            d_n = -(mid[0] * nx + mid[1] * ny)  # the robot's distance from the passage line
-            if d_n < 0.0:
-                nx, ny, d_n = -nx, -ny, -d_n
-            off_normal = math.acos(min(1.0, d_n / max(view.distance_m, 1e-9)))
-            # The straight corridor fits through the opening while its projection, w/2 cos(off),
-            # leaves ``straight_margin_m`` beside the robot's half-width.
-            fits = (w / 2.0) * math.cos(
-                off_normal
-            ) >= self.needed_width_m / 2.0 + self.straight_margin_m
-            if d_n > 0.25 and not fits:
-                # Closer to the passage line than the approach point: the first leg runs
-                # parallel to that line, then the way turns through the passage.
-                k = min(self.door_approach_m, d_n)
-                pre = (mid[0] + k * nx, mid[1] + k * ny)
-                return [((0.0, 0.0), pre, 0.0), (pre, mid, self.passage_tolerance_m)]
-        return [((0.0, 0.0), mid, self.passage_tolerance_m)]
+        # Obstacle cells, and each cell's clearance from them.
+        ci = np.floor((fwd - lo[0]) / cell).astype(np.intp)
+        ri = np.floor((left - lo[1]) / cell).astype(np.intp)
+        on = (ci >= 0) & (ri >= 0) & (ci < nx) & (ri < ny)
+        counts = np.bincount(ri[on] * nx + ci[on], minlength=nx * ny).reshape(ny, nx)
+        occ = counts >= self.min_points_per_bin
+        if occ.any():
+            dt = cv2.distanceTransform((~occ).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+            clear = dt * cell
+        else:
+            clear = np.full((ny, nx), np.inf, np.float32)
+
+        # What each image column sees: free space up to its nearest obstacle point, which hides
+        # what lies behind it; a hiding point at the passage means the passage is seen blocked.
+        rng = np.where(keep, z * np.sqrt(1.0 + slope_x * slope_x), np.inf)
+        first = rng.argmin(axis=0)
+        cols = np.arange(rng.shape[1])
+        col_rng = rng[first, cols]
+        zf = z[first, cols]
+        qf, ql = zf, -slope_x[first, cols] * zf
+        qt = np.clip((qf - mid[0]) * u[0] + (ql - mid[1]) * u[1], -width / 2.0, width / 2.0)
+        gap = np.hypot(qf - (mid[0] + qt * u[0]), ql - (mid[1] + qt * u[1]))
+        at_passage = np.isfinite(col_rng) & (gap < self.passage_wall_m)
+
+        ahead = gf > 1e-3
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pix = cam.cx - cam.fx * np.where(ahead, gl / gf, 0.0)
+        in_view = ahead & (pix >= -0.5) & (pix <= cam.width - 0.5)
+        j = np.clip(np.rint((pix - self.col_step // 2) / self.col_step), 0, cols.size - 1)
+        j = j.astype(np.intp)
+        r_cell = np.hypot(gf, gl)
+        seen = in_view & (r_cell < col_rng[j])
+        s_cell = (gf - mid[0]) * n[0] + (gl - mid[1]) * n[1]
+        t_cell = (gf - mid[0]) * u[0] + (gl - mid[1]) * u[1]
+        in_span = np.abs(t_cell) <= width / 2.0 + self.opening_slack_m
+        beyond = s_cell > cell / 2.0
+        # Only what the passage hides beyond its line is blocked: this side of it, a jamb or a
+        # frame seen obliquely hides floor the robot will drive over to line up.
+        hidden_ok = in_view & ~seen & ~(at_passage[j] & beyond)
+        # The way ends on the opening's line: nothing may be nearer than the clearance there (a
+        # door leaf, what stands in the doorway), whatever the robot sees of the room beyond.
+        goal = in_span & (np.abs(s_cell) <= cell * 0.75)
+        body_r = max(self.needed_width_m / 2.0, self.min_range_m) + cell
+        body = r_cell <= body_r
+        # Beside the opening, what lies hidden beyond the line is behind the wall.
+        base = (seen | hidden_ok | body) & ~(beyond & ~in_span & ~seen & ~body)
+
+        # Width of the opening whose far side lies outside the view: it cannot be judged.
+        ts = np.arange(-width / 2.0 + cell / 2.0, width / 2.0, cell)
+        far = mid[None, :] + ts[:, None] * u[None, :] + self.passage_tolerance_m * n[None, :]
+        bearing = np.abs(np.arctan2(far[:, 1], far[:, 0]))
+        out_of_view = (far[:, 0] <= 0.0) | (bearing > math.radians(self.hfov_deg) / 2.0)
+        unseen = float(out_of_view.sum()) * cell
+        n_points = int(on.sum())
+        if not (goal & in_view).any():
+            return _Way(2.0 * half, None, unseen, n_points, None)
+
+        seed = body.astype(np.uint8)
+        steps = int(math.ceil((view.distance_m + self.detour_m) / cell))
+
+        def search(c: float) -> tuple[npt.NDArray[np.uint8], int | None]:
+            passable = (base & ((clear >= c) | body)).astype(np.uint8)
+            return _grow(seed, passable, goal, steps)
+
+        need_c = self.needed_width_m / 2.0
+        reach, hit = search(need_c)
+        if hit is not None:
+            # Wide enough: how much wider (up to the window), in cell-sized steps.
+            # The search starts from the robot's body disc.
+            best, length = need_c, hit * cell + body_r
+            for c in np.arange(need_c + cell / 2.0, half + 1e-9, cell / 2.0):
+                if search(float(c))[1] is None:
+                    break
+                best = float(c)
+            return _Way(min(2.0 * best, 2.0 * half), None, unseen, n_points, length)
+        best = 0.0
+        # Below a cell the way could end beside a door leaf on the opening's line.
+        for c in np.arange(need_c - cell / 2.0, cell, -cell / 2.0):
+            if search(float(c))[1] is not None:
+                best = float(c)
+                break
+        # Where the needed-width way ends: the reached cell nearest the passage, and the
+        # obstacle point nearest that cell.
+        nearest = None
+        rr, cc = np.nonzero(reach)
+        if rr.size and fwd.size:
+            k = int(np.argmin(np.hypot(xs[cc] - mid[0], ys[rr] - mid[1])))
+            ex, ey = xs[cc[k]], ys[rr[k]]
+            o = int(np.argmin(np.hypot(fwd - ex, left - ey)))
+            nearest = float(math.hypot(fwd[o], left[o]))
+        return _Way(2.0 * best, nearest, unseen, n_points, None)
 
     def _scan(
         self,
