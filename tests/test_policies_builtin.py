@@ -207,3 +207,25 @@ def test_closed_door_on_the_route_is_not_passed(name: str) -> None:
     assert r.snippets[-1].snippet.target_passage == pid
     assert not r.passed(pid, m)
     assert r.collisions == 0
+
+
+def test_snippet_that_starts_on_a_level_links_pad_steps_off_and_rides() -> None:
+    # A run from inside a lift starts on its level link's pad (the link marks the lift's
+    # centre, as `validate --fix` writes it): the link fires on stepping onto the pad, so the
+    # policy must step off and on again (it stood still until its no-progress stop before).
+    from haltnav_agent.executor.sim.simulator import Simulator
+    from tests.sim_support import two_levels
+
+    sim = Simulator(two_levels())
+    snip = Snippet(
+        instruction="Take the stairs up.",
+        target=Target(7.0, 2.0, "2"),
+        target_passage="V",
+        passage_segment=((7.0, 2.0), (7.0, 2.0)),
+        max_steps=80,
+    )
+    ex = Executor(sim, BuiltinPolicy(), monitor=None)
+    ex.reset(Pose(7.0, 2.0, "1", math.pi / 2))
+    res = ex.run(snip)
+    assert res.status == "arrived", res.message
+    assert res.final_pose.level == "2"

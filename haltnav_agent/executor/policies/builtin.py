@@ -48,6 +48,8 @@ class _Leg:
     width: float = 0.0
     passed: bool = False
     approached: bool = False
+    off_pad: Point | None = None
+    stepped_off: bool = False
 
 
 class BuiltinPolicy:
@@ -72,6 +74,8 @@ class BuiltinPolicy:
         push_when_blocked: When no free way is seen, drive straight at the goal and bump, as
             an off-the-shelf VLN policy does; off, it steers along the straight line where its
             forward check allows and turns in place otherwise.
+        pad_leave_m: A snippet to another level that starts this close to its target (the
+            level link's pad) first moves this far from it, so that stepping back on rides.
     """
 
     name = "builtin"
@@ -92,6 +96,7 @@ class BuiltinPolicy:
         stuck_steps: int = 60,
         give_up_when_blocked: bool = False,
         push_when_blocked: bool = True,
+        pad_leave_m: float = 0.8,
     ) -> None:
         self.noise = noise or NoiseModel()
         self.seed = seed if seed is not None else self.noise.seed
@@ -107,6 +112,7 @@ class BuiltinPolicy:
         self.stuck_steps = stuck_steps
         self.give_up_when_blocked = give_up_when_blocked
         self.push_when_blocked = push_when_blocked
+        self.pad_leave_m = pad_leave_m
         self.last_reason = ""
         self._snippet: Snippet | None = None
         self.reset("")
@@ -217,6 +223,8 @@ class BuiltinPolicy:
         same_level = leg.level is None or pose.level is None or leg.level == pose.level
         if same_level and dist_t <= snippet.arrive_radius * self.stop_fraction:
             return int(Action.STOP), "at the target"
+        if leg.door is None and not same_level and not leg.stepped_off:
+            self._off_the_pad(leg, pose, dist_t)
         if leg.door is not None and not leg.passed:
             s = _dot(_sub(here, leg.mid), leg.normal)
             lat = _dot(_sub(here, leg.mid), leg.tangent)
@@ -283,8 +291,30 @@ class BuiltinPolicy:
         self._map.mark(pose.x + r * np.cos(angs), pose.y + r * np.sin(angs))
         self._path = None
 
+    def _off_the_pad(self, leg: _Leg, pose: Pose, dist_t: float) -> None:
+        """Step off a level link's pad the robot stands on, so that it can step on again.
+
+        A lift or stair link takes the robot to the target's level when it steps onto the
+        link's pad; a snippet that starts on the pad (a run from inside the lift, whose centre
+        the link marks) must leave it first.
+        """
+        if leg.off_pad is None:
+            if dist_t >= self.pad_leave_m:
+                leg.stepped_off = True  # not on the pad: walking onto it rides
+                return
+            dx, dy = pose.x - leg.target[0], pose.y - leg.target[1]
+            d = math.hypot(dx, dy)
+            if d < 0.05:
+                dx, dy, d = math.cos(pose.yaw), math.sin(pose.yaw), 1.0
+            k = (self.pad_leave_m + 0.2) / d
+            leg.off_pad = (leg.target[0] + dx * k, leg.target[1] + dy * k)
+        elif dist_t >= self.pad_leave_m:
+            leg.off_pad, leg.stepped_off = None, True
+
     def _goal(self, leg: _Leg, here: Point) -> tuple[Point, float]:
         """The point to plan to now, and how near it counts when its cell is blocked."""
+        if leg.off_pad is not None:
+            return leg.off_pad, 0.6
         if leg.door is None or leg.passed:
             return leg.target, 0.6
         mx, my = leg.mid
