@@ -403,3 +403,30 @@ def test_execute_without_a_placed_robot_is_an_error_result() -> None:
     assert started.status == "ok" and started.goal_area is not None
     bad = s.start_episode("the moon")
     assert bad.status == "error"
+
+
+def test_progress_events_live_with_the_events_and_keep_their_old_import() -> None:
+    from haltnav_agent.agent import events
+    from haltnav_agent.embed import session
+
+    assert session.PROGRESS_EVENTS is events.PROGRESS_EVENTS
+    kinds = {cls.kind for cls in events.PROGRESS_EVENTS}
+    assert kinds == {"snippet_dispatched", "snippet_ended", "replanned", "map_updated", "finished"}
+
+
+def test_go_and_navigate_pass_via_and_honour_the_profile() -> None:
+    s = NavSession.simulated("home_apartment", monitor="none", start="study")
+    ep = s.go("kitchen", via=["bathroom"])
+    entered = [e.to_area for e in ep.events if isinstance(e, SnippetDispatched)]
+    assert ep.success and s.map.find_area("bathroom").id in entered
+    out = s.execute(
+        ToolCall(id="n1", name="navigate", arguments={"goal": "study", "avoid": ["the moon"]})
+    )
+    assert out.is_error and "the moon" in out.content
+    s.profile = "wheelchair"
+    assert s.profile.name == "wheelchair" and s.navigator.planner.profile is s.profile
+    townhouse = NavSession.simulated(
+        "home_townhouse", monitor="none", start="kitchen", profile="wheelchair"
+    )
+    ep = townhouse.go("bedroom_2")
+    assert ep.status == "no_route" and "never takes stairs" in ep.message

@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Callable
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
 from haltnav_agent.commands.choices import RegistryChoice
-from haltnav_agent.commands.common import exit_after_writes, fail, snippet_budget_options
+from haltnav_agent.commands.common import (
+    episode_exit_code,
+    exit_after_writes,
+    fail,
+    route_options,
+    snippet_budget_options,
+)
 from haltnav_agent.errors import HaltnavError
 from haltnav_agent.registry import LLMS, MONITORS, POLICIES, SCORERS
 
@@ -20,8 +28,44 @@ SWITCH = ("auto", "on", "off")
 F = TypeVar("F", bound=Callable[..., Any])
 
 
-def _episode_options(fn: F) -> F:
+@dataclass(frozen=True)
+class EpisodeOptions:
     """The options ``run`` and ``chat`` share: dispatcher, world and monitor."""
+
+    llm: str
+    model: str | None
+    base_url: str | None
+    obstacle: tuple[str, ...]
+    monitor: str
+    scorer: str | None
+    scorer_args: tuple[str, ...]
+    guided: Switch
+    enums: Switch
+    timeout_s: float | None
+    max_tokens: int | None
+
+    def kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`run_episode` and :func:`open_chat`.
+
+        Raises:
+            UserError: A ``--scorer-arg`` is not ``KEY=VALUE``.
+        """
+        from haltnav_agent.registry import parse_options
+
+        out = asdict(self)
+        out["obstacles"] = out.pop("obstacle")
+        out["scorer_options"] = parse_options(out.pop("scorer_args"), what="--scorer-arg")
+        return out
+
+
+def _episode_options(fn: F) -> F:
+    """Add the :class:`EpisodeOptions`; the command gets them as one argument, ``episode``."""
+
+    @functools.wraps(fn)
+    def command(**kwargs: Any) -> Any:
+        shared = {name: kwargs.pop(name) for name in EpisodeOptions.__dataclass_fields__}
+        return fn(episode=EpisodeOptions(**shared), **kwargs)
+
     options = [
         click.option(
             "--llm", type=RegistryChoice(LLMS), default="route", show_default=True,
@@ -59,16 +103,17 @@ def _episode_options(fn: F) -> F:
         click.option(
             "--timeout", "timeout_s", type=click.FloatRange(min=0, min_open=True),
             envvar="HALTNAV_LLM_TIMEOUT", default=None, show_envvar=True,
-            help="Seconds to wait for one model reply (openai; default 60).",
+            help="Seconds to wait for one model reply (openai; default 60, 600 on a local server).",
         ),
         click.option(
             "--max-tokens", type=click.IntRange(min=1), envvar="HALTNAV_LLM_MAX_TOKENS",
             default=None, show_envvar=True, help="Completion token cap per turn (default 512).",
         ),
     ]  # fmt: skip
+    out: Any = command
     for opt in reversed(options):
-        fn = opt(fn)
-    return fn
+        out = opt(out)
+    return out
 
 
 @click.command("run")
@@ -82,6 +127,7 @@ def _episode_options(fn: F) -> F:
 )  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True)
 @snippet_budget_options
+@route_options
 @click.option(
     "--write-map", default=None,
     help="Write the map with the belief to this .osm file (after the episode; exit 4 if it fails).",
@@ -91,46 +137,43 @@ def run_cmd(
     map_ref: str,
     goal: str,
     start: str | None,
-    llm: str,
-    model: str | None,
-    base_url: str | None,
-    obstacle: tuple[str, ...],
-    monitor: str,
-    scorer: str | None,
-    scorer_args: tuple[str, ...],
-    guided: Switch,
-    enums: Switch,
-    timeout_s: float | None,
-    max_tokens: int | None,
+    episode: EpisodeOptions,
     policy: str,
     seed: int,
     snippet_steps: int | None,
     snippet_factor: float | None,
+    via: tuple[str, ...],
+    avoid: tuple[str, ...],
+    profile: str,
     write_map: str | None,
     as_json: bool,
 ) -> None:
-    """Run one navigation episode in the built-in simulator."""
+    """Run one navigation episode in the built-in simulator.
+
+    Routes pass --via in order and never enter --avoid or what --profile cannot use; when no
+    route can, the episode ends no_route saying why.
+
+    Exit status: 0 succeeded, 1 any other ending, 2 bad usage, 3 the episode ended no_route,
+    4 --write-map could not be written.
+    """
     from haltnav_agent.agent.context import SNIPPET_STEP_BUDGET
     from haltnav_agent.agent.runner import run_episode
     from haltnav_agent.planning.budget import StepBudget
-    from haltnav_agent.registry import parse_options
 
     try:
         budget = StepBudget.from_options(
             snippet_steps, snippet_factor, min_steps=SNIPPET_STEP_BUDGET
         )
         run = run_episode(
-            map_ref, goal, start=start, llm=llm, model=model, base_url=base_url,
-            obstacles=obstacle, monitor=monitor, policy=policy, seed=seed,
+            map_ref, goal, start=start, policy=policy, seed=seed,
             echo=None if as_json else click.echo, write_map=write_map, snippet_budget=budget,
-            guided=guided, enums=enums, timeout_s=timeout_s, max_tokens=max_tokens,
-            scorer=scorer, scorer_options=parse_options(scorer_args, what="--scorer-arg"),
+            via=via, avoid=avoid, profile=profile, **episode.kwargs(),
         )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)
     if as_json:
         click.echo(json.dumps(run.episode.summary(), indent=2))
-    exit_after_writes(run.output, 0 if run.episode.success else 1)
+    exit_after_writes(run.output, episode_exit_code(run.episode.status))
 
 
 @click.command("tools")
@@ -160,7 +203,7 @@ def demo_cmd(out_dir: str) -> None:
         result = run_demo(Path(out_dir), echo=click.echo)
     except HaltnavError as exc:
         fail(exc)
-    exit_after_writes(result.output, 0 if result.episode.success else 1)
+    exit_after_writes(result.output, episode_exit_code(result.episode.status))
 
 
 @click.command("chat")
@@ -170,29 +213,13 @@ def demo_cmd(out_dir: str) -> None:
 def chat_cmd(
     map_ref: str,
     start: str | None,
-    llm: str,
-    model: str | None,
-    base_url: str | None,
-    obstacle: tuple[str, ...],
-    monitor: str,
-    scorer: str | None,
-    scorer_args: tuple[str, ...],
-    guided: Switch,
-    enums: Switch,
-    timeout_s: float | None,
-    max_tokens: int | None,
+    episode: EpisodeOptions,
 ) -> None:
     """Chat with the robot: type goals in plain words, follow-ups, or 'quit'."""
     from haltnav_agent.agent.chat import open_chat, tolerant_input
-    from haltnav_agent.registry import parse_options
 
     try:
-        chat = open_chat(
-            map_ref, start=start, llm=llm, model=model, base_url=base_url,
-            obstacles=obstacle, monitor=monitor, echo=click.echo, guided=guided, enums=enums,
-            timeout_s=timeout_s, max_tokens=max_tokens, scorer=scorer,
-            scorer_options=parse_options(scorer_args, what="--scorer-arg"),
-        )  # fmt: skip
+        chat = open_chat(map_ref, start=start, echo=click.echo, **episode.kwargs())
     except HaltnavError as exc:
         fail(exc)
     for line in chat.greeting().lines:
