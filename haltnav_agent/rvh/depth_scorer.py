@@ -32,7 +32,6 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -43,7 +42,7 @@ from haltnav_agent.types import DepthImage, Pose, RGBImage, Snippet, Traversabil
 __all__ = ["DepthGeometryScorer"]
 
 
-_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+_CROSS = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)
 _SQUARE = np.ones((3, 3), np.uint8)
 
 
@@ -77,6 +76,8 @@ def _grow(
     Alternating 4- and 8-neighbour growth makes the reached set an octagon, within 8 % of a
     Euclidean disc, so ``steps`` bounds the path length in cells.
     """
+    import cv2  # imported here: importing haltnav_agent.rvh must stay light
+
     reach = seed & passable
     for k in range(1, steps + 1):
         grown = cv2.dilate(reach, _CROSS if k % 2 else _SQUARE) & passable
@@ -325,6 +326,8 @@ class DepthGeometryScorer:
         counts = np.bincount(ri[on] * nx + ci[on], minlength=nx * ny).reshape(ny, nx)
         occ = counts >= self.min_points_per_bin
         if occ.any():
+            import cv2
+
             dt = cv2.distanceTransform((~occ).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
             clear = dt * cell
         else:
