@@ -156,11 +156,11 @@ def main(argv: list[str] | None = None) -> int:
         "detected by | steps |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|")
-    for r in rows:
+    for row in rows:
         print(
-            f"| {r['map']} | {r['from']} | {r['to']} | {r['floors']} | {r['obstacle']} | "
-            f"{r['status']} | {r['halts']} | {r['false_halts']} | {r['false_visual']} | "
-            f"{r['detected']} | {r['steps']} |"
+            f"| {row['map']} | {row['from']} | {row['to']} | {row['floors']} | {row['obstacle']} | "
+            f"{row['status']} | {row['halts']} | {row['false_halts']} | {row['false_visual']} | "
+            f"{row['detected']} | {row['steps']} |"
         )
     n = len(rows)
     total = sum(r["false_halts"] for r in rows)

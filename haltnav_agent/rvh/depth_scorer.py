@@ -80,7 +80,7 @@ def _grow(
 
     reach = seed & passable
     for k in range(1, steps + 1):
-        grown = cv2.dilate(reach, _CROSS if k % 2 else _SQUARE) & passable
+        grown = np.asarray(cv2.dilate(reach, _CROSS if k % 2 else _SQUARE), np.uint8) & passable
         if goal[grown.astype(bool)].any():
             return grown, k
         if np.array_equal(grown, reach):
