@@ -298,3 +298,28 @@ def test_a_ranker_never_picks_between_rooms_of_one_kind(hotel) -> None:
         "Meeting Room Oak",
         "Meeting Room Pine",
     }
+
+
+@pytest.mark.parametrize(
+    ("text", "goal"),
+    [
+        ("Go past the hallway, the living room to the kitchen and stop there.", "kitchen"),
+        (
+            "Leave the study through the door into the hallway, then turn left and go through "
+            "the door into the bathroom, and stop in the bathroom.",
+            "bathroom",
+        ),
+        ("take me to the kitchen through the living room", "kitchen"),
+        ("go from the study to the master bedroom", "master_bedroom"),
+    ],
+)
+def test_a_route_description_grounds_to_its_goal(apartment, text: str, goal: str) -> None:
+    res = ground(apartment, text)
+    assert res.status == "resolved" and res.place is not None
+    assert res.place.area_id == apartment.find_area(goal).id
+
+
+def test_one_named_area_is_still_the_phrase_stage(apartment) -> None:
+    # "the fridge in the kitchen" names one area: the object decides, as before.
+    res = ground(apartment, "the fridge in the kitchen")
+    assert res.place is not None and res.place.kind == "object"

@@ -109,3 +109,14 @@ def test_avoiding_the_stairs_on_two_floors_ends_saying_why() -> None:
     ep = s.navigator.run("bedroom_2 without the stairs", start="kitchen")
     assert ep.status == "no_route" and ep.snippets == 0
     assert "level 2 is reachable only through stairs ST-1" in ep.message
+
+
+def test_a_long_route_description_keeps_its_goal_for_find_places() -> None:
+    from haltnav_agent.agent.llm.route_following import _query
+    from haltnav_agent.agent.tools.find_places import QUERY_CHARS
+
+    steps = ", then go through the door into the corridor" * 12
+    words = f"Leave the study{steps}, and stop in the kitchen."
+    q = _query(words)
+    assert len(q) <= QUERY_CHARS and q.endswith("stop in the kitchen.")
+    assert not q.startswith(" ") and _query("take me to the kitchen") == "take me to the kitchen"
