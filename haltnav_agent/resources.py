@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import importlib.util
+import tomllib
 from functools import lru_cache
+from importlib import resources as _pkg_files
 from pathlib import Path
 from string import Template
+from typing import Any
 
 from haltnav_agent.errors import UserError
 
@@ -120,3 +123,25 @@ def render_template(template: str, name: str = "template", **values: object) -> 
         return Template(template).substitute({k: str(v) for k, v in values.items()})
     except KeyError as exc:
         raise UserError(f"prompt {name} needs a value for ${exc.args[0]}") from None
+
+
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """A user's TOML data file, parsed.
+
+    Args:
+        path: The file.
+        what: What the file holds, for the message ("prior", "kinds").
+
+    Raises:
+        UserError: The file cannot be read or is not TOML (the message names it).
+    """
+    p = Path(path)
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise UserError(f"cannot read {what} file {p}: {exc}") from exc
+
+
+def packaged_toml(package: str, name: str) -> dict[str, Any]:
+    """A TOML data file shipped inside ``package``."""
+    return tomllib.loads(_pkg_files.files(package).joinpath(name).read_text("utf-8"))

@@ -10,6 +10,7 @@ from haltnav_agent.bench.generate import generate_tasks
 from haltnav_agent.bench.report import CSV_COLUMNS, write_report
 from haltnav_agent.bench.runner import (
     BenchConfig,
+    EpisodeSettings,
     load_records,
     read_episode_log,
     resume_key,
@@ -126,13 +127,14 @@ def test_resume_key_changes_with_every_option_that_changes_a_result(tasks, chang
     spec = next(expand_episodes(tasks[:1], ONE.methods, ONE.levels, ONE.settings))
     base = {"llm": "route", "llm_options": None, "max_steps": 3000, "snippet_budget": None,
             "scorer": None, "scorer_options": None}  # fmt: skip
-    key = resume_key(spec, **base)
-    assert key == resume_key(spec, **base)
-    assert resume_key(spec, **{**base, **change}) != key
+    st = EpisodeSettings(**base)
+    key = resume_key(spec, st)
+    assert key == resume_key(spec, EpisodeSettings(**base))
+    assert resume_key(spec, EpisodeSettings(**{**base, **change})) != key
     seeded = spec.model_copy(update={"seed": 1})
-    assert resume_key(seeded, **base) != key
+    assert resume_key(seeded, st) != key
     moved = spec.model_copy(update={"task": spec.task.model_copy(update={"route_cost_m": 99.0})})
-    assert resume_key(moved, **base) != key
+    assert resume_key(moved, st) != key
 
 
 def test_a_folder_in_place_of_the_log_is_a_clear_error(tmp_path, tasks) -> None:

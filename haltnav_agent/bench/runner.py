@@ -37,6 +37,7 @@ __all__ = [
     "BenchConfig",
     "BenchRun",
     "EpisodeLog",
+    "EpisodeSettings",
     "load_records",
     "read_episode_log",
     "resume_key",
@@ -185,44 +186,54 @@ def load_records(out_dir: Path) -> list[dict[str, Any]]:
     return list(read_episode_log(out_dir).latest().values())
 
 
-def resume_key(
-    spec: EpisodeSpec,
-    llm: str,
-    llm_options: Mapping[str, Any] | None,
-    max_steps: int,
-    snippet_budget: StepBudget | None = None,
-    scorer: str | None = None,
-    scorer_options: Mapping[str, Any] | None = None,
-) -> str:
-    """A hash of everything an episode's result depends on (not the workers or the engine).
+@dataclass(frozen=True)
+class EpisodeSettings:
+    """Everything besides the episode spec that an episode's result depends on.
+
+    Not the workers or the engine: they change how fast, never what.
+    """
+
+    llm: str = "route"
+    llm_options: Mapping[str, Any] | None = None
+    max_steps: int = 3000
+    snippet_budget: StepBudget | None = None
+    scorer: str | None = None
+    scorer_options: Mapping[str, Any] | None = None
+
+    @classmethod
+    def of(cls, cfg: BenchConfig) -> EpisodeSettings:
+        """The settings a benchmark configuration runs its episodes with."""
+        return cls(
+            cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps, cfg.snippet_budget,
+            cfg.scorer, dict(cfg.scorer_options or {}),
+        )  # fmt: skip
+
+
+def resume_key(spec: EpisodeSpec, settings: EpisodeSettings) -> str:
+    """A hash of everything an episode's result depends on.
 
     Records whose ``resume_key`` differs from the current run's are run again on resume.
     """
-    budget = dataclasses.asdict(snippet_budget) if snippet_budget is not None else None
+    st = settings
+    budget = dataclasses.asdict(st.snippet_budget) if st.snippet_budget is not None else None
     what = {
-        "spec": spec.model_dump(mode="json"), "llm": llm, "llm_options": dict(llm_options or {}),
-        "max_steps": max_steps, "snippet_budget": budget, "scorer": scorer,
-        "scorer_options": dict(scorer_options or {}),
+        "spec": spec.model_dump(mode="json"), "llm": st.llm,
+        "llm_options": dict(st.llm_options or {}), "max_steps": st.max_steps,
+        "snippet_budget": budget, "scorer": st.scorer,
+        "scorer_options": dict(st.scorer_options or {}),
     }  # fmt: skip
     # default=str: an option that is no JSON value (a path) still counts by its text.
     text = json.dumps(what, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _run(
-    spec_json: str,
-    llm: str,
-    llm_options: Mapping[str, Any] | None,
-    max_steps: int,
-    snippet_budget: StepBudget | None = None,
-    scorer: str | None = None,
-    scorer_options: Mapping[str, Any] | None = None,
-) -> str:
+def _run(spec_json: str, settings: EpisodeSettings) -> str:
     spec = EpisodeSpec.model_validate_json(spec_json)
+    st = settings
     try:
         rec = run_episode_spec(
-            spec, llm=llm, llm_options=llm_options, max_steps=max_steps,
-            snippet_budget=snippet_budget, scorer=scorer, scorer_options=scorer_options,
+            spec, llm=st.llm, llm_options=st.llm_options, max_steps=st.max_steps,
+            snippet_budget=st.snippet_budget, scorer=st.scorer, scorer_options=st.scorer_options,
         )  # fmt: skip
     except Exception as exc:  # one broken episode is recorded as such, not a lost run
         rec = {
@@ -231,9 +242,7 @@ def _run(
             "setting": spec.setting, "status": "error", "error": f"{type(exc).__name__}: {exc}",
             "sr": 0.0, "spl": 0.0, "os": 0.0, "ne": None, "stop_called": False,
         }  # fmt: skip
-    rec["resume_key"] = resume_key(
-        spec, llm, llm_options, max_steps, snippet_budget, scorer, scorer_options
-    )
+    rec["resume_key"] = resume_key(spec, settings)
     return json.dumps(rec)
 
 
@@ -242,24 +251,18 @@ def _done(record: dict[str, Any] | None, key: str) -> bool:
     return record is not None and record["status"] != "error" and record.get("resume_key") == key
 
 
-def _args(cfg: BenchConfig) -> tuple[Any, ...]:
-    opts = dict(cfg.scorer_options or {})
-    llm_opts = dict(cfg.llm_options or {})
-    return (cfg.llm, llm_opts, cfg.max_steps, cfg.snippet_budget, cfg.scorer, opts)
-
-
 def _local(todo: Sequence[EpisodeSpec], cfg: BenchConfig, emit: Callable[[str], None]) -> None:
-    args = _args(cfg)
+    st = EpisodeSettings.of(cfg)
     if cfg.workers <= 1:
         for spec in todo:
-            emit(_run(spec.model_dump_json(), *args))
+            emit(_run(spec.model_dump_json(), st))
         return
     with orphan_safe_pool(cfg.workers) as pool:
         pending: set[Future[str]] = set()
         it = iter(todo)
         # Keep a bounded number in flight so an interrupt loses at most a few episodes.
         for spec in it:
-            pending.add(pool.submit(_run, spec.model_dump_json(), *args))
+            pending.add(pool.submit(_run, spec.model_dump_json(), st))
             if len(pending) >= cfg.workers * 2:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for f in done:
@@ -278,8 +281,8 @@ def _ray(todo: Sequence[EpisodeSpec], cfg: BenchConfig, emit: Callable[[str], No
         ray.init(num_cpus=max(cfg.workers, 1), include_dashboard=False, log_to_driver=False)
     try:
         remote = ray.remote(_run)
-        args = _args(cfg)
-        refs = [remote.remote(s.model_dump_json(), *args) for s in todo]
+        st = EpisodeSettings.of(cfg)
+        refs = [remote.remote(s.model_dump_json(), st) for s in todo]
         while refs:
             done, refs = ray.wait(refs, num_returns=1)
             for r in done:
@@ -324,8 +327,8 @@ def run_bench(
     log = read_episode_log(out)
     before = log.latest()
     specs = list(expand_episodes(task_list, cfg.methods, cfg.levels, cfg.settings, seed=cfg.seed))
-    args = _args(cfg)
-    todo = [s for s in specs if not _done(before.get(s.key), resume_key(s, *args))]
+    st = EpisodeSettings.of(cfg)
+    todo = [s for s in specs if not _done(before.get(s.key), resume_key(s, st))]
     retried = sum(1 for s in todo if s.key in before and before[s.key]["status"] == "error")
     superseded = sum(1 for s in todo if s.key in before) - retried
     path = out / EPISODES_FILE

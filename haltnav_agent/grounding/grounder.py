@@ -407,12 +407,12 @@ def _decide(
         )
         rest = [c for c in ranked if c not in reach]
         if not reach:
-            return Grounding(
-                "ambiguous", query, None, tuple(ranked),
+            return _choice(
+                query,
+                ranked,
                 f"{len(top)} places match {query!r} ({_describe([c.place for c in top])}) "
                 "but none can be reached from here",
-                interchangeable=True,
-            )  # fmt: skip
+            )
         best = reach[0]
         ordered = (*reach, *rest)
         if len(reach) > 1:
@@ -424,13 +424,13 @@ def _decide(
                 and nxt.place.level != best.place.level
                 and nxt.place.name != best.place.name
             ):
-                return Grounding(
-                    "ambiguous", query, None, ordered,
+                return _choice(
+                    query,
+                    ordered,
                     f"two {_plural(label)} are about as near: {best.place.name} ({c0:.0f} m, "
                     f"{_level_word(best.place.level, here_level)}) and {nxt.place.name} "
                     f"({c1:.0f} m, {_level_word(nxt.place.level, here_level)}); which one?",
-                    interchangeable=True,
-                )  # fmt: skip
+                )
         others = "; ".join(f"{c.place.name} {c.cost_m:.0f} m" for c in reach[1:4])
         msg = (
             f"the nearest {label}, {best.place.name}, {best.cost_m:.0f} m, "
@@ -439,16 +439,27 @@ def _decide(
         )
         return Grounding("resolved", query, best.place, ordered, msg, interchangeable=True)
     if generic:
-        return Grounding(
-            "ambiguous", query, None, tuple(ranked),
+        return _choice(
+            query,
+            ranked,
             f"{len(top)} {_plural(label)} match {query!r}: {_describe([c.place for c in top])}; "
             "say which one (with a start, the nearest is taken)",
-            interchangeable=True,
-        )  # fmt: skip
-    return Grounding(
-        "ambiguous", query, None, tuple(ranked),
+        )
+    return _ask(
+        query,
+        ranked,
         f"{query!r} matches {_describe([c.place for c in top])}; which one?",
-    )  # fmt: skip
+    )
+
+
+def _ask(query: str, cands: Sequence[Candidate], message: str) -> Grounding:
+    """Ambiguous: the person must say which (named rooms, equal evidence)."""
+    return Grounding("ambiguous", query, None, tuple(cands), message)
+
+
+def _choice(query: str, cands: Sequence[Candidate], message: str) -> Grounding:
+    """Ambiguous among places that all serve (any will do; a start would pick the nearest)."""
+    return Grounding("ambiguous", query, None, tuple(cands), message, interchangeable=True)
 
 
 def _plural(word: str) -> str:

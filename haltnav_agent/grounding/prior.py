@@ -7,15 +7,14 @@ never from a labelled request set (that would be tuning to the test).
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.osmag.kinds import name_parts, stem
+from haltnav_agent.resources import packaged_toml, read_toml
 
 __all__ = ["Cue", "Prior", "PriorEntry", "default_prior", "load_prior", "query_stems"]
 
@@ -120,16 +119,10 @@ def load_prior(path: str | Path) -> Prior:
     Raises:
         UserError: The file cannot be read or is not of that shape (the message names it).
     """
-    p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise UserError(f"cannot read prior file {p}: {exc}") from exc
-    return _parse(data, str(p))
+    return _parse(read_toml(path, "prior"), str(path))
 
 
 @lru_cache(maxsize=1)
 def default_prior() -> Prior:
     """The prior shipped with the package."""
-    text = resources.files("haltnav_agent.grounding").joinpath("prior.toml").read_text("utf-8")
-    return _parse(tomllib.loads(text), "prior.toml")
+    return _parse(packaged_toml("haltnav_agent.grounding", "prior.toml"), "prior.toml")

@@ -10,16 +10,15 @@ tags, the corridor rule, then the name's phrases, words and codes.
 from __future__ import annotations
 
 import re
-import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.osmag.classify import is_corridor
 from haltnav_agent.osmag.model import Area, OsmAGMap
+from haltnav_agent.resources import packaged_toml, read_toml
 
 __all__ = [
     "AreaKind",
@@ -200,19 +199,13 @@ def load_kinds(path: str | Path) -> KindTable:
     Raises:
         UserError: The file cannot be read or is not of that shape (the message names it).
     """
-    p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise UserError(f"cannot read kinds file {p}: {exc}") from exc
-    return _parse(data, str(p))
+    return _parse(read_toml(path, "kinds"), str(path))
 
 
 @lru_cache(maxsize=1)
 def default_kinds() -> KindTable:
     """The kind table shipped with the package."""
-    text = resources.files("haltnav_agent.osmag").joinpath("kinds.toml").read_text("utf-8")
-    return _parse(tomllib.loads(text), "kinds.toml")
+    return _parse(packaged_toml("haltnav_agent.osmag", "kinds.toml"), "kinds.toml")
 
 
 # "MR" is the men's room where the building pairs it with "WR" (women's); elsewhere a meeting
