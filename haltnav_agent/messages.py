@@ -38,8 +38,9 @@ class ToolCall(_Frozen):
         arguments: The parsed arguments, or ``None`` when they could not be parsed.
         raw_arguments: The arguments as the model wrote them (a JSON string on the OpenAI wire).
         parse_error: Why ``raw_arguments`` could not be parsed, if it could not.
-        repair_note: Set when ``raw_arguments`` did not parse but the backend read a valid call
-            from them (``arguments``): what it kept and dropped, for the tool result to say.
+        repair_note: Set when the backend read a valid call (``arguments``) from
+            ``raw_arguments`` that did not parse or carried keys the schema does not name: what
+            it kept and dropped, for the tool result to say.
     """
 
     kind: Literal["tool_call"] = "tool_call"

@@ -496,10 +496,24 @@ def test_junk_after_the_arguments_of_a_200_reply_is_dropped(server: FakeOpenAISe
 
 
 def test_a_well_formed_call_is_not_repaired(server: FakeOpenAIServer) -> None:
-    server.reply(("get_route", '{"goal": "lab", "speed": "fast"}'))
+    server.reply(("get_route", '{"goal": "lab"}'))
     (call,) = llm_for(server).complete(START, TOOLS, LLMSettings()).message.tool_calls
-    # Valid JSON with an extra key is the tool's to reject; only text that does not parse is read.
-    assert call.arguments == {"goal": "lab", "speed": "fast"} and call.repair_note is None
+    assert call.arguments == {"goal": "lab"} and call.repair_note is None
+
+
+def test_a_schema_copied_inside_a_parsed_call_is_ignored_with_a_note(
+    server: FakeOpenAIServer,
+) -> None:
+    # SmolLM2 behind transformers serve writes this for a guided dispatch: valid JSON, but the
+    # tool's schema copied after the arguments inside the object.
+    server.reply(("get_route", '{"goal": "lab", "description": "x", "type": "string"}'))
+    (call,) = llm_for(server).complete(START, TOOLS, LLMSettings()).message.tool_calls
+    assert call.arguments == {"goal": "lab"}
+    assert call.repair_note is not None and "description" in call.repair_note
+    # An unknown key before the required one is no call to read: the tool rejects it.
+    server.reply(("get_route", '{"speed": "fast", "goal": "lab"}'))
+    (call,) = llm_for(server).complete(START, TOOLS, LLMSettings()).message.tool_calls
+    assert call.arguments == {"speed": "fast", "goal": "lab"} and call.repair_note is None
 
 
 def test_other_400s_stay_errors(server: FakeOpenAIServer) -> None:

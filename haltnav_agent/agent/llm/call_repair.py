@@ -9,8 +9,8 @@ a call: the arguments object's leading ``"key": value`` pairs whose keys the too
 up to the first key it does not name (where the model left the call), a value that does not
 parse, or the object's end (anything after a complete object is trailing junk). The call is
 repaired only when every required argument was read and each value has its schema's JSON type;
-otherwise it stays a parse error. A well-formed call is never touched: only arguments that fail
-to parse come here.
+otherwise it stays a parse error. A well-formed call with only its schema's keys is never
+touched; one that parsed but carries a schema copy inside the object is read the same way.
 """
 
 from __future__ import annotations
@@ -156,12 +156,21 @@ def repair_arguments(text: str, schema: Mapping[str, Any]) -> CallRepair:
 def repair_call(call: ToolCall, tools: Sequence[ToolSpec]) -> ToolCall:
     """``call`` with the arguments read from its text, when it did not parse and can be repaired.
 
-    Calls that parsed, name no offered tool or cannot be repaired come back unchanged.
+    A call that parsed is read the same way when it holds keys its schema does not name after
+    the ones it does (a schema copied inside the object: ``{"goal": "lab", "description": ...,
+    "type": "string"}``), so that a greedy model does not repeat the rejected call forever; the
+    note tells the model what was ignored. Calls that parsed with only known keys, name no
+    offered tool or cannot be repaired come back unchanged.
     """
-    if call.arguments is not None or call.parse_error is None:
-        return call
     spec = next((t for t in tools if t.name == call.name), None)
     if spec is None:
+        return call
+    if call.arguments is not None:
+        props = spec.parameters.get("properties")
+        known = set(props) if isinstance(props, Mapping) else set()
+        if not set(call.arguments) - known:
+            return call
+    elif call.parse_error is None:
         return call
     fix = repair_arguments(call.raw_arguments, spec.parameters)
     if fix.status != "repaired":
