@@ -35,3 +35,34 @@ def test_facade_names_resolve_to_their_homes() -> None:
 def test_an_unknown_name_is_an_attribute_error() -> None:
     with pytest.raises(AttributeError, match="has no attribute 'Navigatr'"):
         haltnav_agent.Navigatr  # noqa: B018
+
+
+def test_every_data_file_ships_in_the_wheel() -> None:
+    # A file the code loads by package path but pyproject does not declare is missing from an
+    # installed wheel (maps/grounding/goals.jsonl was, so `ground --eval default` failed there).
+    import fnmatch
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    data = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+    declared = data["package-data"]
+    homes = {"haltnav_agent.prompts": root / "prompts", "haltnav_agent.maps": root / "maps"}
+    missing = []
+    for pkg, home in homes.items():
+        for f in home.rglob("*"):
+            rel = f.relative_to(home).as_posix()
+            data_file = f.is_file() and "__pycache__" not in rel and not rel.endswith(".py")
+            if data_file and not any(fnmatch.fnmatch(rel, p) for p in declared.get(pkg, [])):
+                missing.append(f"{pkg}: {rel}")
+    for f in (root / "haltnav_agent").rglob("*"):
+        if not f.is_file() or f.suffix in (".py", ".pyc", ".typed") or "__pycache__" in f.parts:
+            continue
+        pkg_dir = f.parent
+        while not (pkg_dir / "__init__.py").exists():
+            pkg_dir = pkg_dir.parent
+        pkg = ".".join(pkg_dir.relative_to(root).parts)
+        rel = f.relative_to(pkg_dir).as_posix()
+        if not any(fnmatch.fnmatch(rel, pat) for pat in declared.get(pkg, [])):
+            missing.append(f"{pkg}: {rel}")
+    assert not missing, missing
