@@ -360,8 +360,114 @@ def airport_gates() -> Building:
     return b
 
 
+# ---- held-out maps (maps/grounding/heldout.jsonl) ---------------------------------------------
+# Three more building types, drawn after goals.jsonl was measured and used only by the held-out
+# request set, so that the grounder is also measured on buildings its authors did not tune on.
+
+
+def shopping_mall() -> Building:
+    """A two-storey shopping mall: shops, services and a food court around two malls."""
+    b = Building("shopping_mall")
+    g = b.floor("1", "Mall Ground Floor", 4.5)
+    _corridor_floor(
+        g, 90, "Ground Floor Mall",
+        [
+            ("North Entrance", 8), ("Customer Service", 6), ("Supermarket", 20),
+            ("Chemist", 6), ("Electronics Store", 12), ("Toilets", 4), ("Baby Change", 3),
+            ("Stairs", 3), ("Lift", 3), ("Bank", 6), ("Shoe Shop", 8), ("South Entrance", 8),
+        ],
+        [
+            ("Fashion Store", 14), ("Sports Store", 12), ("Post Office", 6), ("Key Cutting", 4),
+            ("Florist", 5), ("Car Park Lobby", 8), ("Opticians", 6), ("Mobile Phone Shop", 6),
+            ("Coffee House", 8), ("Security Office", 5),
+        ],
+    )  # fmt: skip
+    u = b.floor("2", "Mall First Floor", 4.5)
+    _corridor_floor(
+        u, 90, "First Floor Mall",
+        [
+            ("Food Hall", 20), ("Cinema", 16), ("Toilets", 4), ("Toy Shop", 8),
+            ("Bookstore", 8), ("Nail Bar", 3), ("Stairs", 3), ("Lift", 3), ("Hair Salon", 6),
+            ("Kids Play Zone", 10),
+        ],
+        [
+            ("Furniture Store", 16), ("Gym", 14), ("Dentist", 6), ("Quiet Room", 4),
+            ("Management Office", 6), ("Bowling Alley", 18), ("Ice Cream Parlour", 5),
+        ],
+    )  # fmt: skip
+    b.link("Stairs")
+    b.link("Lift")
+    return b
+
+
+def office_hq() -> Building:
+    """A company headquarters floor: open-plan desks, meeting rooms named after cities, services."""
+    b = Building("office_hq")
+    f = b.floor("4", "Level 4", 3.2)
+    _corridor_floor(
+        f, 80, "Central Corridor",
+        [
+            ("Reception", 6), ("Visitor Waiting", 5), ("Boardroom", 8), ("Meeting Room Paris", 5),
+            ("Meeting Room Tokyo", 5), ("Phone Booth", 2), ("Open Plan Office East", 16),
+            ("HR Office", 5), ("Finance Office", 5), ("Wellness Room", 4),
+            ("Stairs", 3), ("Lift", 3), ("Cleaners Cupboard", 3),
+        ],
+        [
+            ("Staff Canteen", 14), ("Tea Point", 4), ("Print Area", 4), ("IT Support", 5),
+            ("Post Room", 4), ("Server Room", 5), ("Open Plan Office West", 16),
+            ("Toilets", 4), ("Showers", 4), ("Bike Room", 5), ("Archive", 6),
+        ],
+    )  # fmt: skip
+    return b
+
+
+def university_floor() -> Building:
+    """A university department on two floors: teaching rooms, labs, offices and student services."""
+    b = Building("university_floor")
+    g = b.floor("1", "Engineering Building Ground Floor", 3.5)
+    _corridor_floor(
+        g, 80, "Ground Floor Corridor",
+        [
+            ("Lecture Theatre", 16), ("Student Services", 6), ("Student Cafe", 10),
+            ("Toilets", 4), ("Accessible Toilet", 3), ("Stairs", 3), ("Lift", 3),
+            ("Lockers", 4), ("Electronics Workshop", 10), ("Seminar Room G12", 8),
+        ],
+        [
+            ("Computer Cluster", 12), ("Group Study Room", 6), ("Quiet Study Area", 8),
+            ("IT Help Desk", 5), ("Mail Room", 4), ("First Aid Room", 4), ("Common Room", 10),
+            ("Cycle Store", 5), ("Main Foyer", 10),
+        ],
+    )  # fmt: skip
+    u = b.floor("2", "Engineering Building First Floor", 3.5)
+    _corridor_floor(
+        u, 80, "First Floor Corridor",
+        [
+            ("Robotics Lab", 14), ("Materials Lab", 12), ("Toilets", 4), ("Kitchenette", 4),
+            ("Department Office", 5), ("Stairs", 3), ("Lift", 3), ("Professor Office 2.10", 4),
+            ("Professor Office 2.11", 4), ("PhD Office", 8),
+        ],
+        [
+            ("Seminar Room 2.20", 8), ("Meeting Room", 6), ("Prayer Room", 4),
+            ("Printing Room", 4), ("Postgraduate Lounge", 8), ("Electrical Lab", 12),
+            ("Store Room", 4), ("Showers", 4),
+        ],
+    )  # fmt: skip
+    b.link("Stairs")
+    b.link("Lift")
+    return b
+
+
 GROUNDING_MAPS: dict[str, Callable[[], Building]] = {
-    fn.__name__: fn for fn in (hospital_ward, school, hotel_floor, airport_gates)
+    fn.__name__: fn
+    for fn in (
+        hospital_ward,
+        school,
+        hotel_floor,
+        airport_gates,
+        shopping_mall,
+        office_hq,
+        university_floor,
+    )
 }
 
 
