@@ -6,6 +6,7 @@ import pytest
 
 from haltnav_agent.errors import AmbiguousArea, UnknownArea, UserError
 from haltnav_agent.grounding import ground
+from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.planning.place import parse_place
 from haltnav_agent.resources import bundled_map
@@ -275,8 +276,8 @@ def test_kinds_ground_coded_names_on_real_maps() -> None:
 def test_a_ranker_orders_what_the_offline_stages_leave_level(hotel) -> None:
     from haltnav_agent.testing import ScriptedRanker
 
-    # Offline nothing matches treadmills; the ranker alone ranks the named rooms.
-    text = "where are the treadmills"
+    # Offline nothing matches pilates; the ranker alone ranks the named rooms.
+    text = "I want to do some pilates"
     assert ground(hotel, text).status == "unknown"
     r = ScriptedRanker({"Gym": 3.0, "Bar": 1.0})
     g = ground(hotel, text, ranker=r)
@@ -323,3 +324,52 @@ def test_one_named_area_is_still_the_phrase_stage(apartment) -> None:
     # "the fridge in the kitchen" names one area: the object decides, as before.
     res = ground(apartment, "the fridge in the kitchen")
     assert res.place is not None and res.place.kind == "object"
+
+
+# ---- everyday words on buildings of other types (the held-out maps) ----------------------------
+
+
+@pytest.fixture(scope="module")
+def university():
+    return load_map(bundled_map("university_floor"), strict=True)
+
+
+@pytest.fixture(scope="module")
+def mall():
+    return load_map(bundled_map("shopping_mall"), strict=True)
+
+
+def _name(m: OsmAGMap, text: str) -> str | None:
+    g = ground(m, text)
+    return g.place.name if g.place is not None else None
+
+
+def test_a_kind_the_map_lacks_finds_what_serves_the_same_need(university) -> None:
+    # No room is a canteen; the cafe serves the need a canteen serves.
+    g = ground(university, "the canteen")
+    assert g.status == "resolved" and g.place is not None and g.place.name == "Student Cafe"
+    assert any(e.source == "prior" and "canteen" in e.detail for e in g.candidates[0].evidence)
+
+
+def test_the_need_picks_among_rooms_of_the_kind_it_names(university) -> None:
+    # Both are study rooms; "in silence" says which.
+    assert _name(university, "where can I study in silence") == "Quiet Study Area"
+
+
+def test_shops_are_found_by_what_they_sell(mall) -> None:
+    for text, shop in [
+        ("where can I buy a dress", "Fashion Store"),
+        ("is there a bookshop here", "Bookstore"),
+        ("I need new glasses", "Opticians"),
+        ("I have a toothache", "Dentist"),
+        ("where can I get a bouquet", "Florist"),
+        ("where can I watch a film", "Cinema"),
+    ]:
+        assert _name(mall, text) == shop, text
+
+
+def test_initials_and_roots_reach_the_room() -> None:
+    office = load_map(bundled_map("office_hq"), strict=True)
+    assert _name(office, "I need to speak to human resources") == "HR Office"
+    school = load_map(bundled_map("school"), strict=True)
+    assert _name(school, "I need to talk to a counsellor") == "Counselling Room"

@@ -25,6 +25,25 @@ def test_needs_and_activities_reach_room_kinds() -> None:
     assert _kinds("the quarterly report") == set()
 
 
+def test_a_cue_word_that_says_nothing_alone_meets_no_entry() -> None:
+    # "hand in" (an assignment) and "pick me up" (a taxi) once met "wash my hands" and
+    # "pick up a prescription".
+    assert "office" not in _kinds("where can I wash my hands")
+    assert "entrance" not in _kinds("I need to pick up a prescription")
+    assert "pharmacy" in _kinds("I need to pick up a prescription")
+
+
+def test_a_named_kind_meets_the_entries_it_serves_with_their_close_substitutes() -> None:
+    prior = default_prior()
+    cues = prior.cues_for_kinds({"dining": "canteen"})
+    assert cues and all(c.cue == "canteen" and c.floor == 0.8 for c in cues)
+    assert any(c.entry.kinds.get("cafe", 0) >= 0.8 for c in cues)
+    # An entry the words met already is not met twice.
+    met = prior.cues_in(query_stems("I am hungry"))
+    again = prior.cues_for_kinds({"dining": "canteen"}, met)
+    assert {id(c.entry) for c in again}.isdisjoint({id(c.entry) for c in met})
+
+
 def test_an_object_the_prior_names_is_a_cue() -> None:
     # "oven" is only among the cooking entry's objects, not its cues.
     assert "kitchen" in _kinds("where's the oven")

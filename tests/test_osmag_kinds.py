@@ -59,6 +59,23 @@ def test_descriptive_names_take_the_head_noun_and_compounds() -> None:
     assert k.kind == "toilet" and k.source == "code" and "restroom" in k.aliases
 
 
+def test_a_store_that_sells_is_a_shop_and_a_store_room_stores() -> None:
+    # "Stores" once made every "... Store" a storage room: stems of the two kinds met.
+    for name in ("Fashion Store", "Bookstore", "Electronics Store"):
+        assert classify_kind(_area(name)).kind == "shop", name
+    for name in ("Store Room", "Linen Store", "Cleaners Cupboard"):
+        assert classify_kind(_area(name)).kind in ("storage", "utility"), name
+    assert classify_kind(_area("Cleaners Cupboard")).kind == "utility"
+    assert classify_kind(_area("Cycle Store")).kind == "garage"
+
+
+def test_a_compound_splits_at_its_longest_kind_ending() -> None:
+    t = default_kinds()
+    assert t.compound_modifier("bookshop") == "book"
+    assert t.compound_modifier("bookstor") == "book"  # the stem of "bookstore"
+    assert t.compound_modifier("shop") is None and t.compound_modifier("bathroom") is None
+
+
 def test_a_user_kinds_file_extends_the_table(tmp_path) -> None:
     f = tmp_path / "kinds.toml"
     f.write_text('[sauna]\nlabel = "sauna"\nwords = ["sauna", "steam room"]\ngeneric = true\n')

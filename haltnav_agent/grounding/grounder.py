@@ -508,21 +508,29 @@ def _phrase(m: OsmAGMap, query: str, ref: str, level: str | None, o: _Opts) -> G
             a = m.areas[aid]
             ev = [
                 Evidence("object", name, OBJECT_WEIGHT),
-                *(Evidence(src, w, wt) for src, w, wt in word_evidence(words, a)),
+                *(Evidence(src, w, wt) for src, w, wt in word_evidence(words, a, o.kinds)),
             ]
             place = Place("object", query, (aid,), None, a.level, name, a.label)
             cands.append(_cand(place, ev, kinds[aid].kind))
         return _decide(m, query, cands, o, "", lref.other)
     direct = o.kinds.kinds_named(stems)
     cues = o.prior.cues_in(stems)
+    # A kind the map lacks ("the canteen" where there is only a cafe) stands for the needs it
+    # serves, so the places that serve them too are found.
+    present = {kinds[a.id].kind for a in leaves}
+    cues += o.prior.cues_for_kinds(
+        {k: phrase for k, (_, phrase) in direct.items() if k not in present}, cues
+    )
     scored: list[Candidate] = []
     for a in leaves:
-        ev = [Evidence(src, w, wt) for src, w, wt in word_evidence(words, a)]
+        ev = [Evidence(src, w, wt) for src, w, wt in word_evidence(words, a, o.kinds)]
         k = kinds[a.id].kind
         if k in direct:
             # A kind named in several words ("nurse's office") weighs as that many words.
             n, phrase = direct[k]
             ev.append(Evidence("kind", f"{phrase} -> {o.kinds.label(k)}", KIND_WEIGHT * n))
+            # The need may still pick among rooms of that kind ("somewhere quiet to study").
+            ev.extend(_best_prior(cues, a, k, o.kinds, kinds=False))
         else:
             ev.extend(_best_prior(cues, a, k, o.kinds))
         if ev:
@@ -564,9 +572,15 @@ def _cand(place: Place, ev: list[Evidence], kind: str) -> Candidate:
     return Candidate(place, round(sum(e.weight for e in ev), 6), tuple(ev), kind=kind)
 
 
-def _best_prior(cues: list[Cue], a: Area, kind: str, table: KindTable) -> list[Evidence]:
-    """The strongest prior evidence of each sort (kind, name word, object) for one area."""
+def _best_prior(
+    cues: list[Cue], a: Area, kind: str, table: KindTable, *, kinds: bool = True
+) -> list[Evidence]:
+    """The strongest prior evidence of each sort (kind, name word, object) for one area.
+
+    ``kinds=False`` leaves out the kind sort (for an area whose kind the request names).
+    """
     name_stems = {stem(p) for p in name_parts(a.name or "")}
+    name_stems |= {m for w in name_stems if (m := table.compound_modifier(w))}
     objects = {o.casefold() for o in a.objects}
     best: dict[str, Evidence] = {}
 
@@ -575,8 +589,8 @@ def _best_prior(cues: list[Cue], a: Area, kind: str, table: KindTable) -> list[E
             best[sort] = ev
 
     for c in cues:
-        w = c.entry.kinds.get(kind)
-        if w:
+        w = c.entry.kinds.get(kind) if kinds else None
+        if w and w >= c.floor:
             note("kind", Evidence("prior", f"{c.cue} -> {table.label(kind)}", PRIOR_WEIGHT * w))
         for word, w in c.entry.words.items():
             if word in name_stems:

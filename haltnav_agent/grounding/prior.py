@@ -7,7 +7,7 @@ never from a labelled request set (that would be tuning to the test).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -16,8 +16,19 @@ from haltnav_agent.errors import UserError
 from haltnav_agent.osmag.kinds import name_parts, stem
 from haltnav_agent.resources import packaged_toml, read_toml
 
-__all__ = ["Cue", "Prior", "PriorEntry", "default_prior", "load_prior", "query_stems"]
+__all__ = [
+    "KIND_CUE_MIN",
+    "Cue",
+    "Prior",
+    "PriorEntry",
+    "default_prior",
+    "load_prior",
+    "query_stems",
+]
 
+
+KIND_CUE_MIN = 0.8
+"""How well an entry must serve a kind for a request naming that kind to meet the entry."""
 
 # Words a cue may contain that say nothing on their own ("the facilities", "a break").
 _CUE_STOP = frozenset({"the", "a", "an", "to", "my", "of", "i", "me", "some", "for", "in", "on"})
@@ -49,10 +60,18 @@ class PriorEntry:
 
 @dataclass(frozen=True)
 class Cue:
-    """A prior entry a request met, and the cue that met it."""
+    """A prior entry a request met, and the cue that met it.
+
+    Attributes:
+        entry: The entry.
+        cue: The cue as written (or the phrase that named a kind, for a kind's cue).
+        floor: Kinds the entry weighs below this are left out: a request that names a kind
+            meets the entries that kind serves, and only their close substitutes count.
+    """
 
     entry: PriorEntry
     cue: str
+    floor: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -69,6 +88,21 @@ class Prior:
             met = [(len(c), t) for c, t in zip(e.cues, e.cue_text, strict=True) if c <= have]
             if met:
                 out.append(Cue(e, max(met)[1]))
+        return out
+
+    def cues_for_kinds(self, named: Mapping[str, str], met: Sequence[Cue] = ()) -> list[Cue]:
+        """Entries a named kind serves well (weight at least :data:`KIND_CUE_MIN`).
+
+        Args:
+            named: Kind -> the phrase that named it.
+            met: Cues already met; their entries are not repeated.
+        """
+        seen = {id(c.entry) for c in met}
+        out = []
+        for e in self.entries:
+            hit = [ph for k, ph in named.items() if e.kinds.get(k, 0.0) >= KIND_CUE_MIN]
+            if hit and id(e) not in seen:
+                out.append(Cue(e, hit[0], KIND_CUE_MIN))
         return out
 
     def merged(self, other: Prior) -> Prior:

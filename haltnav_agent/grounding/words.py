@@ -8,12 +8,13 @@ rounding difference. Other evidence sources (priors, route cost) add their own w
 from __future__ import annotations
 
 import re
+from functools import lru_cache
 
-from haltnav_agent.osmag.kinds import stem
+from haltnav_agent.osmag.kinds import KindTable, default_kinds, name_parts, stem
 from haltnav_agent.osmag.model import Area
 from haltnav_agent.osmag.text import area_kind
 
-__all__ = ["SYNONYMS", "area_words", "normalise", "query_words", "word_evidence"]
+__all__ = ["SYNONYMS", "area_words", "normalise", "query_words", "root", "word_evidence"]
 
 _STOP = {
     "the", "a", "an", "to", "me", "take", "go", "goto", "please", "bring", "get", "find",
@@ -41,6 +42,10 @@ SYNONYMS: dict[str, tuple[str, ...]] = {
     "stairs": ("stairs", "staircase", "stairwell"),
     "meeting": ("meeting", "conference"),
     "office": ("office", "desk"),
+    # Titles that differ between countries or buildings.
+    "main": ("main", "master"),
+    "master": ("master", "main"),
+    "principal": ("principal", "head"),
 }
 """Words people use for a kind of room, mapped to the words found in names, tags and objects."""
 
@@ -74,16 +79,70 @@ def area_words(a: Area) -> set[str]:
     return words
 
 
-def word_evidence(words: list[str], a: Area) -> list[tuple[str, str, float]]:
+# Endings of agent nouns and derived forms ("counsellor", "printer", "florist", "payment");
+# what is left must be long enough to say something on its own.
+_DERIVED = ("ment", "ist", "ian", "ion", "or", "er")
+_ROOT_MIN = 5
+
+
+@lru_cache(maxsize=1 << 16)
+def root(word: str) -> str:
+    """A stem with one derivational ending dropped: "counsellor" and "counselling" -> "counsel".
+
+    Only for a second look after the plain stems failed to meet; a root shorter than five
+    letters is not shortened ("water" stays "water").
+    """
+    s = stem(word)
+    for suf in _DERIVED:
+        if s.endswith(suf) and len(s) - len(suf) >= _ROOT_MIN:
+            s = s[: -len(suf)]
+            break
+    if len(s) > _ROOT_MIN and s[-1] == s[-2] and s[-1] not in "aeiou":
+        s = s[:-1]
+    return s
+
+
+def _acronyms(words: list[str]) -> dict[str, str]:
+    """Initials of two or three consecutive words: "human resources" -> ``{"HR": ...}``."""
+    out = {}
+    for n in (2, 3):
+        for i in range(len(words) - n + 1):
+            run = words[i : i + n]
+            if all(len(w) >= 3 and w.isalpha() for w in run):
+                out["".join(w[0] for w in run).upper()] = " ".join(run)
+    return out
+
+
+def word_evidence(
+    words: list[str], a: Area, table: KindTable | None = None
+) -> list[tuple[str, str, float]]:
     """``(source, word, weight)`` for each query word the area carries or has a synonym of.
 
-    Words meet by their stems ("teacher's" meets "Teachers", "toilets" meets "toilet").
+    Words meet by their stems ("teacher's" meets "Teachers", "toilets" meets "toilet"); failing
+    that, by the first part of a compound ending in a kind word ("bookshop" meets "Bookstore"),
+    by a root ("counsellor" meets "Counselling") or by initials ("human resources" meets "HR
+    Office"; never a code the kind table reads, such as "ST").
     """
+    t = table or default_kinds()
     aw = {stem(w) for w in area_words(a)}
+    parts = {m for w in aw if (m := t.compound_modifier(w))}
+    roots = {root(w) for w in aw}
+    codes = {
+        p for p in name_parts(a.name or "") if p.isalpha() and p.isupper() and 2 <= len(p) <= 3
+    } - t.abbreviations
     out: list[tuple[str, str, float]] = []
     for w in dict.fromkeys(words):
-        if stem(w) in aw:
+        sw = stem(w)
+        mod = t.compound_modifier(sw)
+        if sw in aw:
             out.append(("word", w, WORD_WEIGHT))
         elif any(stem(x) in aw for x in SYNONYMS.get(w, (w,))):
             out.append(("synonym", w, SYNONYM_WEIGHT))
+        elif sw in parts or (mod is not None and (mod in aw or mod in parts)):
+            out.append(("word", w, WORD_WEIGHT))
+        elif len(sw) >= _ROOT_MIN and root(w) in roots:
+            out.append(("form", w, SYNONYM_WEIGHT))
+    for code, phrase in _acronyms(words).items():
+        if code in codes:
+            out.append(("initials", f"{phrase} -> {code}", WORD_WEIGHT))
     return out

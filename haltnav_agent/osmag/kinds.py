@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 from haltnav_agent.errors import UserError
@@ -39,6 +39,7 @@ ROOM = "room"
 """The kind of an area nothing more is known about (a numbered room, say)."""
 
 
+@lru_cache(maxsize=1 << 16)
 def stem(word: str) -> str:
     """A light stem so plurals and ``-ing`` forms meet (``toilets``, ``charging`` -> ``charg``)."""
     w = word.casefold().replace("'", "").replace("\u2019", "")
@@ -128,18 +129,20 @@ class KindTable:
         is a first-aid room, not an office). A compound counts by its last part
         ("Bookshop", "photocopier").
         """
-        spans: list[tuple[int, int, str, str]] = []  # start, end, kind, phrase
-        exact = {p[0] for s in self.specs.values() for p in s.words if len(p) == 1}
-        for s in self.specs.values():
-            for phrase in s.words:
+        # (spec, phrase, compound?, position) keeps the order a plain scan over the table
+        # would find them in, so that equal phrases name the kind the same way.
+        found: list[tuple[tuple[int, int, int, int], tuple[int, int, str, str]]] = []
+        for i, w in enumerate(stems):
+            for si, pi, phrase, kind in self._by_first.get(w, ()):
                 n = len(phrase)
-                for i in range(len(stems) - n + 1):
-                    if tuple(stems[i : i + n]) == phrase:
-                        spans.append((i, i + n, s.kind, " ".join(phrase)))
-                if n == 1 and len(phrase[0]) >= _COMPOUND_MIN:
-                    for i, w in enumerate(stems):
-                        if w not in exact and len(w) > len(phrase[0]) + 2 and w.endswith(phrase[0]):
-                            spans.append((i, i + 1, s.kind, w))
+                if tuple(stems[i : i + n]) == phrase:
+                    found.append(((si, pi, 0, i), (i, i + n, kind, " ".join(phrase))))
+            if w in self._single_words:
+                continue
+            for cut in range(len(w) - 3, _COMPOUND_MIN - 1, -1):
+                for si, pi, kind in self._heads.get(w[-cut:], ()):
+                    found.append(((si, pi, 1, i), (i, i + 1, kind, w)))
+        spans = [span for _, span in sorted(found)]
         out: dict[str, tuple[int, str]] = {}
         for a, b, kind, text in spans:
             inside = any(
@@ -149,6 +152,47 @@ class KindTable:
             if not inside and (b - a) > out.get(kind, (0, ""))[0]:
                 out[kind] = (b - a, text)
         return out
+
+    @cached_property
+    def _single_words(self) -> frozenset[str]:
+        return frozenset(p[0] for s in self.specs.values() for p in s.words if len(p) == 1)
+
+    @cached_property
+    def _by_first(self) -> dict[str, list[tuple[int, int, tuple[str, ...], str]]]:
+        out: dict[str, list[tuple[int, int, tuple[str, ...], str]]] = {}
+        for si, spec in enumerate(self.specs.values()):
+            for pi, phrase in enumerate(spec.words):
+                out.setdefault(phrase[0], []).append((si, pi, phrase, spec.kind))
+        return out
+
+    @cached_property
+    def _heads(self) -> dict[str, list[tuple[int, int, str]]]:
+        """One-word phrases a compound may end with -> (spec, phrase, kind) positions."""
+        out: dict[str, list[tuple[int, int, str]]] = {}
+        for si, spec in enumerate(self.specs.values()):
+            for pi, phrase in enumerate(spec.words):
+                if len(phrase) == 1 and len(phrase[0]) >= _COMPOUND_MIN:
+                    out.setdefault(phrase[0], []).append((si, pi, spec.kind))
+        return out
+
+    @cached_property
+    def abbreviations(self) -> frozenset[str]:
+        """Every code some kind reads (``WC``, ``ST``), upper-cased."""
+        return frozenset(a for s in self.specs.values() for a in s.abbrev)
+
+    def compound_modifier(self, word: str) -> str | None:
+        """The first part of a stemmed compound that ends in a kind word, else ``None``.
+
+        "bookshop" and "bookstore" both give "book", so that the two names meet on what they
+        sell while the kind (a shop) is read from the ending as :meth:`kinds_named` does.
+        """
+        if word in self._single_words:
+            return None
+        # Longest ending first: "bookstore" splits at "store", not at a shorter kind word.
+        for cut in range(len(word) - 3, _COMPOUND_MIN - 1, -1):
+            if word[-cut:] in self._heads:
+                return word[:-cut]
+        return None
 
     def merged(self, other: KindTable) -> KindTable:
         """This table with ``other``'s kinds added (its words and tags joined to ours)."""
