@@ -213,6 +213,29 @@ def test_find_places_ranks_equal_candidates_nearest_first(townhouse) -> None:
     assert tops[0] != tops[1]
 
 
+def test_find_places_grounds_from_where_the_robot_stands(townhouse) -> None:
+    from haltnav_agent.planning.route_cost import route_cost_from
+
+    # One cost source for every caller (the planner's one-search costs to the nearest door),
+    # and the robot's own area reads "downstairs": the nearer toilet upstairs is not it.
+    ctx = context(townhouse, "bedroom_2")
+    out = BOX.output_of(call(ctx, "find_places", query="the toilet downstairs"))
+    assert isinstance(out, FindPlacesOutput) and out.status == "resolved"
+    best = out.candidates[0]
+    assert best.name == "wc" and best.level == "1"
+    p = ctx.pose
+    cost = route_cost_from(townhouse.planner, (p.x, p.y, p.level))(best.area)
+    assert cost is not None and best.cost_m == pytest.approx(cost, abs=0.01)
+
+
+def test_set_goal_grounds_words_it_was_not_listed_from_where_the_robot_stands(townhouse) -> None:
+    # Without the robot's area "downstairs" meant nothing, and the nearer toilet upstairs won.
+    ctx = context(townhouse, "bedroom_2")
+    out = BOX.output_of(call(ctx, "set_goal", place="the toilet downstairs"))
+    assert isinstance(out, SetGoalOutput) and out.name == "wc" and out.level == "1"
+    assert ctx.goal is not None and ctx.goal.place.area_ids == (out.area,)
+
+
 def test_set_goal_takes_a_listed_ref_as_listed(session) -> None:
     ctx = context(session)
     found = BOX.output_of(call(ctx, "find_places", query="take me to the fridge", k=3))

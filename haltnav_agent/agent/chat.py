@@ -21,6 +21,7 @@ from haltnav_agent.agent.report import LiveReporter
 from haltnav_agent.errors import HaltnavError
 from haltnav_agent.grounding import Candidate, Grounding, ground, ground_area
 from haltnav_agent.osmag.text import area_kind
+from haltnav_agent.planning.route_cost import ground_from_pose
 
 if TYPE_CHECKING:
     from haltnav_agent.agent.runner import Switch
@@ -132,14 +133,11 @@ class ChatSession:
 
     def _ground(self, text: str) -> Grounding:
         """The grounding the chat asks back about, with route costs from the robot."""
-        from haltnav_agent.agent.tools.find_places import route_cost_from
-
         obs = self.session.navigator.observation
-        cost = None
-        if obs is not None:
-            p = obs.pose
-            cost = route_cost_from(self.session.planner, (p.x, p.y, p.level))
-        return ground(self.session.map, text, route_cost=cost)
+        if obs is None:
+            return ground(self.session.map, text)
+        p = obs.pose
+        return ground_from_pose(self.session.planner, text, (p.x, p.y, p.level))
 
     @staticmethod
     def _choice_matters(res: Grounding) -> bool:

@@ -28,7 +28,6 @@ from haltnav_agent.agent.episode import Episode, EpisodeStatus
 from haltnav_agent.agent.events import PROGRESS_EVENTS, Event, HaltRaised
 from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
 from haltnav_agent.agent.toolkit import Tool, ToolBox
-from haltnav_agent.agent.tools.find_places import route_cost_from
 from haltnav_agent.agent.tools.goal import goal_from
 from haltnav_agent.embed.driven import (
     DrivenEpisode,
@@ -42,6 +41,7 @@ from haltnav_agent.grounding import Place, ground
 from haltnav_agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.constraints import RobotProfile, RouteConstraints, parse_profile
+from haltnav_agent.planning.route_cost import ground_from_pose
 from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
 from haltnav_agent.types import Pose
 
@@ -398,7 +398,7 @@ class NavSession:
         ctx = driven.ctx
         ctx.instruction = goal
         p = ctx.pose
-        g = ground(self.map, goal, route_cost=route_cost_from(ctx.planner, (p.x, p.y, p.level)))
+        g = ground_from_pose(ctx.planner, goal, (p.x, p.y, p.level))
         area = ctx.robot_area()
         if g.place is None:
             # The words stay with the episode: the model grounds them (find_places, set_goal)

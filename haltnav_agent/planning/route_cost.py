@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from typing import Any
 
+from haltnav_agent.errors import HaltnavError
 from haltnav_agent.grounding import Grounding, Place, RouteCost, ground
 from haltnav_agent.planning.planner import Planner
 from haltnav_agent.planning.route import PlaceLike
 
-__all__ = ["ground_from", "route_cost_from"]
+__all__ = ["ground_from", "ground_from_pose", "route_cost_from"]
 
 
 def route_cost_from(planner: Planner, start: PlaceLike) -> RouteCost:
@@ -57,3 +58,18 @@ def ground_from(
     return ground(
         planner.map, text, route_cost=route_cost_from(planner, sp), here=sp.area_id, **options
     )
+
+
+def ground_from_pose(
+    planner: Planner, text: str, pose: tuple[float, float, str | None], **options: Any
+) -> Grounding:
+    """:func:`ground_from` for the robot's pose ``(x, y, level)``, which never fails the words.
+
+    A pose no area holds (the robot pushed off the map) grounds the words without route
+    costs, as a start-less query does: the words must still be answered.
+    """
+    try:
+        sp = planner.place(pose, as_start=True)
+    except HaltnavError:
+        return ground(planner.map, text, **options)
+    return ground_from(planner, text, sp, **options)

@@ -8,19 +8,15 @@ grounder's evidence and the route cost from the robot, and the dispatcher choose
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 from pydantic import Field
 
 from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
 from haltnav_agent.agent.tools.results import FindPlacesOutput, PlaceOption
-from haltnav_agent.errors import HaltnavError
-from haltnav_agent.grounding import Candidate, RouteCost, ground
+from haltnav_agent.grounding import Candidate
 from haltnav_agent.osmag.model import OsmAGMap
-
-if TYPE_CHECKING:
-    from haltnav_agent.planning.planner import PlaceLike, Planner
+from haltnav_agent.planning.route_cost import ground_from_pose
 
 __all__ = [
     "MAX_CANDIDATES",
@@ -29,7 +25,6 @@ __all__ = [
     "FindPlacesArgs",
     "find_places",
     "rank_by_cost",
-    "route_cost_from",
 ]
 
 MAX_CANDIDATES = 10
@@ -46,25 +41,6 @@ class FindPlacesArgs(ToolArgs):
         description="The user's words for the goal (or your own: a room, an object, a need).",
     )
     k: int = Field(5, ge=1, le=MAX_CANDIDATES, description="How many candidates to list.")
-
-
-def route_cost_from(planner: Planner, start: PlaceLike) -> RouteCost:
-    """Route cost in metres from ``start`` to an area id, ``None`` where there is no route.
-
-    Each area is planned once per call of the returned function's owner (grounding asks for
-    the same area more than once when it holds several matching objects).
-    """
-    memo: dict[str, float | None] = {}
-
-    def cost(area_id: str) -> float | None:
-        if area_id not in memo:
-            try:
-                memo[area_id] = round(planner.route(start, area_id).cost_m, 2)
-            except HaltnavError:  # no route, or an area the planner cannot reach at all
-                memo[area_id] = None
-        return memo[area_id]
-
-    return cost
 
 
 def rank_by_cost(candidates: Sequence[Candidate]) -> list[Candidate]:
@@ -108,7 +84,9 @@ def find_places(ctx: NavContext, args: FindPlacesArgs) -> FindPlacesOutput:
     """
     ctx.searched += 1
     p = ctx.pose
-    g = ground(ctx.map, args.query, route_cost=route_cost_from(ctx.planner, (p.x, p.y, p.level)))
+    # Costs to each area's nearest door from where the robot stands, in one search; the
+    # robot's own area also answers "this floor" and "the other ...".
+    g = ground_from_pose(ctx.planner, args.query, (p.x, p.y, p.level))
     ranked = rank_by_cost(g.candidates)[: args.k]
     refs = _refs(ctx.map, ranked, g.query)
     ctx.candidates = {ref: c.place for ref, c in zip(refs, ranked, strict=True)}
@@ -120,7 +98,7 @@ def find_places(ctx: NavContext, args: FindPlacesArgs) -> FindPlacesOutput:
             level=c.place.level,
             object=c.place.object_name,
             score=round(c.score, 3),
-            cost_m=c.cost_m,
+            cost_m=None if c.cost_m is None else round(c.cost_m, 2),
             why=[f"{e.source}: {e.detail}" for e in c.evidence],
         )
         for ref, c in zip(refs, ranked, strict=True)

@@ -11,7 +11,8 @@ from haltnav_agent.agent.tools.goal import commit_places
 from haltnav_agent.agent.tools.ids import CandidateRef
 from haltnav_agent.agent.tools.results import FindPlacesOutput, SetGoalOutput
 from haltnav_agent.errors import HaltnavError, ToolRetry
-from haltnav_agent.grounding import Place, ground
+from haltnav_agent.grounding import Place
+from haltnav_agent.planning.route_cost import ground_from_pose
 
 __all__ = ["TOOL", "SetGoalArgs", "set_goal"]
 
@@ -40,7 +41,8 @@ def _place(ctx: NavContext, ref: str) -> Place:
     listed = ctx.candidates.get(ref) or ctx.candidates.get(ref.strip())
     if listed is not None:
         return listed
-    g = ground(ctx.map, ref)
+    p = ctx.pose
+    g = ground_from_pose(ctx.planner, ref, (p.x, p.y, p.level))  # as find_places grounds
     if g.place is not None:
         return g.place
     merged = g.any_holder()  # "the toilet" held by several rooms: the route takes the nearest
