@@ -206,3 +206,18 @@ def test_a_backend_that_repeats_ids_gets_them_replaced() -> None:
     assert ep.status == "failed" and len(ids) == 9
     assert len(set(ids)) == len(ids) and ids[0] == "call_0"
     assert answered_every_call(ep.transcript)
+
+
+def test_the_refs_find_places_lists_are_values_set_goal_may_take_next_turn() -> None:
+    # Constrained decoding reads allowed values per turn: computed once before the first
+    # turn, they never held the refs a search lists.
+    llm = ScriptedLLM(
+        [
+            ("find_places", {"query": "take me to the fridge"}),
+            ("set_goal", {"place": "fridge in kitchen"}),
+            ("finish", {"success": False, "message": "stopping here"}),
+        ]
+    )
+    session(llm).navigator.run("take me to the fridge", start="study")
+    first, second = (r.settings.allowed_values["place"] for r in llm.requests[:2])
+    assert "fridge in kitchen" not in first and "fridge in kitchen" in second

@@ -187,7 +187,6 @@ def run_loop(
     system = SystemMessage(content=prompts.system)
     calls = prompt_tokens = completion_tokens = errors = idle = 0
     used_ids: set[str] = set()
-    settings = config.settings.model_copy(update={"allowed_values": allowed_values(ctx, toolbox)})
 
     def result(status: EpisodeStatus, message: str) -> LoopResult:
         return LoopResult(
@@ -201,6 +200,10 @@ def run_loop(
         messages: list[Message] = [system, task, *_window(transcript, config.window_messages)]
         if not transcript:
             transcript.append(task)
+        # Per turn: the refs find_places listed become values set_goal may take.
+        settings = config.settings.model_copy(
+            update={"allowed_values": allowed_values(ctx, toolbox)}
+        )
         specs, turn_settings = toolbox.specs, settings
         if config.guided:
             guide = guide_turn(ctx, transcript, toolbox)
