@@ -11,13 +11,24 @@ def test_paraphrase_asks_by_the_need_where_the_words_say_one() -> None:
     assert paraphrase("microwave", "Kitchenette").endswith(
         ("somewhere to heat my lunch.", "somewhere I can heat my lunch.", "I heat my lunch?")
     )
-    # The room's words count when the object's do not.
-    assert "wash my hands" not in paraphrase("mirror", "Toilets")
-    assert "use the toilet" in paraphrase("mirror", "Toilets")
+    # The need comes from the prior: what the object serves, else what the room's kind serves.
+    assert "brush my teeth" in paraphrase("mirror", "Toilets")
+    assert "use the toilet" in paraphrase("hand dryer", "Toilets")
+    assert "run an experiment" in paraphrase("calibration board", "lab_vision")  # no gate
     # A name that says nothing of a use is asked for in other words than L2's.
     text = paraphrase("E1d-F2-14", "E1d-F2-14")
     assert "E1d-F2-14" in text and text != "Go to the E1d-F2-14."
     assert paraphrase("E1d-F2-14", "E1d-F2-14") == text  # the same task, the same words
+
+
+def test_paraphrase_reads_a_user_prior(tmp_path) -> None:
+    from haltnav_agent.grounding import load_prior
+
+    f = tmp_path / "p.toml"
+    f.write_text('[[entry]]\ncues = ["kiln"]\nasks = ["fire my pots"]\nobjects = { kiln = 1.0 }\n')
+    assert "fire my pots" in paraphrase("kiln", "Room 2", prior=load_prior(f))
+    # The shipped prior knows no kilns: the object is asked for by name.
+    assert "kiln" in paraphrase("kiln", "Room 2")
 
 
 def test_l2_names_the_room_only_where_the_object_needs_it_and_the_room_is_distinct(

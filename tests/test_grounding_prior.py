@@ -80,6 +80,7 @@ def test_a_user_prior_extends_the_shipped_one(tmp_path) -> None:
         ('[[entry]]\ncues = ["x"]\nkinds = { office = 3 }\n', r"kinds\.office = 3.*\(0, 1\]"),
         ("[[entry]]\nkinds = { office = 1 }\n", "non-empty list of cues"),
         ("[[entry]\n", "cannot read prior file"),
+        ('[[entry]]\ncues = ["x"]\nasks = "heat it"\n', "entry 1: asks must be a list of phrases"),
     ],
 )
 def test_a_bad_prior_file_says_what_is_wrong(tmp_path, text: str, match: str) -> None:

@@ -12,47 +12,23 @@
 from __future__ import annotations
 
 import math
-import re
 import zlib
 from collections.abc import Sequence
 
+from haltnav_agent.grounding.prior import Prior, default_prior
 from haltnav_agent.osmag.classify import is_door
+from haltnav_agent.osmag.kinds import name_kind
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.text import area_kind
 
-__all__ = ["NEEDS", "instructions_for_route", "paraphrase", "turn_word"]
+__all__ = ["instructions_for_route", "paraphrase", "turn_word"]
 
-# What one does with an object or in a kind of room, as a request says it: words (of the object
-# or the room's name) to the need. General household and building vocabulary; first match wins.
-NEEDS: tuple[tuple[tuple[str, ...], str], ...] = (
-    (("microwave", "oven", "stove", "cooker", "kitchen", "kitchenette"), "heat my lunch"),
-    (("toilet", "wc", "restroom", "lavatory", "washroom"), "use the toilet"),
-    (("sink", "washbasin", "basin"), "wash my hands"),
-    (("shower", "bathtub", "bath", "bathroom"), "take a shower"),
-    (("bed", "bedroom", "nap", "sleeping"), "lie down"),
-    (("sofa", "couch", "armchair", "lounge", "living"), "sit down and relax"),
-    (("printer", "copier", "print"), "print a document"),
-    (("fridge", "refrigerator"), "get something cold from the fridge"),
-    (("coffee", "espresso", "kettle", "pantry", "tea"), "make a coffee"),
-    (("dining", "table", "canteen", "cafeteria"), "eat my meal"),
-    (("washing", "laundry", "dryer"), "do my laundry"),
-    (("tv", "television"), "watch tv"),
-    (("meeting", "conference", "seminar"), "hold a meeting"),
-    (("classroom", "lecture", "auditorium"), "attend a class"),
-    (("desk", "office", "study", "workstation"), "sit and work for a while"),
-    (("lab", "laboratory"), "run an experiment"),
-    (("library", "bookshelf", "reading"), "read a book"),
-    (("storage", "store", "closet", "wardrobe", "cupboard"), "put my things away"),
-    (("garage", "car"), "get to my car"),
-    (("garden", "patio", "balcony", "terrace"), "get some fresh air"),
-)
 _NEED_ASKS = ("I need somewhere to {}.", "Take me somewhere I can {}.", "Where can I {}?")
 _PLACE_ASKS = (
     "Could you take me to the {}, please?",
     "I need to get to the {}.",
     "Bring me to the {}.",
 )
-_WORD = re.compile(r"[a-z]+")
 
 
 def _name(m: OsmAGMap, area_id: str) -> str:
@@ -125,16 +101,22 @@ def _pick(options: Sequence[str], key: str) -> str:
     return options[zlib.crc32(key.encode()) % len(options)]
 
 
-def paraphrase(target: str, room: str) -> str:
+def paraphrase(target: str, room: str, prior: Prior | None = None) -> str:
     """The L2 goal as people ask for it: the need where the target or the room names one.
+
+    The need comes from the commonsense prior (its ``asks``): what the object serves, else
+    what a room of the room's kind serves.
 
     Args:
         target: The goal object, or the goal room's name.
         room: The goal room's name.
+        prior: The prior (default: the shipped one).
     """
-    for words in (target, room):
-        found = set(_WORD.findall(words.casefold()))
-        for keys, need in NEEDS:
-            if any(k in found or f"{k}s" in found for k in keys):
-                return _pick(_NEED_ASKS, target).format(need)
+    p = prior or default_prior()
+    # An object by what it serves ("calibration board" is no boarding gate), a room by its kind.
+    need = p.ask_for(target, ()) if target != room else None
+    if need is None:
+        need = p.ask_for(None, (name_kind(room.replace("_", " ")),))
+    if need is not None:
+        return _pick(_NEED_ASKS, target).format(need)
     return _pick(_PLACE_ASKS, target).format(target)

@@ -7,7 +7,7 @@ never from a labelled request set (that would be tuning to the test).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -17,6 +17,7 @@ from haltnav_agent.osmag.kinds import name_parts, stem
 from haltnav_agent.resources import packaged_toml, read_toml
 
 __all__ = [
+    "ASK_MIN",
     "KIND_CUE_MIN",
     "Cue",
     "Prior",
@@ -26,6 +27,9 @@ __all__ = [
     "query_stems",
 ]
 
+
+ASK_MIN = 0.9
+"""How well an entry must serve an object or a kind to be how a person asks for it."""
 
 KIND_CUE_MIN = 0.8
 """How well an entry must serve a kind for a request naming that kind to meet the entry."""
@@ -49,6 +53,7 @@ class PriorEntry:
         kinds: Room kind -> weight.
         words: Stemmed name word -> weight.
         objects: Object name (case-folded) -> weight.
+        asks: How a person asks for the need ("heat my lunch" in "somewhere to heat my lunch").
     """
 
     cues: tuple[frozenset[str], ...]
@@ -56,6 +61,7 @@ class PriorEntry:
     kinds: Mapping[str, float]
     words: Mapping[str, float]
     objects: Mapping[str, float]
+    asks: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -105,6 +111,23 @@ class Prior:
                 out.append(Cue(e, hit[0], KIND_CUE_MIN))
         return out
 
+    def ask_for(self, obj: str | None, kinds: Iterable[str]) -> str | None:
+        """How a person asks for what ``obj`` or a room of ``kinds`` serves best, if known.
+
+        The entry that names the object (else the kind) at the highest weight, at least
+        :data:`ASK_MIN`, gives its first ask; the object is looked at before the kinds.
+        """
+        for keys, sort in (((obj.casefold(),) if obj else (), "objects"), (tuple(kinds), "kinds")):
+            best: tuple[float, str] = (0.0, "")
+            for e in self.entries:
+                table = e.objects if sort == "objects" else e.kinds
+                w = max((table.get(k, 0.0) for k in keys), default=0.0)
+                if e.asks and w > best[0]:
+                    best = (w, e.asks[0])
+            if best[0] >= ASK_MIN:
+                return best[1]
+        return None
+
     def merged(self, other: Prior) -> Prior:
         """This prior with ``other``'s entries added."""
         return Prior(self.entries + other.entries)
@@ -141,9 +164,11 @@ def _parse(data: Mapping[str, object], where: str) -> Prior:
         objects = {
             k.casefold(): w for k, w in _weights(raw.get("objects", {}), at, "objects").items()
         }
-        entries.append(
-            PriorEntry(cues, cue_text, _weights(raw.get("kinds", {}), at, "kinds"), words, objects)
-        )
+        asks = raw.get("asks", [])
+        if not isinstance(asks, list) or not all(isinstance(a, str) and a.strip() for a in asks):
+            raise UserError(f'{at}: asks must be a list of phrases ("heat my lunch")')
+        kinds = _weights(raw.get("kinds", {}), at, "kinds")
+        entries.append(PriorEntry(cues, cue_text, kinds, words, objects, tuple(asks)))
     return Prior(tuple(entries))
 
 

@@ -28,6 +28,7 @@ __all__ = [
     "classify_kind",
     "default_kinds",
     "load_kinds",
+    "name_kind",
     "name_parts",
     "stem",
 ]
@@ -292,6 +293,12 @@ def _by_name(
             if up in s.abbrev:
                 return s.kind, "code", p
     return None
+
+
+def name_kind(name: str, table: KindTable | None = None) -> str:
+    """The kind a name alone says (``room`` when it says none): "Staff Kitchen" -> kitchen."""
+    named = _by_name(name, table or default_kinds(), frozenset())
+    return named[0] if named is not None else ROOM
 
 
 def _codes(m: OsmAGMap) -> frozenset[str]:
