@@ -55,6 +55,7 @@ LAYERS: tuple[tuple[tuple[str, tuple[str, ...]], ...], ...] = (
         ("synth", ("synth",)),
         ("embed", ("embed",)),
         ("promptkit", ("promptkit",)),
+        ("record", ("record",)),
     ),
     (("commands", ("commands",)), ("testing", ("testing", "pytest_plugin"))),
     (("facade", ("",)),),

@@ -21,6 +21,7 @@ __all__ = [
     "MapUpdated",
     "PROGRESS_EVENTS",
     "Replanned",
+    "RoutePlanned",
     "SnippetDispatched",
     "SnippetEnded",
     "StepTaken",
@@ -98,6 +99,22 @@ class Replanned:
 
 
 @dataclass(frozen=True)
+class RoutePlanned:
+    """The planner answered a route request (``get_route`` or ``replan``).
+
+    Attributes:
+        status: ``ok``, ``no_route`` or ``unmet``.
+        passages: Passage ids crossed, in order (empty without a route).
+        polyline: The route's points ``(x, y, level)``, start to goal (empty without a route).
+    """
+
+    status: str
+    passages: tuple[str, ...]
+    polyline: tuple[tuple[float, float, str | None], ...]
+    kind: Literal["route_planned"] = "route_planned"
+
+
+@dataclass(frozen=True)
 class ToolExecuted:
     """A tool call was answered."""
 
@@ -170,6 +187,7 @@ Event = (
     | HaltRaised
     | MapUpdated
     | Replanned
+    | RoutePlanned
     | ToolExecuted
     | LLMCalled
     | EpisodeFinished

@@ -23,6 +23,7 @@ from haltnav_agent.planning.constraints import RobotProfile, RouteConstraints, p
 from haltnav_agent.protocols import LLMBackend
 
 if TYPE_CHECKING:
+    from haltnav_agent.agent.navigator import Navigator
     from haltnav_agent.planning.planner import Planner
 
 __all__ = [
@@ -251,6 +252,7 @@ def run_episode(
     via: Sequence[str] = (),
     avoid: Sequence[str] = (),
     profile: str | RobotProfile = "default",
+    observers: Sequence[Callable[[Navigator], object]] = (),
 ) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
 
@@ -278,6 +280,8 @@ def run_episode(
         via: Places the routes pass, in order.
         avoid: Areas or area kinds the routes never enter.
         profile: The robot profile (a :class:`RobotProfile` or text for :func:`parse_profile`).
+        observers: Each is called with the navigator before the episode (to subscribe a
+            recorder or a viewer to its events).
 
     Raises:
         UserError: An unknown profile, or a place to pass or area to avoid not in the map.
@@ -295,6 +299,8 @@ def run_episode(
     session.planner.profile = robot
     if echo is not None:
         session.navigator.subscribe(LiveReporter(session.map, echo))
+    for observe in observers:
+        observe(session.navigator)
     where: Place | str = (
         resolve_start(session.map, start)
         if start

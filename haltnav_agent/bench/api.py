@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from haltnav_agent.bench.generate import builtin_suite_path
+from haltnav_agent.bench.methods import Observe
 from haltnav_agent.bench.report import ReportFiles, report_markdown, write_report
 from haltnav_agent.bench.runner import EPISODES_FILE, BenchConfig, BenchRun, run_bench
 from haltnav_agent.bench.tasks import check_task_maps, expand_episodes, load_tasks
@@ -75,12 +76,14 @@ def run_and_report(
     scorer: str | None = None,
     scorer_options: Mapping[str, Any] | None = None,
     accept_changed_maps: bool = False,
+    observe: Observe | None = None,
 ) -> BenchReport:
     """Run ``suite`` (``builtin`` or a JSONL file) and write the report into ``out_dir``.
 
     ``scorer`` (a registry name, with ``scorer_options``) is the full monitor's visual scorer;
     None keeps the default (depth geometry). A task map whose geometry changed since its
-    tasks were made is refused unless ``accept_changed_maps``.
+    tasks were made is refused unless ``accept_changed_maps``. ``observe`` watches each
+    dispatcher episode that runs (see :class:`~haltnav_agent.bench.runner.BenchConfig`).
 
     Raises:
         UserError: A bad suite, method, engine or scorer; a task map that cannot be found or
@@ -94,7 +97,7 @@ def run_and_report(
     cfg = BenchConfig(
         methods=tuple(methods), levels=tuple(levels), settings=tuple(settings),
         workers=workers, engine=engine, llm=llm, seed=seed, snippet_budget=snippet_budget,
-        scorer=scorer, scorer_options=scorer_options,
+        scorer=scorer, scorer_options=scorer_options, observe=observe,
     )  # fmt: skip
     total = sum(1 for _ in expand_episodes(tasks, cfg.methods, cfg.levels, cfg.settings))
     count = {"n": 0}

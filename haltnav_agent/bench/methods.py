@@ -10,9 +10,9 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from haltnav_agent.bench.metrics import EpisodeTrace, score_episode
 from haltnav_agent.bench.tasks import EpisodeSpec, ObstacleSpec
@@ -23,14 +23,22 @@ from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.protocols import LLMBackend
 from haltnav_agent.types import Pose, Snippet, Target
 
+if TYPE_CHECKING:
+    from haltnav_agent.agent.navigator import Navigator
+
 __all__ = [
     "METHODS",
     "MethodSpec",
+    "Observe",
     "clear_obstacles",
     "dispatcher_stopped",
     "inject_obstacle",
     "run_episode_spec",
 ]
+
+
+Observe = Callable[["Navigator", str], object]
+"""Watches a benchmark episode: called with its navigator and episode key before it runs."""
 
 
 @dataclass(frozen=True)
@@ -88,11 +96,14 @@ def run_episode_spec(
     snippet_budget: StepBudget | None = None,
     scorer: str | None = None,
     scorer_options: Mapping[str, Any] | None = None,
+    observe: Observe | None = None,
 ) -> dict[str, Any]:
     """Run one episode and score it; returns the episode record (JSON-ready).
 
     ``scorer`` (a registry name, with ``scorer_options``) replaces the full monitor's default
-    visual scorer; methods whose monitor uses none ignore it.
+    visual scorer; methods whose monitor uses none ignore it. ``observe`` is called with the
+    navigator and the episode key before a dispatcher episode runs (map-free methods have no
+    navigator and are not observed).
     """
     from haltnav_agent.agent.compose import build_llm, build_monitor, build_policy, shared_world
     from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
@@ -143,6 +154,8 @@ def run_episode_spec(
         nav = Navigator(
             m, sim, policy, build_llm(llm, m, llm_options), monitor, planner=planner, config=cfg,
         )  # fmt: skip
+        if observe is not None:
+            observe(nav, spec.key)
         ep = nav.run(spec.instruction, start=start)
         poses = list(ep.trajectory)
         stop = dispatcher_stopped(ep.status)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from haltnav_agent.bench.methods import METHODS, run_episode_spec
+from haltnav_agent.bench.methods import METHODS, Observe, run_episode_spec
 from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec, expand_episodes
 from haltnav_agent.bench.workers import orphan_safe_pool
 from haltnav_agent.errors import DependencyMissing, OutputError, UserError
@@ -70,6 +70,9 @@ class BenchConfig:
         snippet_budget: Step budget of each snippet (``None``: the Navigator's default).
         scorer: The full monitor's visual scorer by registry name (None: the default).
         scorer_options: Its constructor options.
+        observe: Called with each dispatcher episode's navigator and episode key before it runs
+            (a recorder); it must pickle (a module-level function or a partial of one) to reach
+            the workers. Episodes resumed from the log do not run, so it never sees them.
     """
 
     methods: tuple[str, ...] = ("haltnav",)
@@ -84,6 +87,7 @@ class BenchConfig:
     snippet_budget: StepBudget | None = None
     scorer: str | None = None
     scorer_options: Mapping[str, Any] | None = None
+    observe: Observe | None = None
 
 
 @dataclass(frozen=True)
@@ -190,7 +194,8 @@ def load_records(out_dir: Path) -> list[dict[str, Any]]:
 class EpisodeSettings:
     """Everything besides the episode spec that an episode's result depends on.
 
-    Not the workers or the engine: they change how fast, never what.
+    Not the workers or the engine: they change how fast, never what. ``observe`` (a recorder)
+    travels here to the workers but is no part of :func:`resume_key`: it watches, never changes.
     """
 
     llm: str = "route"
@@ -200,12 +205,14 @@ class EpisodeSettings:
     scorer: str | None = None
     scorer_options: Mapping[str, Any] | None = None
 
+    observe: Observe | None = None
+
     @classmethod
     def of(cls, cfg: BenchConfig) -> EpisodeSettings:
         """The settings a benchmark configuration runs its episodes with."""
         return cls(
             cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps, cfg.snippet_budget,
-            cfg.scorer, dict(cfg.scorer_options or {}),
+            cfg.scorer, dict(cfg.scorer_options or {}), cfg.observe,
         )  # fmt: skip
 
 
@@ -234,6 +241,7 @@ def _run(spec_json: str, settings: EpisodeSettings) -> str:
         rec = run_episode_spec(
             spec, llm=st.llm, llm_options=st.llm_options, max_steps=st.max_steps,
             snippet_budget=st.snippet_budget, scorer=st.scorer, scorer_options=st.scorer_options,
+            observe=st.observe,
         )  # fmt: skip
     except Exception as exc:  # one broken episode is recorded as such, not a lost run
         rec = {

@@ -15,6 +15,7 @@ from haltnav_agent.commands.common import (
     episode_exit_code,
     exit_after_writes,
     fail,
+    recording_options,
     route_options,
     snippet_budget_options,
 )
@@ -23,6 +24,7 @@ from haltnav_agent.registry import LLMS, MONITORS, POLICIES, SCORERS
 
 if TYPE_CHECKING:
     from haltnav_agent.agent.runner import Switch
+    from haltnav_agent.outputs import WriteOutcome
 
 SWITCH = ("auto", "on", "off")
 F = TypeVar("F", bound=Callable[..., Any])
@@ -128,6 +130,7 @@ def _episode_options(fn: F) -> F:
 @click.option("--seed", type=int, default=0, show_default=True)
 @snippet_budget_options
 @route_options
+@recording_options
 @click.option(
     "--write-map", default=None,
     help="Write the map with the belief to this .osm file (after the episode; exit 4 if it fails).",
@@ -145,6 +148,8 @@ def run_cmd(
     via: tuple[str, ...],
     avoid: tuple[str, ...],
     profile: str,
+    record_dir: str | None,
+    view: str | None,
     write_map: str | None,
     as_json: bool,
 ) -> None:
@@ -164,16 +169,40 @@ def run_cmd(
         budget = StepBudget.from_options(
             snippet_steps, snippet_factor, min_steps=SNIPPET_STEP_BUDGET
         )
+        recording = _recording(record_dir, view)
         run = run_episode(
             map_ref, goal, start=start, policy=policy, seed=seed,
             echo=None if as_json else click.echo, write_map=write_map, snippet_budget=budget,
-            via=via, avoid=avoid, profile=profile, **episode.kwargs(),
+            via=via, avoid=avoid, profile=profile, observers=recording, **episode.kwargs(),
         )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)
     if as_json:
         click.echo(json.dumps(run.episode.summary(), indent=2))
-    exit_after_writes(run.output, episode_exit_code(run.episode.status))
+    output = _closed(recording, run.output, quiet=as_json)
+    exit_after_writes(output, episode_exit_code(run.episode.status))
+
+
+def _recording(record_dir: str | None, view: str | None) -> list[Any]:
+    """The ``--record``/``--view`` observer, if either was given (imports nothing otherwise)."""
+    if record_dir is None and view is None:
+        return []
+    from haltnav_agent.record.attach import Recording
+
+    return [Recording(record_dir, view)]
+
+
+def _closed(recording: list[Any], output: WriteOutcome, *, quiet: bool = False) -> WriteOutcome:
+    """Close the recording; the command's writes with its files (each named unless quiet)."""
+    if not recording:
+        return output
+    from haltnav_agent.record.tap import combine_outcomes
+
+    written = recording[0].close()
+    if not quiet:
+        for path in written.written:
+            click.echo(f"recorded {path}")
+    return combine_outcomes(output, written)
 
 
 @click.command("tools")
@@ -210,18 +239,25 @@ def demo_cmd(out_dir: str) -> None:
 @click.argument("map_ref", metavar="MAP")
 @click.option("--from", "start", default=None, help="Start area (default: the first room).")
 @_episode_options
+@recording_options
 def chat_cmd(
     map_ref: str,
     start: str | None,
     episode: EpisodeOptions,
+    record_dir: str | None,
+    view: str | None,
 ) -> None:
     """Chat with the robot: type goals in plain words, follow-ups, or 'quit'."""
     from haltnav_agent.agent.chat import open_chat, tolerant_input
+    from haltnav_agent.outputs import WriteOutcome
 
     try:
+        recording = _recording(record_dir, view)
         chat = open_chat(map_ref, start=start, echo=click.echo, **episode.kwargs())
     except HaltnavError as exc:
         fail(exc)
+    for observe in recording:
+        observe(chat.session.navigator)
     for line in chat.greeting().lines:
         click.echo(line)
     tolerant_input()
@@ -236,6 +272,9 @@ def chat_cmd(
             click.echo(f"robot> {line}")
         if turn.done:
             break
+    output = _closed(recording, WriteOutcome("none"))
+    if output.errors:
+        exit_after_writes(output, 0)
 
 
 def register(cli: click.Group) -> None:

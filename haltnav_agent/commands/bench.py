@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import functools
 import time
+from typing import Any
 
 import click
 
@@ -49,11 +51,15 @@ def _csv(value: str) -> tuple[str, ...]:
     "--out", "out_dir", default="bench-out", show_default=True,
     help="Output folder (made if missing); run again with the same one to resume.",
 )  # fmt: skip
+@click.option(
+    "--record", "record_dir", default=None, metavar="DIR",
+    help="Write each dispatcher episode that runs as a ROS 2 .mcap into DIR (extra 'record').",
+)  # fmt: skip
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
     limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...], seed: int,
     snippet_steps: int | None, snippet_factor: float | None, accept_changed_maps: bool,
-    out_dir: str,
+    out_dir: str, record_dir: str | None,
 ) -> None:  # fmt: skip
     """Run the robustness benchmark and write report.md, report.csv, episodes.json and plots.
 
@@ -70,6 +76,7 @@ def bench_cmd(
         budget = StepBudget.from_options(
             snippet_steps, snippet_factor, min_steps=SNIPPET_STEP_BUDGET
         )
+        observe = _recorder(record_dir)
         with click.progressbar(length=1, label="episodes", show_pos=True) as bar:
 
             def progress(done: int, total: int) -> None:
@@ -81,6 +88,7 @@ def bench_cmd(
                 settings=_csv(settings), workers=workers, engine=engine, limit=limit, llm=llm,
                 seed=seed, progress=progress, snippet_budget=budget, scorer=scorer,
                 scorer_options=scorer_options, accept_changed_maps=accept_changed_maps,
+                observe=observe,
             )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)
@@ -99,6 +107,18 @@ def bench_cmd(
             f"nothing; the first: {report.first_error()}", err=True,
         )  # fmt: skip
         raise SystemExit(EXIT_FAILED)
+
+
+def _recorder(record_dir: str | None) -> Any:
+    """``--record``'s observer for the workers; the extra is checked here, before any episode."""
+    if record_dir is None:
+        return None
+    from haltnav_agent.outputs import ensure_dir
+    from haltnav_agent.record.attach import record_episode
+    from haltnav_agent.record.mcap_writer import mcap_sinks
+
+    mcap_sinks(ensure_dir(record_dir))
+    return functools.partial(record_episode, record_dir)
 
 
 @click.command("bench-tasks")

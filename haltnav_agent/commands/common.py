@@ -31,6 +31,7 @@ __all__ = [
     "episode_exit_code",
     "exit_after_writes",
     "fail",
+    "recording_options",
     "snippet_budget_options",
 ]
 
@@ -89,6 +90,18 @@ def route_options(fn: F) -> F:
     return click.option(
         "--via", "via", multiple=True, metavar="PLACE",
         help="Pass this area or object on the way, in the order given. Repeatable.",
+    )(fn)  # fmt: skip
+
+
+def recording_options(fn: F) -> F:
+    """``--record DIR`` (one ROS 2 MCAP per episode) and ``--view rerun[:FILE.rrd]``."""
+    fn = click.option(
+        "--view", default=None, metavar="rerun[:FILE.rrd]",
+        help="Stream the episode to a Rerun viewer, or save it as FILE.rrd (extra 'view').",
+    )(fn)  # fmt: skip
+    return click.option(
+        "--record", "record_dir", default=None, metavar="DIR",
+        help="Write one ROS 2 .mcap per episode into DIR (Foxglove, rosbags; extra 'record').",
     )(fn)  # fmt: skip
 
 

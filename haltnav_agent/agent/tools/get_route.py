@@ -14,6 +14,7 @@ from typing import Literal
 from pydantic import Field
 
 from haltnav_agent.agent.context import EpisodeGoal, NavContext, RouteRequest
+from haltnav_agent.agent.events import RoutePlanned
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
 from haltnav_agent.agent.tools.finish import reached_goal
 from haltnav_agent.agent.tools.goal import GOAL_KEYWORD, next_alternative, tool_goal
@@ -123,6 +124,7 @@ def route_to(ctx: NavContext, goal: EpisodeGoal) -> RouteOutput:
         ctx.no_route_message = plan.message
         unmet = [UnmetConstraint(**dataclasses.asdict(u)) for u in plan.unmet]
         status: Literal["no_route", "unmet"] = "unmet" if plan.status == "unmet" else "no_route"
+        ctx.events.emit(RoutePlanned(status, (), ()))
         return RouteOutput(
             status=status,
             goal=goal.query,
@@ -133,6 +135,7 @@ def route_to(ctx: NavContext, goal: EpisodeGoal) -> RouteOutput:
         )
     ctx.last_route = route
     ctx.no_route_message = ""
+    ctx.events.emit(RoutePlanned("ok", tuple(route.passages), tuple(route.polyline)))
     names = [ctx.map.areas[a].label for a in route.areas]
     return RouteOutput(
         status="ok",
