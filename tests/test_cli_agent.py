@@ -294,3 +294,22 @@ def test_run_avoid_stairs_on_two_floors_says_why_not() -> None:
     assert "level 2 is reachable only through stairs ST-1" in data["message"]
     bad = CliRunner().invoke(cli, [*args, "--profile", "hovercraft"])
     assert bad.exit_code == 2 and "unknown robot profile" in bad.output
+
+
+def test_run_record_and_view_are_checked_before_the_episode(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    args = ["run", "home_apartment", "--goal", "fridge", "--from", "study"]
+    out = CliRunner().invoke(cli, [*args, "--record", str(blocker / "rec")])
+    assert out.exit_code == 4 and f"cannot write {blocker / 'rec'}" in out.output
+    assert "[SUCCESS]" not in out.output  # refused before the robot moved
+    bad = CliRunner().invoke(cli, [*args, "--view", "foxglove"])
+    assert bad.exit_code == 2 and "give 'rerun'" in bad.output
+
+
+def test_chat_with_record_ends_cleanly_without_an_episode(tmp_path: Path) -> None:
+    out = CliRunner().invoke(
+        cli, ["chat", "home_apartment", "--record", str(tmp_path / "rec")], input="quit\n"
+    )
+    assert out.exit_code == 0, out.output
+    assert (tmp_path / "rec").is_dir() and not list((tmp_path / "rec").iterdir())

@@ -77,14 +77,14 @@ class Recording:
         self.view: RerunView | None = None
         self.name = name
         self.taps: list[EpisodeTap] = []
+        spec = None if view is None else parse_view(view)  # a typo fails before any import
         if record_dir is not None:
             from haltnav_agent.record.mcap_writer import mcap_sinks
 
             self.factories.append(mcap_sinks(record_dir))
-        if view is not None:
+        if spec is not None:
             from haltnav_agent.record.rerun_view import RerunView
 
-            spec = parse_view(view)
             self.view = RerunView(spec.file)
             self.factories.append(self.view.sink)
 

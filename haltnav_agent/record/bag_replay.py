@@ -30,6 +30,7 @@ import io
 import json
 import math
 from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -48,6 +49,7 @@ __all__ = [
     "BagFrame",
     "FrameScore",
     "ReplayResult",
+    "camera_hfov",
     "load_labels",
     "read_frames",
     "replay_bag",
@@ -82,7 +84,6 @@ class BagFrame:
         stamp_ns: The bag's time of the colour message.
         rgb: ``uint8 (H, W, 3)``.
         depth: ``float32`` metres, 0 where unknown; None without a depth topic or partner.
-        hfov_deg: Horizontal field of view from the camera info, if it came before the frame.
     """
 
     index: int
@@ -90,7 +91,6 @@ class BagFrame:
     stamp_ns: int
     rgb: RGBImage
     depth: DepthImage | None
-    hfov_deg: float | None
 
 
 @dataclass(frozen=True)
@@ -289,31 +289,67 @@ def decode_depth(msg: Any, msgtype: str, topic: str) -> DepthImage:
 
 
 def _hfov(msg: Any) -> float | None:
-    fx, w = float(msg.k[0]), int(msg.width)
+    # ROS 1 names the intrinsics K, ROS 2 k.
+    k = msg.k if hasattr(msg, "k") else msg.K
+    fx, w = float(k[0]), int(msg.width)
     return math.degrees(2.0 * math.atan(w / (2.0 * fx))) if fx > 0 and w > 0 else None
 
 
 # ---- reading -------------------------------------------------------------------------------
 
 
-def _open(bag: Path) -> Any:
+@contextmanager
+def _reader(bag: Path) -> Iterator[Any]:
+    """An open ``AnyReader`` over the bag; its failures as :class:`UserError` naming it."""
     any_reader, store = _rosbags()
     if not bag.exists():
         raise UserError(f"bag {bag} does not exist; give a .bag file, a ROS 2 bag folder, or a "
                         ".mcap/.db3 file")  # fmt: skip
-    return any_reader([bag], default_typestore=store)
+    reader = any_reader([bag], default_typestore=store)
+    try:
+        reader.open()
+    except Exception as exc:  # rosbags raises its own error types for every kind of bad bag
+        raise UserError(f"cannot read bag {bag}: {exc}") from None
+    try:
+        yield reader
+    finally:
+        reader.close()
 
 
-def _topic(connections: Mapping[str, Any], topic: str | None, what: str, bag: Path) -> Any:
+_IMAGES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+_INFO = ("sensor_msgs/msg/CameraInfo",)
+
+
+def _topic(
+    reader: Any, topic: str | None, what: str, bag: Path, types: Sequence[str] = _IMAGES
+) -> Any:
     if topic is None:
         return None
-    if topic not in connections:
-        images = sorted(t for t, c in connections.items() if "Image" in c.msgtype)
+    connections = {c.topic: c for c in reader.connections}
+    conn = connections.get(topic)
+    if conn is None or conn.msgtype not in types:
+        found = sorted(t for t, c in connections.items() if c.msgtype in types)
+        why = "is not in" if conn is None else f"is a {conn.msgtype} topic in"
         raise UserError(
-            f"{what} topic {topic!r} is not in {bag}; its image topics: "
-            f"{', '.join(images) or 'none'}"
+            f"{what} topic {topic!r} {why} {bag}; its {' or '.join(types)} topics: "
+            f"{', '.join(found) or 'none'}"
         )
-    return connections[topic]
+    return conn
+
+
+def camera_hfov(bag: str | Path, topic: str) -> float | None:
+    """The horizontal field of view of the first ``CameraInfo`` on ``topic`` (None: none).
+
+    Raises:
+        DependencyMissing: ``rosbags`` is not installed.
+        UserError: The bag cannot be read or has no such CameraInfo topic.
+    """
+    path = Path(bag)
+    with _reader(path) as reader:
+        conn = _topic(reader, topic, "--camera-info", path, _INFO)
+        for _, _, raw in reader.messages(connections=[conn]):
+            return _hfov(reader.deserialize(raw, conn.msgtype))
+    return None
 
 
 def read_frames(
@@ -321,7 +357,6 @@ def read_frames(
     rgb_topic: str,
     *,
     depth_topic: str | None = None,
-    camera_info_topic: str | None = None,
     every: int = 1,
     sync_s: float = SYNC_S,
 ) -> Iterator[BagFrame]:
@@ -334,55 +369,38 @@ def read_frames(
     if every < 1:
         raise UserError(f"--every must be at least 1, got {every}")
     path = Path(bag)
-    try:
-        reader = _open(path)
-        reader.open()
-    except UserError:
-        raise
-    except Exception as exc:  # rosbags raises its own error types for every kind of bad bag
-        raise UserError(f"cannot read bag {path}: {exc}") from None
-    try:
-        by_topic = {c.topic: c for c in reader.connections}
-        rgb_c = _topic(by_topic, rgb_topic, "--rgb", path)
-        depth_c = _topic(by_topic, depth_topic, "--depth", path)
-        info_c = _topic(by_topic, camera_info_topic, "--camera-info", path)
-        wanted = [c for c in (rgb_c, depth_c, info_c) if c is not None]
-        yield from _pair(reader, wanted, rgb_c, depth_c, info_c, every, sync_s)
-    finally:
-        reader.close()
+    with _reader(path) as reader:
+        rgb_c = _topic(reader, rgb_topic, "--rgb", path)
+        depth_c = _topic(reader, depth_topic, "--depth", path)
+        yield from _pair(reader, rgb_c, depth_c, every, sync_s)
 
 
-def _pair(
-    reader: Any, wanted: list[Any], rgb_c: Any, depth_c: Any, info_c: Any, every: int,
-    sync_s: float,
-) -> Iterator[BagFrame]:  # fmt: skip
+def _pair(reader: Any, rgb_c: Any, depth_c: Any, every: int, sync_s: float) -> Iterator[BagFrame]:
     start = int(reader.start_time)
     sync_ns = int(sync_s * 1e9)
-    hfov: float | None = None
     last_depth: tuple[int, DepthImage] | None = None
-    pending: list[tuple[int, int, RGBImage, float | None, tuple[int, DepthImage] | None]] = []
+    pending: list[tuple[int, int, RGBImage, tuple[int, DepthImage] | None]] = []
     n = 0
 
     def done(item: tuple[Any, ...], after: tuple[int, DepthImage] | None) -> BagFrame:
-        index, t, rgb, fov, before = item
+        index, t, rgb, before = item
         near = [d for d in (before, after) if d is not None and abs(d[0] - t) <= sync_ns]
         depth = min(near, key=lambda d: abs(d[0] - t))[1] if near else None
-        return BagFrame(index, (t - start) / 1e9, t, rgb, depth, fov)
+        return BagFrame(index, (t - start) / 1e9, t, rgb, depth)
 
+    wanted = [c for c in (rgb_c, depth_c) if c is not None]
     for conn, t, raw in reader.messages(connections=wanted):
-        if conn is info_c:
-            hfov = _hfov(reader.deserialize(raw, conn.msgtype)) or hfov
-        elif conn is depth_c:
+        if conn is depth_c:
             depth = (t, decode_depth(reader.deserialize(raw, conn.msgtype), conn.msgtype,
                                      conn.topic))  # fmt: skip
             # Later depth frames are farther from the waiting colour frames: they are decided.
             for item in pending:
                 yield done(item, depth)
             pending, last_depth = [], depth
-        elif conn is rgb_c:
+        else:
             if n % every == 0:
                 rgb = decode_rgb(reader.deserialize(raw, conn.msgtype), conn.msgtype, conn.topic)
-                item = (n, t, rgb, hfov, last_depth)
+                item = (n, t, rgb, last_depth)
                 if depth_c is None:
                     yield done(item, None)
                 else:
@@ -450,17 +468,15 @@ def replay_bag(
     from haltnav_agent.registry import SCORERS
 
     ranges = load_labels(labels) if isinstance(labels, str | Path) else labels
-    frames = read_frames(
-        bag, rgb_topic, depth_topic=depth_topic, camera_info_topic=camera_info_topic,
-        every=every, sync_s=sync_s,
-    )  # fmt: skip
-    first = next(frames, None)
     notes: list[str] = []
-    hfov = first.hfov_deg if first is not None else None
+    hfov = None if camera_info_topic is None else camera_hfov(bag, camera_info_topic)
     if camera_info_topic is None:
         notes.append("no --camera-info: the scorer assumes its default field of view")
-    elif first is not None and hfov is None:
-        notes.append(f"no camera info on {camera_info_topic} before the first frame")
+    elif hfov is None:
+        notes.append(f"no usable camera info on {camera_info_topic}: the scorer's default field "
+                     "of view")  # fmt: skip
+    frames = read_frames(bag, rgb_topic, depth_topic=depth_topic, every=every, sync_s=sync_s)
+    first = next(frames, None)
     built: Scorer = SCORERS.build(
         scorer, optional={} if hfov is None else {"hfov_deg": hfov}, **dict(scorer_options or {})
     )

@@ -302,8 +302,12 @@ def map_markers(m: OsmAGMap, t_ns: int, state: MapState) -> list[dict[str, Any]]
 def mcap_sinks(folder: str | Path) -> Any:
     """A sink factory for :class:`~haltnav_agent.record.tap.EpisodeTap`: one file per episode.
 
+    The extra and the folder are checked at once, before any episode runs.
+
     Raises:
-        DependencyMissing: The ``record`` extra is not installed (checked at once).
+        DependencyMissing: The ``record`` extra is not installed.
+        OutputError: The folder cannot be made.
     """
     _ros()
+    ensure_dir(folder)
     return lambda scene: McapSink(folder, scene)
