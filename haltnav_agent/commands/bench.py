@@ -9,9 +9,16 @@ from typing import Any
 import click
 
 from haltnav_agent.commands.choices import RegistryChoice
-from haltnav_agent.commands.common import EXIT_FAILED, EXIT_OUTPUT, fail, snippet_budget_options
+from haltnav_agent.commands.common import (
+    EXIT_FAILED,
+    EXIT_OUTPUT,
+    fail,
+    record_option,
+    scorer_options,
+    snippet_budget_options,
+)
 from haltnav_agent.errors import HaltnavError
-from haltnav_agent.registry import LLMS, SCORERS
+from haltnav_agent.registry import LLMS
 
 
 def _csv(value: str) -> tuple[str, ...]:
@@ -33,14 +40,7 @@ def _csv(value: str) -> tuple[str, ...]:
     "--llm", type=RegistryChoice(LLMS), default="route", show_default=True,
     help="Dispatcher backend.",
 )  # fmt: skip
-@click.option(
-    "--scorer", type=RegistryChoice(SCORERS), default=None,
-    help="Visual scorer of the full monitor (default: depth geometry).",
-)  # fmt: skip
-@click.option(
-    "--scorer-arg", "scorer_args", multiple=True, metavar="KEY=VALUE",
-    help="Option of --scorer (repeatable), e.g. weights=head.safetensors.",
-)  # fmt: skip
+@scorer_options(None)
 @click.option("--seed", type=int, default=0, show_default=True)
 @snippet_budget_options
 @click.option(
@@ -51,10 +51,7 @@ def _csv(value: str) -> tuple[str, ...]:
     "--out", "out_dir", default="bench-out", show_default=True,
     help="Output folder (made if missing); run again with the same one to resume.",
 )  # fmt: skip
-@click.option(
-    "--record", "record_dir", default=None, metavar="DIR",
-    help="Write each dispatcher episode that runs as a ROS 2 .mcap into DIR (extra 'record').",
-)  # fmt: skip
+@record_option
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
     limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...], seed: int,

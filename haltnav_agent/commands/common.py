@@ -18,8 +18,10 @@ from typing import Any, NoReturn, TypeVar
 
 import click
 
+from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.errors import HaltnavError, OutputError
 from haltnav_agent.outputs import WriteOutcome
+from haltnav_agent.registry import SCORERS
 
 __all__ = [
     "EXIT_FAILED",
@@ -31,7 +33,9 @@ __all__ = [
     "episode_exit_code",
     "exit_after_writes",
     "fail",
+    "record_option",
     "recording_options",
+    "scorer_options",
     "snippet_budget_options",
 ]
 
@@ -93,16 +97,38 @@ def route_options(fn: F) -> F:
     )(fn)  # fmt: skip
 
 
-def recording_options(fn: F) -> F:
-    """``--record DIR`` (one ROS 2 MCAP per episode) and ``--view rerun[:FILE.rrd]``."""
-    fn = click.option(
-        "--view", default=None, metavar="rerun[:FILE.rrd]",
-        help="Stream the episode to a Rerun viewer, or save it as FILE.rrd (extra 'view').",
-    )(fn)  # fmt: skip
+def record_option(fn: F) -> F:
+    """``--record DIR``: one ROS 2 MCAP per episode."""
     return click.option(
         "--record", "record_dir", default=None, metavar="DIR",
         help="Write one ROS 2 .mcap per episode into DIR (Foxglove, rosbags; extra 'record').",
     )(fn)  # fmt: skip
+
+
+def recording_options(fn: F) -> F:
+    """``--record DIR`` and ``--view rerun[:FILE.rrd]``."""
+    fn = click.option(
+        "--view", default=None, metavar="rerun[:FILE.rrd]",
+        help="Stream the episode to a Rerun viewer, or save it as FILE.rrd (extra 'view').",
+    )(fn)  # fmt: skip
+    return record_option(fn)
+
+
+def scorer_options(default: str | None) -> Callable[[F], F]:
+    """``--scorer NAME`` (a registered scorer) and its ``--scorer-arg KEY=VALUE`` options."""
+
+    def add(fn: F) -> F:
+        fn = click.option(
+            "--scorer-arg", "scorer_args", multiple=True, metavar="KEY=VALUE",
+            help="Option of --scorer (repeatable), e.g. weights=head.safetensors.",
+        )(fn)  # fmt: skip
+        what = "Visual scorer of the full monitor (default: depth geometry)."
+        return click.option(
+            "--scorer", type=RegistryChoice(SCORERS), default=default,
+            show_default=default is not None, help=what if default is None else "The scorer.",
+        )(fn)  # fmt: skip
+
+    return add
 
 
 def fail(exc: HaltnavError, code: int = EXIT_USAGE) -> NoReturn:

@@ -6,10 +6,8 @@ import json
 
 import click
 
-from haltnav_agent.commands.choices import RegistryChoice
-from haltnav_agent.commands.common import EXIT_FAILED, exit_after_writes, fail
+from haltnav_agent.commands.common import EXIT_FAILED, exit_after_writes, fail, scorer_options
 from haltnav_agent.errors import HaltnavError
-from haltnav_agent.registry import SCORERS
 
 
 @click.command("replay")
@@ -21,14 +19,7 @@ from haltnav_agent.registry import SCORERS
     "--depth", "depth_topic", default=None, help="Depth image topic (16UC1 mm or 32FC1 m)."
 )
 @click.option("--camera-info", "info_topic", default=None, help="CameraInfo topic (field of view).")
-@click.option(
-    "--scorer", type=RegistryChoice(SCORERS), default="depth", show_default=True,
-    help="The scorer to replay.",
-)  # fmt: skip
-@click.option(
-    "--scorer-arg", "scorer_args", multiple=True, metavar="KEY=VALUE",
-    help="Option of --scorer (repeatable).",
-)  # fmt: skip
+@scorer_options("depth")
 @click.option("--every", type=click.IntRange(min=1), default=1, show_default=True,
               help="Score every N-th colour frame.")  # fmt: skip
 @click.option(

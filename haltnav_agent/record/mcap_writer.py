@@ -21,7 +21,7 @@ import os
 from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, BinaryIO, Literal
+from typing import Any, BinaryIO, Literal, get_args
 
 import numpy as np
 
@@ -35,29 +35,20 @@ from haltnav_agent.types import Observation, Pose
 
 __all__ = ["TOPICS", "McapSink", "mcap_sinks"]
 
+_NOTE_TOPICS: Mapping[Channel, str] = {c: f"/haltnav/{c}" for c in get_args(Channel)}
+_TOPICS_BY_TYPE: Mapping[str, tuple[str, ...]] = {
+    "sensor_msgs/msg/Image": ("/camera/color/image_raw", "/camera/depth/image_raw"),
+    "sensor_msgs/msg/CameraInfo": ("/camera/color/camera_info",),
+    "nav_msgs/msg/Odometry": ("/odom",),
+    "tf2_msgs/msg/TFMessage": ("/tf", "/tf_static"),
+    "nav_msgs/msg/Path": ("/plan", "/driven_path"),
+    "visualization_msgs/msg/MarkerArray": ("/map_markers",),
+    "std_msgs/msg/String": tuple(_NOTE_TOPICS.values()),
+}
 TOPICS: Mapping[str, str] = {
-    "/camera/color/image_raw": "sensor_msgs/msg/Image",
-    "/camera/depth/image_raw": "sensor_msgs/msg/Image",
-    "/camera/color/camera_info": "sensor_msgs/msg/CameraInfo",
-    "/odom": "nav_msgs/msg/Odometry",
-    "/tf": "tf2_msgs/msg/TFMessage",
-    "/tf_static": "tf2_msgs/msg/TFMessage",
-    "/plan": "nav_msgs/msg/Path",
-    "/driven_path": "nav_msgs/msg/Path",
-    "/map_markers": "visualization_msgs/msg/MarkerArray",
-    "/haltnav/tool_calls": "std_msgs/msg/String",
-    "/haltnav/halts": "std_msgs/msg/String",
-    "/haltnav/belief": "std_msgs/msg/String",
-    "/haltnav/events": "std_msgs/msg/String",
+    topic: msgtype for msgtype, topics in _TOPICS_BY_TYPE.items() for topic in topics
 }
 """Every topic of an episode recording and its ROS 2 message type."""
-
-_NOTE_TOPICS: Mapping[Channel, str] = {
-    "tool_calls": "/haltnav/tool_calls",
-    "halts": "/haltnav/halts",
-    "belief": "/haltnav/belief",
-    "events": "/haltnav/events",
-}
 _PATH_TOPICS = {"planned": "/plan", "driven": "/driven_path"}
 
 # Marker types and colours (RGBA).

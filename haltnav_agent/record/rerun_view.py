@@ -27,12 +27,9 @@ from haltnav_agent.types import Observation, Pose
 
 __all__ = ["RerunSink", "RerunView"]
 
-_AREA = (140, 150, 165)
-_OPEN = (50, 190, 80)
-_CLOSED = (230, 25, 25)
-_GOAL = (255, 205, 0)
-_PLANNED = (60, 130, 255)
-_DRIVEN = (255, 140, 0)
+# Colours as Rerun takes them, 0xRRGGBBAA.
+_AREA, _OPEN, _CLOSED = 0x8C96A5FF, 0x32BE50FF, 0xE61919FF
+_GOAL, _PLANNED, _DRIVEN = 0xFFCD00FF, 0x3C82FFFF, 0xFF8C00FF
 # Rerun's quaternions are xyzw; base_link (x forward, z up) to the camera's RDF optical frame.
 _OPTICAL = (-0.5, 0.5, -0.5, 0.5)
 
