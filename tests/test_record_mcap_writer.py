@@ -50,12 +50,13 @@ def test_frames_read_back_exactly_with_their_camera_and_poses(tmp_path: Path) ->
     m = two_rooms()
     start = _frame(rng, Pose(1.0, 2.0, None, 0.0))
     moved = _frame(rng, Pose(1.25, 2.0, None, 0.3), true_pose=[1.3, 2.1, None, 0.25])
-    sink = McapSink(tmp_path, Scene("ep", "the corridor", m, start, 5_000_000_000))
-    sink.begin(Scene("ep", "the corridor", m, start, 5_000_000_000))
+    sink = McapSink(tmp_path, Scene("ep", m, start, 5_000_000_000))
+    sink.begin(Scene("ep", m, start, 5_000_000_000))
     sink.frame(5_000_000_000, 0, start)
     sink.frame(5_500_000_000, 1, moved)
     sink.map_state(5_500_000_000, MapState(closed={"P": "halted"}, goal=(6.0, 2.0, None)))
     sink.note(5_500_000_000, "halts", {"passage": "P", "score": 0.1})
+    sink.note(5_500_000_000, "events", {"kind": "goal_set", "instruction": "the corridor"})
     assert sink.end(5_500_000_000) == [tmp_path / "ep.mcap"]
     assert not list(tmp_path.glob(".*partial"))
 
@@ -91,13 +92,18 @@ def test_frames_read_back_exactly_with_their_camera_and_poses(tmp_path: Path) ->
     assert (door.color.r, door.color.g) == pytest.approx((0.9, 0.1))  # closed: red
     assert any(mk.ns == "goal" and mk.pose.position.x == pytest.approx(6.0) for mk in markers)
     assert json.loads(got["/haltnav/halts"][0][1].data) == {"passage": "P", "score": 0.1}
+    from mcap.reader import make_reader
+
+    with (tmp_path / "ep.mcap").open("rb") as f:
+        about = [m.metadata for m in make_reader(f).iter_metadata()]
+    assert about == [{"episode": "ep", "map": "", "goal": "the corridor"}]
 
 
 def test_a_folder_that_is_a_file_is_refused_naming_it(tmp_path: Path) -> None:
     rng = np.random.default_rng(0)
     blocker = tmp_path / "out"
     blocker.write_text("not a folder")
-    scene = Scene("ep", "", two_rooms(), _frame(rng, Pose(1.0, 2.0)), 0)
+    scene = Scene("ep", two_rooms(), _frame(rng, Pose(1.0, 2.0)), 0)
     with pytest.raises(OutputError, match="out"):
         McapSink(blocker, scene)
     assert blocker.read_text() == "not a folder"

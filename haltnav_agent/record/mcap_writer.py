@@ -135,10 +135,7 @@ class McapSink:
         self._seq: dict[str, int] = {}
         self._camera_h = 0.0
         self._drawn: MapState | None = None
-        self._writer.add_metadata(
-            "haltnav",
-            {"episode": scene.name, "goal": scene.goal, "map": scene.map.source or ""},
-        )
+        self._about = {"episode": scene.name, "map": scene.map.source or "", "goal": ""}
 
     def _write(self, topic: str, t_ns: int, message: Mapping[str, Any]) -> None:
         seq = self._seq.get(topic, 0)
@@ -230,6 +227,8 @@ class McapSink:
 
     def note(self, t_ns: int, channel: Channel, payload: Mapping[str, Any]) -> None:
         """One JSON ``std_msgs/String`` on the channel's topic."""
+        if payload.get("kind") == "goal_set":
+            self._about["goal"] = str(payload.get("instruction", ""))
         self._write(_NOTE_TOPICS[channel], t_ns, {"data": json.dumps(payload, default=str)})
 
     def end(self, t_ns: int) -> list[Path]:
@@ -240,6 +239,8 @@ class McapSink:
         """
         del t_ns
         with output_errors(self.file):
+            # The metadata record goes last: the goal is known only once the dispatcher set it.
+            self._writer.add_metadata("haltnav", self._about)
             self._writer.finish()
             self._fh.close()
             os.replace(self._tmp, self.file)

@@ -112,7 +112,7 @@ class RerunSink:
             static=True,
         )
         self._at(scene.t_ns)
-        s.log("log/events", rr.TextLog(f"episode {scene.name}: {scene.goal}"))
+        s.log("log/events", rr.TextLog(f"episode {scene.name}"))
 
     def frame(self, t_ns: int, step: int, obs: Observation) -> None:
         """The robot's pose and its camera images."""

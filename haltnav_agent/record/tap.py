@@ -89,14 +89,12 @@ class Scene:
 
     Attributes:
         name: The episode's file stem (``episode-0001``, a benchmark key ...).
-        goal: The user's words, when the first event carried them.
         map: The map.
         start: The first observation.
         t_ns: Simulated time of the start.
     """
 
     name: str
-    goal: str
     map: OsmAGMap
     start: Observation
     t_ns: int
@@ -215,7 +213,7 @@ class EpisodeTap:
     def on_event(self, event: Event) -> None:
         """Handle one event of the navigator's stream."""
         if not self._open:
-            self._begin(event)
+            self._begin()
         if isinstance(event, StepTaken):
             self._step()
             return
@@ -249,7 +247,7 @@ class EpisodeTap:
         if isinstance(event, EpisodeFinished):
             self._end()
 
-    def _begin(self, event: Event) -> None:
+    def _begin(self) -> None:
         nav = self.navigator
         start = nav.observation or nav.executor.last_observation
         if start is None:
@@ -259,8 +257,7 @@ class EpisodeTap:
         self._steps = 0
         self._driven = [start.pose]
         self._goal, self._goal_label = None, ""
-        goal = getattr(event, "instruction", "")
-        scene = Scene(self.name.format(n=self.episodes), goal, nav.map, start, self.t_ns)
+        scene = Scene(self.name.format(n=self.episodes), nav.map, start, self.t_ns)
         self._sinks = []
         for make in self.factories:
             try:
