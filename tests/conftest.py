@@ -2,8 +2,9 @@
 
 # The prompt regression kit's fixtures (prompt_snapshot, prompt_cassette, --update-prompts).
 # An installed wheel registers the same module through its pytest11 entry point under this very
-# name, so pytest loads it once either way.
-pytest_plugins = ["haltnav_agent.pytest_plugin", "pytester"]
+# name, so pytest loads it once either way. record_support: the one recorded episode that the
+# recording tests share (a session fixture, one for every module only when loaded as a plugin).
+pytest_plugins = ["haltnav_agent.pytest_plugin", "pytester", "record_support"]
 
 import os  # noqa: E402
 

@@ -2,7 +2,8 @@
 
 The episode is the issue's: office_floor, from office_302 to the coffee machine, with the door
 the planner routes through closed in the simulator (so the monitor halts at it and the
-dispatcher detours). It runs once per test session; the MCAP and the ``.rrd`` tests read it.
+dispatcher detours). It runs once per test session (``conftest.py`` loads this module as a
+plugin, so the fixture is one for all modules); the MCAP and the ``.rrd`` tests read it.
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from record_support import RecordedRun, recorded_run  # noqa: F401  (a fixture)
+from record_support import RecordedRun
 from sim_support import two_rooms
 
 from haltnav_agent.camera import focal_px
@@ -137,7 +137,7 @@ def _door_depth(run: RecordedRun, msgs: dict[str, list[tuple[int, Any]]]) -> tup
 
 
 def test_the_issue_episode_records_every_topic_and_the_closed_door(
-    recorded_run: RecordedRun,  # noqa: F811
+    recorded_run: RecordedRun,
 ) -> None:
     run = recorded_run
     msgs = _messages(run.mcap)

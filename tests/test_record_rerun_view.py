@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from record_support import RecordedRun, recorded_run  # noqa: F401  (a fixture)
+from record_support import RecordedRun
 
 from haltnav_agent.errors import OutputError
 
@@ -30,7 +30,7 @@ def _columns(path: Path, wanted: dict[str, str]) -> dict[str, dict[int, Any]]:
 
 
 def test_the_rrd_reads_back_with_the_episodes_images_and_path(
-    recorded_run: RecordedRun,  # noqa: F811
+    recorded_run: RecordedRun,
 ) -> None:
     from rosbags.highlevel import AnyReader
 
