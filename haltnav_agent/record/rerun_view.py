@@ -19,7 +19,7 @@ from typing import Any, Literal
 import numpy as np
 
 from haltnav_agent.camera import focal_px
-from haltnav_agent.errors import DependencyMissing
+from haltnav_agent.errors import DependencyMissing, OutputError
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.outputs import WriteOutcome, ensure_parent, output_errors
 from haltnav_agent.record.tap import Channel, MapState, Scene, level_z
@@ -54,7 +54,7 @@ class RerunView:
 
     Raises:
         DependencyMissing: ``rerun-sdk`` is not installed.
-        OutputError: The file's folder cannot be made.
+        OutputError: The file's folder cannot be made, or no viewer could be started.
     """
 
     def __init__(self, file: str | Path | None = None) -> None:
@@ -66,7 +66,14 @@ class RerunView:
         self.stream.set_log_time_enabled(False)
         self.stream.set_log_tick_enabled(False)
         if self.file is None:
-            self.stream.spawn()
+            try:
+                self.stream.spawn()
+            except Exception as exc:  # no viewer binary, no display ...
+                raise OutputError(
+                    "rerun viewer",
+                    f"{type(exc).__name__}: {exc}",
+                    hint="save it with --view rerun:FILE.rrd and open that with 'rerun FILE.rrd'",
+                ) from None
         else:
             with output_errors(self.file):
                 self.stream.save(str(self.file))
