@@ -2,14 +2,23 @@
 
 from __future__ import annotations
 
+import functools
 import time
+from typing import Any
 
 import click
 
 from haltnav_agent.commands.choices import RegistryChoice
-from haltnav_agent.commands.common import EXIT_FAILED, EXIT_OUTPUT, fail, snippet_budget_options
+from haltnav_agent.commands.common import (
+    EXIT_FAILED,
+    EXIT_OUTPUT,
+    fail,
+    record_option,
+    scorer_options,
+    snippet_budget_options,
+)
 from haltnav_agent.errors import HaltnavError
-from haltnav_agent.registry import LLMS, SCORERS
+from haltnav_agent.registry import LLMS
 
 
 def _csv(value: str) -> tuple[str, ...]:
@@ -31,14 +40,7 @@ def _csv(value: str) -> tuple[str, ...]:
     "--llm", type=RegistryChoice(LLMS), default="route", show_default=True,
     help="Dispatcher backend.",
 )  # fmt: skip
-@click.option(
-    "--scorer", type=RegistryChoice(SCORERS), default=None,
-    help="Visual scorer of the full monitor (default: depth geometry).",
-)  # fmt: skip
-@click.option(
-    "--scorer-arg", "scorer_args", multiple=True, metavar="KEY=VALUE",
-    help="Option of --scorer (repeatable), e.g. weights=head.safetensors.",
-)  # fmt: skip
+@scorer_options(None)
 @click.option("--seed", type=int, default=0, show_default=True)
 @snippet_budget_options
 @click.option(
@@ -49,11 +51,12 @@ def _csv(value: str) -> tuple[str, ...]:
     "--out", "out_dir", default="bench-out", show_default=True,
     help="Output folder (made if missing); run again with the same one to resume.",
 )  # fmt: skip
+@record_option
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
     limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...], seed: int,
     snippet_steps: int | None, snippet_factor: float | None, accept_changed_maps: bool,
-    out_dir: str,
+    out_dir: str, record_dir: str | None,
 ) -> None:  # fmt: skip
     """Run the robustness benchmark and write report.md, report.csv, episodes.json and plots.
 
@@ -70,6 +73,7 @@ def bench_cmd(
         budget = StepBudget.from_options(
             snippet_steps, snippet_factor, min_steps=SNIPPET_STEP_BUDGET
         )
+        observe = _recorder(record_dir)
         with click.progressbar(length=1, label="episodes", show_pos=True) as bar:
 
             def progress(done: int, total: int) -> None:
@@ -81,6 +85,7 @@ def bench_cmd(
                 settings=_csv(settings), workers=workers, engine=engine, limit=limit, llm=llm,
                 seed=seed, progress=progress, snippet_budget=budget, scorer=scorer,
                 scorer_options=scorer_options, accept_changed_maps=accept_changed_maps,
+                observe=observe,
             )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)
@@ -99,6 +104,18 @@ def bench_cmd(
             f"nothing; the first: {report.first_error()}", err=True,
         )  # fmt: skip
         raise SystemExit(EXIT_FAILED)
+
+
+def _recorder(record_dir: str | None) -> Any:
+    """``--record``'s observer for the workers; the extra is checked here, before any episode."""
+    if record_dir is None:
+        return None
+    from haltnav_agent.outputs import ensure_dir
+    from haltnav_agent.record.attach import record_episode
+    from haltnav_agent.record.mcap_writer import mcap_sinks
+
+    mcap_sinks(ensure_dir(record_dir))
+    return functools.partial(record_episode, record_dir)
 
 
 @click.command("bench-tasks")
