@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import pytest
 
 from haltnav_agent.agent.compose import build_sim_session, default_start
@@ -34,6 +36,7 @@ def test_reaches_goal_in_standard_setting(map_name: str) -> None:
         assert not any(m.is_error for m in ep.transcript if isinstance(m, ToolResultMessage))
 
 
+@functools.cache
 def _blocked_case(map_name: str):
     s = build_sim_session(map_name)
     for goal in goal_rooms(s):
@@ -49,6 +52,9 @@ def _blocked_case(map_name: str):
 DETOUR_MAPS = [m for m in MAPS if _blocked_case(m) is not None]
 
 
+# Episodes are deterministic (seeded world, offline dispatcher): the detour tests and the
+# ablation read the same runs instead of driving each one twice.
+@functools.cache
 def run_blocked(map_name: str, monitor: str):
     start, goal, door = _blocked_case(map_name)
     s = build_sim_session(map_name, monitor=monitor, obstacles=(door,))

@@ -20,7 +20,9 @@ def test_smollm2_grounds_the_words_then_drives_a_full_episode(smollm2) -> None:
     cfg = NavigatorConfig(loop=LoopConfig(guided=True, max_iterations=30))
     s = build_sim_session("home_studio_loft", llm=smollm2, config=cfg)
     words = "please take me to the toilet"
-    ep = s.navigator.run(words, start="kitchen_area")
+    # One door from the bathroom: every kind of call still happens (ground, commit, route,
+    # dispatch through a door, dispatch to the goal, finish), in half the turns of the kitchen.
+    ep = s.navigator.run(words, start="sleeping_area")
     assert ep.status == "succeeded", ep.message
     calls = _calls(ep)
     names = {t.name for t in NAV_TOOLS}

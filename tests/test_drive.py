@@ -195,7 +195,8 @@ def test_cli_serve_policy_serves_until_interrupted() -> None:
         with urllib.request.urlopen(f"{url}/health", timeout=5) as resp:
             assert json.loads(resp.read())["policy"] == "builtin"
         proc.send_signal(signal.SIGINT)
-        rc = proc.wait(timeout=10)
+        # Generous: on loaded cores the interpreter can take seconds to reach its handler.
+        rc = proc.wait(timeout=60)
         assert rc == 0 and "stopped" in proc.stderr.read()
     finally:
         if proc.poll() is None:
