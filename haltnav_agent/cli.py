@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "haltnav_agent.commands.bench",
     "haltnav_agent.commands.synth",
     "haltnav_agent.commands.embed",
+    "haltnav_agent.commands.belief",
 )
 
 

@@ -16,6 +16,7 @@ __all__ = [
     "BackendError",
     "BadRequest",
     "BeliefFileError",
+    "BeliefStoreError",
     "DependencyMissing",
     "ExecutorError",
     "HaltnavError",
@@ -71,6 +72,18 @@ class BeliefFileError(UserError):
     def __init__(self, message: str, *, path: str) -> None:
         super().__init__(message)
         self.path = path
+
+
+class BeliefStoreError(UserError):
+    """A shared belief store cannot be opened, read or written.
+
+    Attributes:
+        store: The store as given (``sqlite:PATH`` or a ``postgresql://`` URL, password hidden).
+    """
+
+    def __init__(self, message: str, *, store: str) -> None:
+        super().__init__(message)
+        self.store = store
 
 
 class DependencyMissing(HaltnavError):

@@ -14,6 +14,7 @@ if TYPE_CHECKING:
     import numpy.typing as npt
 
     from haltnav_agent.messages import LLMResponse, LLMSettings, Message, ToolSpec
+    from haltnav_agent.planning.belief import Entry, StoreBatch
     from haltnav_agent.types import (
         ActionSpace,
         Decision,
@@ -26,7 +27,15 @@ if TYPE_CHECKING:
         TraversabilityScore,
     )
 
-__all__ = ["Backend", "Inpainter", "LLMBackend", "LocalPolicy", "Monitor", "Scorer"]
+__all__ = [
+    "Backend",
+    "BeliefStore",
+    "Inpainter",
+    "LLMBackend",
+    "LocalPolicy",
+    "Monitor",
+    "Scorer",
+]
 
 
 @runtime_checkable
@@ -110,4 +119,30 @@ class LLMBackend(Protocol):
         self, messages: Sequence[Message], tools: Sequence[ToolSpec], settings: LLMSettings
     ) -> LLMResponse:
         """One model turn."""
+        ...
+
+
+@runtime_checkable
+class BeliefStore(Protocol):
+    """Belief entries shared by several robots: an append-only log with a sequence number.
+
+    Writers append; readers fold what is new into their own belief by the merge rule of
+    :func:`haltnav_agent.planning.belief.supersedes`, so the order entries arrive in does not
+    change the result.
+    """
+
+    def write(self, entries: Sequence[Entry]) -> int:
+        """Append ``entries`` in one transaction; the sequence number of the last one."""
+        ...
+
+    def read(self, after: int = 0) -> StoreBatch:
+        """Entries appended after sequence number ``after``, oldest first."""
+        ...
+
+    def wait(self, after: int, timeout_s: float) -> bool:
+        """Block until an entry past ``after`` exists (True) or ``timeout_s`` passes (False)."""
+        ...
+
+    def close(self) -> None:
+        """Release connections (the data stays)."""
         ...

@@ -44,7 +44,7 @@ def test_a_saved_history_may_hold_every_event_kind() -> None:
     from haltnav_agent.planning.belief import EventKind
 
     kinds = get_args(EventKind)
-    assert "reset" in kinds and len(kinds) == 7
+    assert {"reset", "see_object", "expire", "merge"} <= set(kinds)
     history = [{"kind": k, "target": "t", "reason": "", "at": i} for i, k in enumerate(kinds)]
     back = BeliefState.from_dict({"version": 1, "history": history})
     assert tuple(e.kind for e in back.history) == kinds

@@ -22,7 +22,7 @@ from haltnav_agent.errors import UserError
 from haltnav_agent.executor.drive import DriveRun, drive_snippets, route_start_pose
 from haltnav_agent.grounding import Grounding, ground
 from haltnav_agent.osmag.model import OsmAGMap
-from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor, Scorer
+from haltnav_agent.protocols import Backend, BeliefStore, LLMBackend, LocalPolicy, Monitor, Scorer
 from haltnav_agent.registry import BACKENDS, LLMS, POLICIES, SCORERS
 from haltnav_agent.types import Pose, StepEvent
 
@@ -264,6 +264,7 @@ def build_sim_session(
     planner: Planner | None = None,
     scorer: str | Scorer | None = None,
     scorer_options: Mapping[str, Any] | None = None,
+    belief: str | Path | BeliefStore | None = None,
 ) -> SimSession:
     """A Navigator in the built-in simulator, with closed doors at ``obstacles``.
 
@@ -281,9 +282,18 @@ def build_sim_session(
         planner: A planner to reuse (its cache and belief) instead of a new one.
         scorer: The full monitor's visual scorer (a name or a Scorer); None: the default.
         scorer_options: Constructor options of a named scorer.
+        belief: A belief store shared with other robots (``sqlite:PATH``, a ``postgresql://``
+            URL or a BeliefStore): the planner folds in its entries and writes its updates.
+
+    Raises:
+        BeliefStoreError: The store cannot be opened.
     """
     world = sim_world(map_ref, planner=planner, renderer=renderer)
     world.close_passages(obstacles)
+    if belief is not None:
+        from haltnav_agent.beliefstore import open_store
+
+        world.planner.attach_store(open_store(belief) if isinstance(belief, str | Path) else belief)
     m = world.map
     backend_llm = build_llm(llm, m, llm_options)
     mon = build_monitor(monitor, scorer=scorer, scorer_options=scorer_options)

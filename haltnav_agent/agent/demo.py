@@ -75,8 +75,8 @@ def run_demo(
     ``out_dir`` is made if missing; files that cannot be written are in the result's ``output``.
     """
     from haltnav_agent.grounding import ground
+    from haltnav_agent.osmag.belief_tags import write_belief_map
     from haltnav_agent.osmag.render import render_map
-    from haltnav_agent.osmag.write import write_osm
     from haltnav_agent.planning.planner import Planner
 
     m = load_map(bundled_map(map_name))
@@ -117,7 +117,7 @@ def run_demo(
     output = write_each(
         [
             (picture, draw),
-            (belief_file, lambda p: write_osm(m, p, closed_passages=session.planner.belief.closed)),
+            (belief_file, lambda p: write_belief_map(m, session.planner.belief, p)),
         ]
     )
     notes = {

@@ -251,6 +251,7 @@ def run_episode(
     via: Sequence[str] = (),
     avoid: Sequence[str] = (),
     profile: str | RobotProfile = "default",
+    belief: str | None = None,
 ) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
 
@@ -278,6 +279,7 @@ def run_episode(
         via: Places the routes pass, in order.
         avoid: Areas or area kinds the routes never enter.
         profile: The robot profile (a :class:`RobotProfile` or text for :func:`parse_profile`).
+        belief: A belief store shared with other robots (``sqlite:PATH``, ``postgresql://``).
 
     Raises:
         UserError: An unknown profile, or a place to pass or area to avoid not in the map.
@@ -290,7 +292,7 @@ def run_episode(
     session = build_sim_session(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
         policy=policy, seed=seed, config=_with_budget(d.config, snippet_budget), scorer=scorer,
-        scorer_options=scorer_options,
+        scorer_options=scorer_options, belief=belief,
     )  # fmt: skip
     session.planner.profile = robot
     if echo is not None:
@@ -304,10 +306,8 @@ def run_episode(
     episode = session.navigator.run(goal, start=where, route=RouteConstraints.of(via, avoid))
     if write_map is None:
         return EpisodeRun(episode)
-    from haltnav_agent.osmag.write import write_osm
+    from haltnav_agent.osmag.belief_tags import write_belief_map
 
-    closed = {pid: b.reason for pid, b in session.planner.belief.closed.items()}
-    output = write_each(
-        [(Path(write_map), lambda p: write_osm(session.map, p, closed_passages=closed))]
-    )
+    belief = session.planner.belief
+    output = write_each([(Path(write_map), lambda p: write_belief_map(session.map, belief, p))])
     return EpisodeRun(episode, output)

@@ -12,6 +12,7 @@ import click
 
 from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.commands.common import (
+    belief_option,
     episode_exit_code,
     exit_after_writes,
     fail,
@@ -43,6 +44,7 @@ class EpisodeOptions:
     enums: Switch
     timeout_s: float | None
     max_tokens: int | None
+    belief: str | None
 
     def kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :func:`run_episode` and :func:`open_chat`.
@@ -109,6 +111,7 @@ def _episode_options(fn: F) -> F:
             "--max-tokens", type=click.IntRange(min=1), envvar="HALTNAV_LLM_MAX_TOKENS",
             default=None, show_envvar=True, help="Completion token cap per turn (default 512).",
         ),
+        belief_option(),
     ]  # fmt: skip
     out: Any = command
     for opt in reversed(options):

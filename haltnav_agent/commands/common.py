@@ -28,6 +28,7 @@ __all__ = [
     "EXIT_OUTPUT",
     "EXIT_STATUS_HELP",
     "EXIT_USAGE",
+    "belief_option",
     "episode_exit_code",
     "exit_after_writes",
     "fail",
@@ -72,6 +73,16 @@ def snippet_budget_options(fn: F) -> F:
         "--snippet-steps", type=click.IntRange(min=1), default=None,
         help="One fixed step budget for every snippet instead of the scaled one.",
     )(fn)  # fmt: skip
+
+
+def belief_option() -> Callable[[F], F]:
+    """``--belief STORE``: a belief store shared with other robots."""
+    return click.option(
+        "--belief", "belief", default=None, metavar="STORE", envvar="HALTNAV_BELIEF",
+        show_envvar=True,
+        help="Share the belief through this store: sqlite:PATH (robots on one machine) or a "
+        "postgresql:// URL (a fleet). Its entries are read first; every update is written.",
+    )  # fmt: skip
 
 
 def route_options(fn: F) -> F:

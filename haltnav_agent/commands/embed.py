@@ -18,7 +18,7 @@ from pathlib import Path
 
 import click
 
-from haltnav_agent.commands.common import fail
+from haltnav_agent.commands.common import belief_option, fail
 from haltnav_agent.errors import HaltnavError
 
 PINNED_MAPS = ("home_apartment", "office_floor")
@@ -40,6 +40,7 @@ DEFAULT_SNAPSHOTS = Path("tests") / "prompt_snapshots"
     "--monitor", type=click.Choice(("full", "collision", "none")), default="full", show_default=True
 )
 @click.option("--seed", type=int, default=0, show_default=True)
+@belief_option()
 def mcp_cmd(
     map_ref: str,
     use_sim: bool,
@@ -48,6 +49,7 @@ def mcp_cmd(
     obstacle: tuple[str, ...],
     monitor: str,
     seed: int,
+    belief: str | None,
 ) -> None:
     """Serve the navigation tools to an MCP client over stdio."""
     if use_sim and backend_url:
@@ -60,7 +62,7 @@ def mcp_cmd(
 
         session = NavSession.simulated(
             map_ref, monitor=monitor, obstacles=obstacle, policy=backend_url or "builtin",
-            seed=seed,
+            seed=seed, belief=belief,
         )  # fmt: skip
         if start is None:
             m = session.map

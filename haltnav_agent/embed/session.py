@@ -42,7 +42,7 @@ from haltnav_agent.grounding import Place, ground
 from haltnav_agent.messages import ToolCall, ToolResultMessage, ToolSpec
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.constraints import RobotProfile, RouteConstraints, parse_profile
-from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
+from haltnav_agent.protocols import Backend, BeliefStore, LLMBackend, LocalPolicy, Monitor
 from haltnav_agent.types import Pose
 
 if TYPE_CHECKING:
@@ -69,10 +69,27 @@ class NavSession:
     Args:
         navigator: The navigator to drive.
         simulator: The built-in simulator behind it, if any (to inject obstacles in demos).
+        belief: A belief store shared with other robots: ``sqlite:PATH``, a ``postgresql://``
+            URL or a :class:`~haltnav_agent.protocols.BeliefStore`; its entries are folded in
+            now and every update is written to it.
+
+    Raises:
+        BeliefStoreError: The store cannot be opened.
     """
 
-    def __init__(self, navigator: Navigator, *, simulator: Simulator | None = None) -> None:
+    def __init__(
+        self,
+        navigator: Navigator,
+        *,
+        simulator: Simulator | None = None,
+        belief: str | Path | BeliefStore | None = None,
+    ) -> None:
         self.navigator = navigator
+        if belief is not None:
+            from haltnav_agent.beliefstore import open_store
+
+            store = open_store(belief) if isinstance(belief, str | Path) else belief
+            navigator.planner.attach_store(store)
         self.simulator = simulator
         self.last_episode: Episode | None = None
         self._subscribers: list[Callable[[Event], None]] = []
@@ -93,9 +110,11 @@ class NavSession:
     # ---- construction ------------------------------------------------------------------------
 
     @classmethod
-    def from_sim(cls, sim: SimSession) -> NavSession:
+    def from_sim(
+        cls, sim: SimSession, *, belief: str | Path | BeliefStore | None = None
+    ) -> NavSession:
         """A session over a simulator session from ``build_sim_session``."""
-        return cls(sim.navigator, simulator=sim.simulator)
+        return cls(sim.navigator, simulator=sim.simulator, belief=belief)
 
     @classmethod
     def simulated(
@@ -111,6 +130,7 @@ class NavSession:
         config: NavigatorConfig | None = None,
         seed: int | None = 0,
         profile: RobotProfile | str = "default",
+        belief: str | Path | BeliefStore | None = None,
     ) -> NavSession:
         """A session in the built-in simulator.
 
@@ -125,6 +145,7 @@ class NavSession:
             config: Episode settings.
             seed: Seed of the built-in policy's noise.
             profile: What the robot can pass (see :attr:`profile`).
+            belief: A shared belief store (see the class).
         """
         from haltnav_agent.agent.compose import build_sim_session
 
@@ -132,7 +153,7 @@ class NavSession:
             map_ref, llm=llm, llm_options=llm_options, monitor=monitor, obstacles=obstacles,
             policy=policy, config=config, seed=seed,
         )  # fmt: skip
-        session = cls.from_sim(sim)
+        session = cls.from_sim(sim, belief=belief)
         session.profile = profile
         if start is not None:
             session.place(start)
@@ -148,9 +169,10 @@ class NavSession:
         monitor: Monitor | None = None,
         *,
         config: NavigatorConfig | None = None,
+        belief: str | Path | BeliefStore | None = None,
     ) -> NavSession:
         """A session over any Backend (a robot bridge, another simulator)."""
-        return cls(Navigator(map, backend, policy, llm, monitor, config=config))
+        return cls(Navigator(map, backend, policy, llm, monitor, config=config), belief=belief)
 
     @property
     def map(self) -> OsmAGMap:
@@ -357,11 +379,13 @@ class NavSession:
             ) from None
 
     def write_map(self, path: str | Path) -> Path:
-        """Write the map as osmAG XML with the believed-closed passages marked closed."""
-        from haltnav_agent.osmag.write import write_osm
+        """Write the map as osmAG XML with every belief entry in ``haltnav:belief:`` tags.
 
-        closed = {pid: b.reason for pid, b in self.navigator.planner.belief.closed.items()}
-        write_osm(self.map, path, closed_passages=closed)
+        Loading the written map restores the belief (see :mod:`haltnav_agent.osmag.belief_tags`).
+        """
+        from haltnav_agent.osmag.belief_tags import write_belief_map
+
+        write_belief_map(self.map, self.navigator.planner.belief, path)
         return Path(path)
 
     # ---- episodes driven by the app's own model through tool calls ----------------------------

@@ -1,23 +1,88 @@
-"""What the robot currently believes about the map: closed doors, blocked pairs, blocked areas.
+"""What the robot currently believes about the map, as evidence: who saw what, when, how sure.
 
-The map itself is immutable; a halt changes the belief. Every change is recorded in ``history``
-so a run can be replayed or explained, and the whole state round-trips through a plain dict
-(JSON-safe) for saving.
+The map itself is immutable; observations change the belief. Every belief entry is a piece of
+:class:`Evidence` (its source, time, confidence and text, and when it stops being trusted) filed
+under one *subject*: a passage (closed, or seen open), a passage pair inside an area (blocked,
+or cleared), an area (blocked, or cleared) or an object seen at a place. A subject holds one
+entry at a time; a new one replaces it by the merge rule of :func:`supersedes`, which is also
+how entries from other robots (a :class:`~haltnav_agent.protocols.BeliefStore`) are folded in.
+
+An entry past its time-to-live is *uncertain*: the planner no longer treats it as a wall but
+adds a cost penalty, so a long enough detour is worth a look (see ``belief.toml``).
+
+Every change is recorded in ``history``, and the whole state round-trips through a plain dict
+(JSON-safe, :meth:`BeliefState.to_dict`) and through osmAG tags
+(:mod:`haltnav_agent.osmag.belief_tags`).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any, Literal, get_args
 
 from haltnav_agent.errors import UserError
 
-__all__ = ["BeliefEvent", "BeliefState", "Blocked", "PairKey", "pair_key"]
+__all__ = [
+    "BeliefEvent",
+    "BeliefPolicy",
+    "BeliefState",
+    "Blocked",
+    "Entry",
+    "EntryKind",
+    "Evidence",
+    "PairKey",
+    "Source",
+    "StoreBatch",
+    "object_key",
+    "pair_key",
+    "supersedes",
+]
 
 PairKey = tuple[str, str, str]
 """``(area, passage, passage)`` with the two passages in sorted order."""
+
+EntryKind = Literal[
+    "passage_closed",
+    "passage_open",
+    "pair_blocked",
+    "pair_open",
+    "area_blocked",
+    "area_open",
+    "object_seen",
+]
+"""What an entry says. ``*_open`` entries are kept too: they are evidence against a block."""
+ENTRY_KINDS: tuple[str, ...] = get_args(EntryKind)
+VERBS: dict[str, str] = {
+    "passage_closed": "closed",
+    "passage_open": "seen open",
+    "pair_blocked": "blocked",
+    "pair_open": "cleared",
+    "area_blocked": "blocked",
+    "area_open": "cleared",
+    "object_seen": "seen",
+}
+BLOCK_KINDS: frozenset[str] = frozenset({"passage_closed", "pair_blocked", "area_blocked"})
+"""The kinds that take a way out of the route search."""
+
+Source = Literal["halt", "collision", "operator", "robot", "map", "detector"]
+"""Where evidence came from: the visual-halting monitor (a halt, or a pass without one), the
+collision monitor, an operator or dispatcher tool, another robot through a shared store, the map
+file, or an object detector."""
+SOURCES: tuple[str, ...] = get_args(Source)
+
+SOURCE_WORDS: dict[str, str] = {
+    "halt": "visual halt",
+    "collision": "collision",
+    "operator": "operator",
+    "robot": "another robot",
+    "map": "map file",
+    "detector": "object detector",
+}
+"""How the subgraph text names a source."""
 
 EventKind = Literal[
     "close_passage",
@@ -27,9 +92,29 @@ EventKind = Literal[
     "block_area",
     "unblock_area",
     "reset",
+    "see_object",
+    "expire",
+    "merge",
 ]
 # A loaded log is checked against the type itself, so the two cannot drift apart.
 _EVENT_KINDS: tuple[str, ...] = get_args(EventKind)
+_EVENT_OF: dict[str, EventKind] = {
+    "passage_closed": "close_passage",
+    "passage_open": "open_passage",
+    "pair_blocked": "block_pair",
+    "pair_open": "unblock_pair",
+    "area_blocked": "block_area",
+    "area_open": "unblock_area",
+    "object_seen": "see_object",
+}
+
+_POLES: dict[str, tuple[EntryKind, ...]] = {
+    "passage": ("passage_closed", "passage_open"),
+    "pair": ("pair_blocked", "pair_open"),
+    "area": ("area_blocked", "area_open"),
+    "object": ("object_seen",),
+}
+_TIE_S = 1e-6  # evidence times closer than this are the same observation
 
 
 def pair_key(area: str, p1: str, p2: str) -> PairKey:
@@ -38,19 +123,225 @@ def pair_key(area: str, p1: str, p2: str) -> PairKey:
     return (area, a, b)
 
 
+def object_key(area: str, name: str) -> str:
+    """The target of an ``object_seen`` entry: one entry per object name per area."""
+    return f"{area}|{name}"
+
+
 @dataclass(frozen=True)
-class Blocked:
-    """Why something is closed, and since when.
+class Evidence:
+    """One observation behind a belief entry.
 
     Attributes:
-        reason: Free text, e.g. ``"halted: person in doorway"``.
-        at: Unix time of the update.
-        source: ``"belief"`` (an update) or ``"map"`` (closed in the file).
+        reason: The evidence text, e.g. ``"halted: person in doorway"``.
+        at: Unix time of the observation.
+        source: Where it came from (:data:`Source`).
+        confidence: How sure the source is, in [0, 1].
+        expires: Unix time from which the entry is uncertain; None: trusted until cleared.
+        where: For an object seen: ``(x, y, level)``.
     """
 
     reason: str
     at: float
-    source: Literal["belief", "map"] = "belief"
+    source: str = "operator"
+    confidence: float = 1.0
+    expires: float | None = None
+    where: tuple[float, float, int] | None = None
+
+    def uncertain(self, now: float) -> bool:
+        """Whether the entry is past its time-to-live at ``now``."""
+        return self.expires is not None and now >= self.expires
+
+    def describe(self, verb: str, now: float) -> str:
+        """``"closed 12 min ago, visual halt"`` (plus ``", uncertain"`` once expired)."""
+        text = f"{verb} {_ago(now - self.at)}, {SOURCE_WORDS.get(self.source, self.source)}"
+        return text + (", uncertain" if self.uncertain(now) else "")
+
+
+Blocked = Evidence
+"""The name earlier versions used for the evidence behind a block."""
+
+
+@dataclass(frozen=True)
+class Entry:
+    """A belief entry as one flat record: what a store row, a map tag and a JSON item hold.
+
+    Attributes:
+        kind: What it says.
+        target: The passage id, ``"area|p1|p2"`` for a pair, the area id, or ``"area|name"``
+            for an object.
+        evidence: Why.
+    """
+
+    kind: EntryKind
+    target: str
+    evidence: Evidence
+
+    def describe(self, now: float | None = None) -> str:
+        """One line: ``"passage P closed 12 min ago, visual halt: person in doorway"``."""
+        t = time.time() if now is None else now
+        ev = self.evidence
+        subject, _, rest = self.kind.partition("_")
+        what = {"passage": "passage", "pair": "pair", "area": "area", "object": "object"}[subject]
+        target = self.target
+        if subject == "pair":
+            a, p, q = target.split("|")
+            target = f"{p}~{q} in {a}"
+        elif subject == "object":
+            a, name = target.split("|", 1)
+            x, y, lv = ev.where or (0.0, 0.0, 0)
+            target = f"{name} in {a} at ({x:.1f}, {y:.1f}) L{lv}"
+        verb = VERBS[self.kind]
+        why = f": {ev.reason}" if ev.reason else ""
+        return f"{what} {target} {ev.describe(verb, t)}{why}"
+
+    @property
+    def subject(self) -> str:
+        """The slot it fills: ``passage:P``, ``pair:A|p|q``, ``area:A`` or ``object:A|name``."""
+        return f"{self.kind.split('_')[0]}:{self.target}"
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-safe dict (see :meth:`from_dict`)."""
+        e = self.evidence
+        out: dict[str, Any] = {
+            "kind": self.kind,
+            "target": self.target,
+            "reason": e.reason,
+            "at": e.at,
+            "source": e.source,
+            "confidence": e.confidence,
+            "expires": e.expires,
+        }
+        if e.where is not None:
+            out["where"] = list(e.where)
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Entry:
+        """Read one record written by :meth:`to_dict`.
+
+        Raises:
+            ValueError, KeyError, TypeError: It is not such a record.
+        """
+        kind = d["kind"]
+        if kind not in ENTRY_KINDS:
+            raise ValueError(f"unknown entry kind {kind!r}")
+        target = _text(d["target"])
+        if kind.startswith("pair_"):
+            target = "|".join(_pk(target))
+        return cls(kind, target, _evidence(d))
+
+
+def supersedes(new: Evidence, old: Evidence) -> bool:
+    """The merge rule: whether ``new`` evidence replaces ``old`` for the same subject.
+
+    1. Evidence beats the map: a ``map`` entry (the file's prior) gives way to any other source
+       and never replaces one.
+    2. Otherwise the later observation wins.
+    3. For the same observation time, the higher confidence wins; at equal confidence the
+       earlier expiry wins (that is how ``expire`` marks travel between robots).
+    4. Anything else keeps ``old``, so merging the same entry twice changes nothing.
+    """
+    if (new.source == "map") != (old.source == "map"):
+        return old.source == "map"
+    if abs(new.at - old.at) > _TIE_S:
+        return new.at > old.at
+    if new.confidence != old.confidence:
+        return new.confidence > old.confidence
+    inf = math.inf
+    return (new.expires if new.expires is not None else inf) < (
+        old.expires if old.expires is not None else inf
+    )
+
+
+@dataclass(frozen=True)
+class BeliefPolicy:
+    """How long entries are trusted and what an uncertain one costs (see ``belief.toml``).
+
+    Attributes:
+        ttl_s: Seconds of trust per entry kind (None: until cleared).
+        ttl_by_source_s: Per source, overriding ``ttl_s`` for every kind.
+        uncertain_penalty_m: Metres added to a route through an uncertain entry.
+    """
+
+    ttl_s: Mapping[str, float | None]
+    ttl_by_source_s: Mapping[str, float | None] = field(default_factory=dict)
+    uncertain_penalty_m: float = 3.0
+
+    def ttl(self, kind: str, source: str) -> float | None:
+        """Seconds an entry of ``kind`` from ``source`` is trusted; None: until cleared."""
+        if source in self.ttl_by_source_s:
+            return self.ttl_by_source_s[source]
+        return self.ttl_s.get(kind)  # a lifted block (pair_open, area_open) never expires
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> BeliefPolicy:
+        """The packaged policy, with the keys of the TOML file at ``path`` (if any) over it.
+
+        Raises:
+            UserError: The file cannot be read, or a key or value is not one this knows.
+        """
+        from haltnav_agent.resources import packaged_toml, read_toml
+
+        data = packaged_toml("haltnav_agent.planning", "belief.toml")
+        if path is not None:
+            user = read_toml(path, "belief policy")
+            for k, v in user.items():
+                data[k] = {**data.get(k, {}), **v} if isinstance(v, dict) else v
+        where = f" in {path}" if path is not None else ""
+        unknown = set(data) - {"ttl_s", "ttl_by_source_s", "uncertain_penalty_m"}
+        if unknown:
+            raise UserError(f"unknown belief policy key(s){where}: {', '.join(sorted(unknown))}")
+        kinds = set(ENTRY_KINDS) - {"pair_open", "area_open"}
+        ttl = {k: _ttl(v, f"ttl_s.{k}{where}") for k, v in data.get("ttl_s", {}).items()}
+        by_src = {
+            k: _ttl(v, f"ttl_by_source_s.{k}{where}")
+            for k, v in data.get("ttl_by_source_s", {}).items()
+        }
+        bad = (set(ttl) - kinds) | (set(by_src) - set(SOURCES))
+        if bad:
+            raise UserError(
+                f"unknown belief policy name(s){where}: {', '.join(sorted(bad))}; kinds are "
+                f"{', '.join(sorted(kinds))}, sources {', '.join(SOURCES)}"
+            )
+        pen = data.get("uncertain_penalty_m", 3.0)
+        if isinstance(pen, bool) or not isinstance(pen, int | float) or not 0 <= pen < math.inf:
+            raise UserError(f"uncertain_penalty_m{where} must be a number >= 0, not {pen!r}")
+        return cls(ttl, by_src, float(pen))
+
+
+def _ttl(value: Any, what: str) -> float | None:
+    if value == "never":
+        return None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0:
+        raise UserError(f'belief policy {what} must be seconds >= 0 or "never", not {value!r}')
+    return float(value)
+
+
+_DEFAULT_POLICY: BeliefPolicy | None = None
+
+
+def default_policy() -> BeliefPolicy:
+    """The packaged :class:`BeliefPolicy` (read once)."""
+    global _DEFAULT_POLICY
+    if _DEFAULT_POLICY is None:
+        _DEFAULT_POLICY = BeliefPolicy.load()
+    return _DEFAULT_POLICY
+
+
+@dataclass(frozen=True)
+class StoreBatch:
+    """What a :class:`~haltnav_agent.protocols.BeliefStore` read returns.
+
+    Attributes:
+        status: ``"ok"``.
+        entries: Entries written after the sequence number asked for, oldest first.
+        last_seq: The sequence number of the last of them (or the one asked for, if none).
+    """
+
+    status: Literal["ok"]
+    entries: tuple[Entry, ...]
+    last_seq: int
 
 
 @dataclass(frozen=True)
@@ -59,7 +350,8 @@ class BeliefEvent:
 
     Attributes:
         kind: What changed.
-        target: The passage or area id, or ``"area|p1|p2"`` for a pair.
+        target: The passage or area id, ``"area|p1|p2"`` for a pair, ``"area|name"`` for an
+            object.
         reason: The reason given.
         at: Unix time.
     """
@@ -72,83 +364,314 @@ class BeliefEvent:
 
 @dataclass
 class BeliefState:
-    """Closed passages, blocked passage pairs and blocked areas, with a history of updates.
+    """Belief entries by subject, with a history of updates.
 
     Mutate it through the :class:`~haltnav_agent.planning.planner.Planner` methods so that the
     planner's search arrays stay in step; the methods here only keep the record.
 
     Attributes:
-        closed: Passage id to why it is closed.
-        blocked_pairs: Pair key to why moving between those two doors inside the area is blocked.
-        blocked_areas: Area id to why it is impassable.
+        closed: Passage id to the evidence that it is closed.
+        blocked_pairs: Pair key to the evidence that moving between those two doors is blocked.
+        blocked_areas: Area id to the evidence that it is impassable.
+        seen_open: Passage id to the evidence that it was open (the last pass or reopening).
+        objects: ``"area|name"`` to where the object was seen (``Evidence.where``).
+        cleared: ``"pair:area|p1|p2"`` or ``"area:id"`` to the evidence that a block was lifted
+            (kept so an older block from another robot cannot come back).
         history: Every update, oldest first.
+        policy: Time-to-live per kind and the uncertain penalty (not saved).
+        sink: Called with every entry recorded here (a store's writer); not for merged ones.
     """
 
-    closed: dict[str, Blocked] = field(default_factory=dict)
-    blocked_pairs: dict[PairKey, Blocked] = field(default_factory=dict)
-    blocked_areas: dict[str, Blocked] = field(default_factory=dict)
+    closed: dict[str, Evidence] = field(default_factory=dict)
+    blocked_pairs: dict[PairKey, Evidence] = field(default_factory=dict)
+    blocked_areas: dict[str, Evidence] = field(default_factory=dict)
+    seen_open: dict[str, Evidence] = field(default_factory=dict)
+    objects: dict[str, Evidence] = field(default_factory=dict)
+    cleared: dict[str, Evidence] = field(default_factory=dict)
     history: list[BeliefEvent] = field(default_factory=list)
+    policy: BeliefPolicy = field(default_factory=default_policy, compare=False, repr=False)
+    sink: Callable[[Entry], None] | None = field(default=None, compare=False, repr=False)
 
-    def _log(self, kind: EventKind, target: str, reason: str, at: float | None) -> float:
+    # ---- recording -----------------------------------------------------------------------------
+
+    def _evidence(
+        self,
+        kind: EntryKind,
+        reason: str,
+        at: float | None,
+        source: str,
+        confidence: float,
+        where: tuple[float, float, int] | None = None,
+    ) -> Evidence:
         ts = time.time() if at is None else at
         if isinstance(ts, bool) or not isinstance(ts, int | float) or not math.isfinite(ts):
             # A NaN here would be saved as bare NaN, which strict JSON readers refuse.
             raise UserError(f"belief update time must be a finite number, not {ts!r}")
-        self.history.append(BeliefEvent(kind, target, reason, ts))
-        return ts
-
-    def close_passage(self, pid: str, reason: str = "", at: float | None = None) -> None:
-        """Record that passage ``pid`` is closed."""
-        self.closed[pid] = Blocked(reason, self._log("close_passage", pid, reason, at))
-
-    def open_passage(self, pid: str, reason: str = "", at: float | None = None) -> bool:
-        """Record that ``pid`` is open again; False if it was not closed."""
-        self._log("open_passage", pid, reason, at)
-        return self.closed.pop(pid, None) is not None
-
-    def block_pair(self, key: PairKey, reason: str = "", at: float | None = None) -> None:
-        """Record that the pair ``key`` cannot be traversed."""
-        self.blocked_pairs[key] = Blocked(
-            reason, self._log("block_pair", "|".join(key), reason, at)
+        if source not in SOURCES:
+            raise UserError(f"unknown evidence source {source!r}; use one of {', '.join(SOURCES)}")
+        if isinstance(confidence, bool) or not 0.0 <= confidence <= 1.0:
+            raise UserError(f"evidence confidence must be in [0, 1], not {confidence!r}")
+        ttl = self.policy.ttl(kind, source)
+        return Evidence(
+            reason, float(ts), source, float(confidence), None if ttl is None else ts + ttl, where
         )
 
-    def unblock_pair(self, key: PairKey, reason: str = "", at: float | None = None) -> bool:
+    def record(self, entry: Entry) -> None:
+        """File an observation made here (it always replaces the subject's entry) and log it."""
+        self._put(entry)
+        self.history.append(
+            BeliefEvent(
+                _EVENT_OF[entry.kind], entry.target, entry.evidence.reason, entry.evidence.at
+            )
+        )
+        if self.sink is not None:
+            self.sink(entry)
+
+    def merge(self, entry: Entry) -> bool:
+        """Fold in an entry from elsewhere by :func:`supersedes`; True if it changed the belief."""
+        cur = self.current(entry.kind, entry.target)
+        if cur is not None and not supersedes(entry.evidence, cur.evidence):
+            return False
+        if cur == entry:
+            return False
+        self._put(entry)
+        self.history.append(
+            BeliefEvent("merge", entry.subject, entry.evidence.reason, entry.evidence.at)
+        )
+        return True
+
+    def current(self, kind: str, target: str) -> Entry | None:
+        """The entry now filed for the subject of ``kind`` (of either polarity) and ``target``."""
+        for k in _POLES[kind.split("_")[0]]:
+            d, key = self._slot(k, target)
+            if key in d:
+                return Entry(k, target, d[key])
+        return None
+
+    def _slot(self, kind: str, target: str) -> tuple[dict[Any, Evidence], Any]:
+        if kind == "passage_closed":
+            return self.closed, target
+        if kind == "passage_open":
+            return self.seen_open, target
+        if kind == "pair_blocked":
+            return self.blocked_pairs, _pk(target)
+        if kind == "area_blocked":
+            return self.blocked_areas, target
+        if kind == "pair_open":
+            return self.cleared, "pair:" + "|".join(_pk(target))
+        if kind == "area_open":
+            return self.cleared, f"area:{target}"
+        return self.objects, target
+
+    def _put(self, entry: Entry) -> None:
+        for kind in _POLES[entry.kind.split("_")[0]]:
+            d, key = self._slot(kind, entry.target)
+            if kind == entry.kind:
+                d[key] = entry.evidence
+            else:
+                d.pop(key, None)
+
+    def close_passage(
+        self,
+        pid: str,
+        reason: str = "",
+        at: float | None = None,
+        *,
+        source: str = "operator",
+        confidence: float = 1.0,
+    ) -> None:
+        """Record that passage ``pid`` is closed."""
+        ev = self._evidence("passage_closed", reason, at, source, confidence)
+        self.record(Entry("passage_closed", pid, ev))
+
+    def open_passage(
+        self,
+        pid: str,
+        reason: str = "",
+        at: float | None = None,
+        *,
+        source: str = "operator",
+        confidence: float = 1.0,
+    ) -> bool:
+        """Record that ``pid`` is open (reopened, or passed); False if it was not closed."""
+        was = pid in self.closed
+        ev = self._evidence("passage_open", reason, at, source, confidence)
+        self.record(Entry("passage_open", pid, ev))
+        return was
+
+    def block_pair(
+        self,
+        key: PairKey,
+        reason: str = "",
+        at: float | None = None,
+        *,
+        source: str = "operator",
+        confidence: float = 1.0,
+    ) -> None:
+        """Record that the pair ``key`` cannot be traversed."""
+        ev = self._evidence("pair_blocked", reason, at, source, confidence)
+        self.record(Entry("pair_blocked", "|".join(key), ev))
+
+    def unblock_pair(
+        self,
+        key: PairKey,
+        reason: str = "",
+        at: float | None = None,
+        *,
+        source: str = "operator",
+        confidence: float = 1.0,
+    ) -> bool:
         """Record that the pair ``key`` is passable again; False if it was not blocked."""
-        self._log("unblock_pair", "|".join(key), reason, at)
-        return self.blocked_pairs.pop(key, None) is not None
+        was = key in self.blocked_pairs
+        ev = self._evidence("pair_open", reason, at, source, confidence)
+        self.record(Entry("pair_open", "|".join(key), ev))
+        return was
 
-    def block_area(self, aid: str, reason: str = "", at: float | None = None) -> None:
+    def block_area(
+        self,
+        aid: str,
+        reason: str = "",
+        at: float | None = None,
+        *,
+        source: str = "operator",
+        confidence: float = 1.0,
+    ) -> None:
         """Record that area ``aid`` is impassable."""
-        self.blocked_areas[aid] = Blocked(reason, self._log("block_area", aid, reason, at))
+        ev = self._evidence("area_blocked", reason, at, source, confidence)
+        self.record(Entry("area_blocked", aid, ev))
 
-    def unblock_area(self, aid: str, reason: str = "", at: float | None = None) -> bool:
+    def unblock_area(
+        self,
+        aid: str,
+        reason: str = "",
+        at: float | None = None,
+        *,
+        source: str = "operator",
+        confidence: float = 1.0,
+    ) -> bool:
         """Record that area ``aid`` is passable again; False if it was not blocked."""
-        self._log("unblock_area", aid, reason, at)
-        return self.blocked_areas.pop(aid, None) is not None
+        was = aid in self.blocked_areas
+        ev = self._evidence("area_open", reason, at, source, confidence)
+        self.record(Entry("area_open", aid, ev))
+        return was
+
+    def see_object(
+        self,
+        name: str,
+        area: str,
+        x: float,
+        y: float,
+        level: int,
+        *,
+        source: str = "detector",
+        evidence: str = "",
+        confidence: float = 1.0,
+        at: float | None = None,
+    ) -> Entry:
+        """Record that an object called ``name`` was seen at ``(x, y)`` on ``level`` in ``area``.
+
+        Raises:
+            UserError: A coordinate is not finite, or the name or time is bad.
+        """
+        if not isinstance(name, str) or not name.strip():
+            raise UserError(f"object name {name!r} must be non-empty text")
+        for v in (x, y):
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise UserError(f"object {name!r}: coordinates must be finite numbers, not {v!r}")
+        where = (float(x), float(y), int(level))
+        ev = self._evidence("object_seen", evidence, at, source, confidence, where)
+        entry = Entry("object_seen", object_key(area, name), ev)
+        self.record(entry)
+        return entry
 
     def clear(self, reason: str = "", at: float | None = None) -> None:
-        """Forget every closure (the history keeps a ``reset`` event)."""
-        self._log("reset", "*", reason, at)
-        self.closed.clear()
-        self.blocked_pairs.clear()
-        self.blocked_areas.clear()
+        """Forget every entry, locally (the history keeps a ``reset`` event)."""
+        ts = self._evidence("passage_open", reason, at, "operator", 1.0).at
+        self.history.append(BeliefEvent("reset", "*", reason, ts))
+        for d in (self.closed, self.blocked_pairs, self.blocked_areas, self.seen_open):
+            d.clear()
+        self.objects.clear()
+        self.cleared.clear()
+
+    def expire(self, older_than_s: float, now: float | None = None) -> list[Entry]:
+        """Mark entries observed ``older_than_s`` or more before ``now`` uncertain from ``now``.
+
+        Returns the entries as marked (a store writes them so other robots see the marks too).
+        Map entries are the file's prior, not observations, and are left alone.
+        """
+        t = time.time() if now is None else now
+        out = []
+        for e in self.entries():
+            ev = e.evidence
+            if ev.source == "map" or ev.at > t - older_than_s or ev.uncertain(t):
+                continue
+            marked = Entry(e.kind, e.target, replace(ev, expires=t))
+            self._put(marked)
+            out.append(marked)
+        if out:
+            self.history.append(BeliefEvent("expire", "*", f"older than {older_than_s:g} s", t))
+        return out
+
+    def copy(self) -> BeliefState:
+        """A copy of the entries (an empty history, no sink): for trying updates out."""
+        return BeliefState(
+            dict(self.closed),
+            dict(self.blocked_pairs),
+            dict(self.blocked_areas),
+            dict(self.seen_open),
+            dict(self.objects),
+            dict(self.cleared),
+            policy=self.policy,
+        )
+
+    def entries(self) -> list[Entry]:
+        """Every entry, as flat records (closures first, then pairs, areas, objects)."""
+        out = [Entry("passage_closed", k, v) for k, v in self.closed.items()]
+        out += [Entry("passage_open", k, v) for k, v in self.seen_open.items()]
+        out += [Entry("pair_blocked", "|".join(k), v) for k, v in self.blocked_pairs.items()]
+        out += [Entry("area_blocked", k, v) for k, v in self.blocked_areas.items()]
+        for k, v in self.cleared.items():
+            subject, target = k.split(":", 1)
+            out.append(Entry("pair_open" if subject == "pair" else "area_open", target, v))
+        out += [Entry("object_seen", k, v) for k, v in self.objects.items()]
+        return out
+
+    def next_expiry(self) -> float:
+        """The earliest time a trusted block becomes uncertain (``inf`` if none will)."""
+        times = [
+            ev.expires
+            for d in (self.closed, self.blocked_pairs, self.blocked_areas)
+            for ev in d.values()
+            if ev.expires is not None
+        ]
+        return min(times, default=math.inf)
 
     # ---- persistence -------------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
-        """A JSON-safe dict (see :meth:`from_dict`)."""
+        """A JSON-safe dict (see :meth:`from_dict`); entries keep every field."""
 
-        def blk(b: Blocked) -> dict[str, Any]:
-            return {"reason": b.reason, "at": b.at, "source": b.source}
+        def blk(e: Entry) -> dict[str, Any]:
+            d = e.to_dict()
+            del d["kind"], d["target"]
+            return d
+
+        def section(kind: str) -> dict[str, Any]:
+            return {e.target: blk(e) for e in self.entries() if e.kind == kind}
 
         return {
-            "version": 1,
-            "closed": {k: blk(v) for k, v in self.closed.items()},
+            "version": 2,
+            "closed": section("passage_closed"),
+            "seen_open": section("passage_open"),
             "blocked_pairs": [
-                {"area": k[0], "p1": k[1], "p2": k[2], **blk(v)}
+                {"area": k[0], "p1": k[1], "p2": k[2], **blk(Entry("pair_blocked", "", v))}
                 for k, v in self.blocked_pairs.items()
             ],
-            "blocked_areas": {k: blk(v) for k, v in self.blocked_areas.items()},
+            "blocked_areas": section("area_blocked"),
+            "cleared": [
+                e.to_dict() for e in self.entries() if e.kind in ("pair_open", "area_open")
+            ],
+            "objects": section("object_seen"),
             "history": [
                 {"kind": e.kind, "target": e.target, "reason": e.reason, "at": e.at}
                 for e in self.history
@@ -156,37 +679,43 @@ class BeliefState:
         }
 
     @classmethod
-    def from_dict(cls, data: Any) -> BeliefState:
-        """Rebuild a state saved with :meth:`to_dict`.
+    def from_dict(cls, data: Any, policy: BeliefPolicy | None = None) -> BeliefState:
+        """Rebuild a state saved with :meth:`to_dict` (this version's, or version 1's).
 
         Raises:
             UserError: ``data`` is not a saved belief state.
         """
         try:
-            if not isinstance(data, dict) or data.get("version") != 1:
+            if not isinstance(data, dict) or data.get("version") not in (1, 2):
                 raise ValueError("missing or unsupported version")
+            state = cls(policy=policy or default_policy())
 
-            def blk(d: dict[str, Any]) -> Blocked:
-                src = d.get("source", "belief")
-                if src not in ("belief", "map"):
-                    raise ValueError(f"bad source {src!r}")
-                return Blocked(_text(d.get("reason", "")), _time(d["at"]), src)
+            def put(kind: str, target: str, d: dict[str, Any]) -> None:
+                state._put(Entry.from_dict({**d, "kind": kind, "target": target}))
 
-            for e in data.get("history", []):
+            for k, v in _dict(data, "closed").items():
+                put("passage_closed", str(k), v)
+            for k, v in _dict(data, "seen_open").items():
+                put("passage_open", str(k), v)
+            for d in _list(data, "blocked_pairs"):
+                put("pair_blocked", "|".join(pair_key(d["area"], d["p1"], d["p2"])), d)
+            for k, v in _dict(data, "blocked_areas").items():
+                put("area_blocked", str(k), v)
+            for d in _list(data, "cleared"):
+                if d.get("kind") not in ("pair_open", "area_open"):
+                    raise ValueError(f"a cleared entry has kind {d.get('kind')!r}")
+                state._put(Entry.from_dict(d))
+            for k, v in _dict(data, "objects").items():
+                if "where" not in v:
+                    raise ValueError(f"object {k!r} has no position")
+                put("object_seen", str(k), v)
+            for e in _list(data, "history"):
                 if e.get("kind") not in _EVENT_KINDS:
                     raise ValueError(f"unknown history event {e.get('kind')!r}")
-            return cls(
-                closed={str(k): blk(v) for k, v in data.get("closed", {}).items()},
-                blocked_pairs={
-                    pair_key(str(d["area"]), str(d["p1"]), str(d["p2"])): blk(d)
-                    for d in data.get("blocked_pairs", [])
-                },
-                blocked_areas={str(k): blk(v) for k, v in data.get("blocked_areas", {}).items()},
-                history=[
+                state.history.append(
                     BeliefEvent(e["kind"], _text(e["target"]), _text(e["reason"]), _time(e["at"]))
-                    for e in data.get("history", [])
-                ],
-            )
+                )
+            return state
         except (
             ValueError,
             KeyError,
@@ -198,6 +727,63 @@ class BeliefState:
             raise UserError(f"not a saved belief state: {exc}") from None
 
 
+def _pk(target: str) -> PairKey:
+    parts = target.split("|")
+    if len(parts) != 3:
+        raise ValueError(f"pair target {target!r} is not 'area|p1|p2'")
+    return pair_key(*parts)
+
+
+def _ago(seconds: float) -> str:
+    s = max(seconds, 0.0)
+    if s < 60:
+        return "just now" if s < 1 else f"{s:.0f} s ago"
+    if s < 3600:
+        return f"{s / 60:.0f} min ago"
+    if s < 86400 * 2:
+        return f"{s / 3600:.1f} h ago"
+    return f"{s / 86400:.0f} days ago"
+
+
+def _dict(data: dict[str, Any], key: str) -> dict[str, Any]:
+    v = data.get(key, {})
+    if not isinstance(v, dict):
+        raise ValueError(f"{key} must be an object")
+    return v
+
+
+def _list(data: dict[str, Any], key: str) -> list[Any]:
+    v = data.get(key, [])
+    if not isinstance(v, list):
+        raise ValueError(f"{key} must be a list")
+    return v
+
+
+def _evidence(d: Mapping[str, Any]) -> Evidence:
+    src = d.get("source", "operator")
+    if src == "belief":
+        src = "operator"  # version 1 said "belief" for every update made through the API
+    if src not in SOURCES:
+        raise ValueError(f"bad source {src!r}")
+    conf = d.get("confidence", 1.0)
+    if isinstance(conf, bool) or not isinstance(conf, int | float) or not 0 <= conf <= 1:
+        raise ValueError(f"confidence {conf!r:.40} is not in [0, 1]")
+    exp = d.get("expires")
+    where = d.get("where")
+    if where is not None:
+        if not isinstance(where, list | tuple) or len(where) != 3:
+            raise ValueError(f"where {where!r:.60} is not [x, y, level]")
+        where = (_time(where[0]), _time(where[1]), int(where[2]))
+    return Evidence(
+        _text(d.get("reason", "")),
+        _time(d["at"]),
+        src,
+        float(conf),
+        None if exp is None else _time(exp),
+        where,
+    )
+
+
 def _text(value: Any) -> str:
     if not isinstance(value, str):
         raise ValueError(f"expected a string, got {type(value).__name__}")
@@ -205,7 +791,7 @@ def _text(value: Any) -> str:
 
 
 def _time(value: Any) -> float:
-    """A saved update time: a finite number (JSON has no NaN, and 1e999 parses as inf)."""
+    """A saved time or coordinate: a finite number (JSON has no NaN, and 1e999 parses as inf)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f"update time {value!r:.40} is not a number")
     at = float(value)  # OverflowError for an integer past the float range

@@ -7,17 +7,29 @@ next query is as fast as the first: nothing is rebuilt.
 
 from __future__ import annotations
 
+import math
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from haltnav_agent.errors import NoRoute, UnknownPassage, UserError
+from haltnav_agent.errors import MapError, NoRoute, UnknownPassage, UserError
 from haltnav_agent.grounding import Place, ground, ground_point
+from haltnav_agent.osmag.belief_tags import belief_from_map
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.assemble import assemble_route, describe_no_route
 from haltnav_agent.planning.attach import Attacher, Attachment
-from haltnav_agent.planning.belief import BeliefState, Blocked, pair_key
+from haltnav_agent.planning.belief import (
+    BLOCK_KINDS,
+    BeliefPolicy,
+    BeliefState,
+    Entry,
+    Evidence,
+    default_policy,
+    pair_key,
+)
 from haltnav_agent.planning.constraints import (
     PROFILES,
     RobotProfile,
@@ -32,6 +44,9 @@ from haltnav_agent.planning.graph import PassageGraph
 from haltnav_agent.planning.grid import GridParams
 from haltnav_agent.planning.route import PlaceLike, Route, chain_routes
 from haltnav_agent.planning.search import End, search
+
+if TYPE_CHECKING:
+    from haltnav_agent.protocols import BeliefStore
 
 __all__ = ["PlaceLike", "Planner"]
 
@@ -72,6 +87,7 @@ class Planner:
             ``$HALTNAV_MAX_GRID_CELLS`` or 4,000,000); see :class:`GridParams`.
         profile: What the robot can pass (stairs, door width); every route honours it. It
             changes no cost, so it may be replaced between queries.
+        policy: How long belief entries are trusted (default: the packaged ``belief.toml``).
 
     Raises:
         MapError: An area's grid would be over the cell budget.
@@ -94,6 +110,7 @@ class Planner:
         use_cache: bool = True,
         max_grid_cells: int | None = None,
         profile: RobotProfile | None = None,
+        policy: BeliefPolicy | None = None,
     ) -> None:
         self.map = map
         self.profile = profile or PROFILES["default"]
@@ -110,7 +127,14 @@ class Planner:
         self._enter_blocked = [False] * g.n_states
         self._pair_blocked = [False] * len(g.pairs)
         self._entering = [g.states_entering(a) for a in range(len(g.aids))]
-        self._belief = BeliefState()
+        self._pass_pen = [0.0] * len(g.pids)
+        self._area_pen = [0.0] * len(g.aids)
+        self._enter_pen = [0.0] * g.n_states
+        self._pair_pen = [0.0] * len(g.pairs)
+        self._next_expiry = math.inf
+        self._store: BeliefStore | None = None
+        self._seq = 0
+        self._belief = BeliefState(policy=policy or default_policy())
         self.reset_belief(record=False)
 
     # ---- belief ------------------------------------------------------------------------------
@@ -127,31 +151,150 @@ class Planner:
             UnknownPassage: It closes a passage this map does not have.
             UnknownArea: It blocks an area this map does not have.
         """
-        g = self.graph
-        for pid in belief.closed:
-            g.passage_index(pid)
-        for aid in belief.blocked_areas:
-            self.map.area(aid)
-        for key in belief.blocked_pairs:
-            if key not in g.pair_index:
-                raise UnknownPassage(f"belief blocks unknown pair {key}", element_id=key[1])
+        for e in belief.entries():
+            self._check_target(e)
+        belief.sink = self._belief.sink
         self._belief = belief
         self._sync()
 
+    def _check_target(self, e: Entry) -> None:
+        g = self.graph
+        subject = e.kind.split("_")[0]
+        if subject == "passage":
+            g.passage_index(e.target)
+        elif subject == "area":
+            self.map.area(e.target)
+        elif subject == "pair":
+            key = pair_key(*e.target.split("|"))
+            if key not in g.pair_index:
+                raise UnknownPassage(f"belief blocks unknown pair {key}", element_id=key[1])
+        else:
+            self.map.area(e.target.split("|", 1)[0])
+
+    def attach_store(self, store: BeliefStore) -> int:
+        """Share the belief through ``store``: fold in what it holds, then write every update.
+
+        Returns how many of the store's entries changed the belief.
+        """
+        self._store, self._seq = store, 0
+        self._belief.sink = lambda e: store.write([e])
+        return self.pull()
+
+    @property
+    def store(self) -> BeliefStore | None:
+        """The shared store the belief is written to, if any."""
+        return self._store
+
+    def pull(self) -> int:
+        """Fold in what other robots wrote to the attached store since the last pull.
+
+        Entries this map does not have (another map's) are skipped. Returns how many changed
+        the belief.
+        """
+        if self._store is None:
+            return 0
+        batch = self._store.read(self._seq)
+        self._seq = batch.last_seq
+        n = 0
+        for e in batch.entries:
+            try:
+                self._check_target(e)
+            except (UnknownPassage, MapError):
+                continue
+            if self._belief.merge(e):
+                self._apply(e.kind, e.target)
+                n += 1
+        return n
+
+    def _tick(self) -> None:
+        """Before a query: other robots' news, and entries whose trust ran out since."""
+        self.pull()
+        if time.time() >= self._next_expiry:
+            self._sync()
+
+    def _penalty(self, ev: Evidence) -> float:
+        return self._belief.policy.uncertain_penalty_m * ev.confidence
+
+    def _state_of(self, kind: str, target: str, now: float) -> tuple[bool, float]:
+        """(blocked, penalty) for a subject: a trusted block walls it, an uncertain one costs."""
+        cur = self._belief.current(kind, target)
+        if cur is None or cur.kind not in BLOCK_KINDS:
+            return False, 0.0
+        ev = cur.evidence
+        if ev.uncertain(now):
+            return False, self._penalty(ev)
+        if ev.expires is not None:
+            self._next_expiry = min(self._next_expiry, ev.expires)
+        return True, 0.0
+
+    def _apply(self, kind: str, target: str, now: float | None = None) -> None:
+        """Bring the search arrays for one subject in step with the belief: O(degree)."""
+        g = self.graph
+        t = time.time() if now is None else now
+        subject = kind.split("_")[0]
+        blocked, pen = self._state_of(kind, target, t)
+        if subject == "passage":
+            i = g.pindex[target]
+            self._closed[i], self._pass_pen[i] = blocked, pen
+            self._refresh(2 * i)
+            self._refresh(2 * i + 1)
+        elif subject == "pair":
+            j = g.pair_index[pair_key(*target.split("|"))]
+            self._pair_blocked[j], self._pair_pen[j] = blocked, pen
+        elif subject == "area":
+            ai = g.aindex[target]
+            self._area_blocked[ai], self._area_pen[ai] = blocked, pen
+            for s in self._entering[ai]:
+                self._refresh(s)
+
     def _sync(self) -> None:
-        g, b = self.graph, self._belief
-        self._closed = [pid in b.closed for pid in g.pids]
-        self._area_blocked = [aid in b.blocked_areas for aid in g.aids]
-        self._pair_blocked = [False] * len(g.pairs)
-        for key in b.blocked_pairs:
-            self._pair_blocked[g.pair_index[key]] = True
+        g = self.graph
+        n = len(g.pids)
+        self._closed, self._pass_pen = [False] * n, [0.0] * n
+        self._area_blocked, self._area_pen = [False] * len(g.aids), [0.0] * len(g.aids)
+        self._pair_blocked, self._pair_pen = [False] * len(g.pairs), [0.0] * len(g.pairs)
+        self._next_expiry = math.inf
+        now = time.time()
+        for e in self._belief.entries():
+            if e.kind in BLOCK_KINDS:
+                self._apply(e.kind, e.target, now)
         for s in range(g.n_states):
             self._refresh(s)
 
     def _refresh(self, s: int) -> None:
         g = self.graph
-        a = g.state_area[s]
-        self._enter_blocked[s] = self._closed[g.state_pass[s]] or (a >= 0 and self._area_blocked[a])
+        a, p = g.state_area[s], g.state_pass[s]
+        self._enter_blocked[s] = self._closed[p] or (a >= 0 and self._area_blocked[a])
+        self._enter_pen[s] = self._pass_pen[p] + (self._area_pen[a] if a >= 0 else 0.0)
+
+    def _penalties(self) -> tuple[list[float] | None, list[float] | None]:
+        ep = self._enter_pen if any(self._enter_pen) else None
+        return ep, (self._pair_pen if any(self._pair_pen) else None)
+
+    @contextmanager
+    def hypothetical(self) -> Iterator[None]:
+        """Belief updates inside the block are undone at its end and written to no store."""
+        saved = self._belief
+        trial = saved.copy()
+        self._belief = trial
+        self._sync()
+        try:
+            yield
+        finally:
+            self._belief = saved
+            self._sync()
+
+    def trusted_closed(self, passage: str) -> bool:
+        """Whether the belief holds ``passage`` closed and still trusts that (not yet expired)."""
+        ev = self._belief.closed.get(passage)
+        return ev is not None and not ev.uncertain(time.time())
+
+    def uncertain(self) -> list[Entry]:
+        """Blocks past their time-to-live: routes may re-probe them."""
+        now = time.time()
+        return [
+            e for e in self._belief.entries() if e.kind in BLOCK_KINDS and e.evidence.uncertain(now)
+        ]
 
     def _passage_id(self, ref: str) -> str:
         if ref in self.map.passages:
@@ -165,40 +308,67 @@ class Planner:
     def _area_id(self, ref: str) -> str:
         return ref if ref in self.map.areas else self.map.find_area(ref).id
 
-    def invalidate_passage(self, passage: str, reason: str = "", at: float | None = None) -> None:
+    def invalidate_passage(
+        self,
+        passage: str,
+        reason: str = "",
+        at: float | None = None,
+        *,
+        source: str = "operator",
+        confidence: float = 1.0,
+    ) -> None:
         """Close a passage (by id, or by a unique name)."""
         pid = self._passage_id(passage)
-        self._belief.close_passage(pid, reason, at)
-        i = self.graph.pindex[pid]
-        self._closed[i] = True
-        self._refresh(2 * i)
-        self._refresh(2 * i + 1)
+        self._belief.close_passage(pid, reason, at, source=source, confidence=confidence)
+        self._apply("passage_closed", pid)
 
-    def restore_passage(self, passage: str, reason: str = "", at: float | None = None) -> bool:
-        """Reopen a passage; False if it was not closed."""
+    def restore_passage(
+        self,
+        passage: str,
+        reason: str = "",
+        at: float | None = None,
+        *,
+        source: str = "operator",
+        confidence: float = 1.0,
+    ) -> bool:
+        """Reopen a passage (or record it seen open); False if it was not closed."""
         pid = self._passage_id(passage)
-        was = self._belief.open_passage(pid, reason, at)
-        i = self.graph.pindex[pid]
-        self._closed[i] = False
-        self._refresh(2 * i)
-        self._refresh(2 * i + 1)
+        was = self._belief.open_passage(pid, reason, at, source=source, confidence=confidence)
+        self._apply("passage_open", pid)
         return was
 
     def block_pair(
-        self, area: str, p1: str, p2: str, reason: str = "", at: float | None = None
+        self,
+        area: str,
+        p1: str,
+        p2: str,
+        reason: str = "",
+        at: float | None = None,
+        *,
+        source: str = "operator",
+        confidence: float = 1.0,
     ) -> None:
         """Make moving between doors ``p1`` and ``p2`` inside ``area`` impossible (cost = inf)."""
         key = self._pair(area, p1, p2)
-        self._belief.block_pair(key, reason, at)
-        self._pair_blocked[self.graph.pair_index[key]] = True
+        self._belief.block_pair(key, reason, at, source=source, confidence=confidence)
+        self._apply("pair_blocked", "|".join(key))
 
     def restore_pair(
-        self, area: str, p1: str, p2: str, reason: str = "", at: float | None = None
+        self,
+        area: str,
+        p1: str,
+        p2: str,
+        reason: str = "",
+        at: float | None = None,
+        *,
+        source: str = "operator",
+        confidence: float = 1.0,
     ) -> bool:
         """Undo :meth:`block_pair`; False if the pair was not blocked."""
         key = self._pair(area, p1, p2)
-        self._pair_blocked[self.graph.pair_index[key]] = False
-        return self._belief.unblock_pair(key, reason, at)
+        was = self._belief.unblock_pair(key, reason, at, source=source, confidence=confidence)
+        self._apply("pair_open", "|".join(key))
+        return was
 
     def _pair(self, area: str, p1: str, p2: str) -> tuple[str, str, str]:
         aid = self._area_id(area)
@@ -210,34 +380,80 @@ class Planner:
             )
         return key
 
-    def block_area(self, area: str, reason: str = "", at: float | None = None) -> None:
+    def block_area(
+        self,
+        area: str,
+        reason: str = "",
+        at: float | None = None,
+        *,
+        source: str = "operator",
+        confidence: float = 1.0,
+    ) -> None:
         """Make an area impassable (routes may still leave it if they start there)."""
         aid = self._area_id(area)
-        self._belief.block_area(aid, reason, at)
-        self._set_area(aid, True)
+        self._belief.block_area(aid, reason, at, source=source, confidence=confidence)
+        self._apply("area_blocked", aid)
 
-    def restore_area(self, area: str, reason: str = "", at: float | None = None) -> bool:
+    def restore_area(
+        self,
+        area: str,
+        reason: str = "",
+        at: float | None = None,
+        *,
+        source: str = "operator",
+        confidence: float = 1.0,
+    ) -> bool:
         """Undo :meth:`block_area`; False if the area was not blocked."""
         aid = self._area_id(area)
-        self._set_area(aid, False)
-        return self._belief.unblock_area(aid, reason, at)
+        was = self._belief.unblock_area(aid, reason, at, source=source, confidence=confidence)
+        self._apply("area_open", aid)
+        return was
 
-    def _set_area(self, aid: str, blocked: bool) -> None:
-        ai = self.graph.aindex[aid]
-        self._area_blocked[ai] = blocked
-        for s in self._entering[ai]:
-            self._refresh(s)
+    def see_object(
+        self,
+        name: str,
+        area: str,
+        x: float,
+        y: float,
+        level: int,
+        *,
+        source: str = "detector",
+        evidence: str = "",
+        confidence: float = 1.0,
+        at: float | None = None,
+    ) -> Entry:
+        """Record an object seen at a place (see :meth:`BeliefState.see_object`)."""
+        aid = self._area_id(area)
+        return self._belief.see_object(
+            name, aid, x, y, level, source=source, evidence=evidence, confidence=confidence, at=at
+        )
+
+    def expire(self, older_than_s: float, now: float | None = None) -> list[Entry]:
+        """Make entries observed at least ``older_than_s`` ago uncertain (they are re-probed)."""
+        marked = self._belief.expire(older_than_s, now)
+        if self._store is not None and marked:
+            self._store.write(marked)
+        self._sync()
+        return marked
 
     def reset_belief(self, reason: str = "", *, record: bool = True) -> None:
-        """Back to the map file's state: only passages closed in the file stay closed."""
+        """Back to the map file's state: passages closed in the file, and the belief it carries.
+
+        The reset is local: a shared store keeps its entries (``haltnav belief clear`` clears
+        them for every robot).
+        """
         if record:
             self._belief.clear(reason)
         else:
-            self._belief = BeliefState()
+            self._belief = BeliefState(policy=self._belief.policy, sink=self._belief.sink)
         now = time.time()
         for p in self.map.passages.values():
             if p.closed:
-                self._belief.closed[p.id] = Blocked(MAP_CLOSED, now, "map")
+                self._belief.closed[p.id] = Evidence(MAP_CLOSED, now, "map")
+        # A map written with its belief (--write-map) carries it in haltnav:belief: tags.
+        belief_from_map(self.map, into=self._belief)
+        for e in self._belief.entries():
+            self._check_target(e)
         self._sync()
 
     # ---- queries -----------------------------------------------------------------------------
@@ -314,6 +530,7 @@ class Planner:
             UnknownArea, AmbiguousArea, UserError: A place or an avoided area cannot be
                 resolved.
         """
+        self._tick()
         c = constraints or RouteConstraints()
         sp, gp = self.place(start, as_start=True), self.place(goal)
         vias = [self.place(v) for v in c.via]
@@ -438,7 +655,7 @@ class Planner:
             )
             return self._unmet(unmet, 0)
         starts = self._with_direct(sp, start_ends, gp, free)
-        res = search(g, self._mask(cuts), self._pair_blocked, starts, free)
+        res = search(g, self._mask(cuts), self._pair_blocked, starts, free, *self._penalties())
         if res.status == "ok":
             return assemble_route(self, sp, gp, starts, free, res), free[res.goal]
         base_starts = self._with_direct(sp, start_ends, gp, goals_ok)
@@ -530,6 +747,7 @@ class Planner:
         """Route cost in metres from ``start`` to every passage it can reach."""
         from haltnav_agent.planning.reach import passage_costs
 
+        self._tick()
         starts = self._ends(self.place(start, as_start=True))
         return passage_costs(self.graph, self._enter_blocked, self._pair_blocked, starts)
 

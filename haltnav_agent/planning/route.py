@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol, runtime_checkable
 
@@ -152,17 +153,20 @@ class RoutePlanner(Protocol):
         """Open a passage again; True when it was closed."""
         ...
 
+    def hypothetical(self) -> AbstractContextManager[None]:
+        """Belief updates inside the block are undone at its end and shared with no one."""
+        ...
+
 
 def detour_exists(planner: RoutePlanner, passage: str, start: PlaceLike, goal: PlaceLike) -> bool:
     """True when ``start`` still reaches ``goal`` with ``passage`` closed.
 
-    The passage is open again afterwards, whatever the outcome.
+    The belief is as it was afterwards, whatever the outcome: the probe leaves no entry.
     """
-    planner.invalidate_passage(passage, "probe")
-    try:
-        planner.route(start, goal)
-    except NoRoute:
-        return False
-    finally:
-        planner.restore_passage(passage)
+    with planner.hypothetical():
+        planner.invalidate_passage(passage, "probe")
+        try:
+            planner.route(start, goal)
+        except NoRoute:
+            return False
     return True

@@ -67,6 +67,8 @@ def search(
     pair_blocked: Sequence[bool],
     starts: Sequence[End],
     goals: Sequence[End],
+    enter_penalty: Sequence[float] | None = None,
+    pair_penalty: Sequence[float] | None = None,
 ) -> SearchResult:
     """Cheapest route from any start option to any goal option.
 
@@ -76,7 +78,12 @@ def search(
         pair_blocked: Per pair id: True if that in-area move is blocked.
         starts: Start options (the route may leave a blocked start area).
         goals: Goal options.
+        enter_penalty: Per state: metres added for making that crossing (an uncertain block);
+            never negative, so the heuristic stays admissible.
+        pair_penalty: Per pair id: metres added for that in-area move.
     """
+    ep = enter_penalty if enter_penalty is not None else [0.0] * g.n_states
+    pp = pair_penalty if pair_penalty is not None else [0.0] * len(g.pairs)
     n = g.n_states
     goal_node = n
     inf = math.inf
@@ -104,7 +111,7 @@ def search(
             other = g.aindex[b] if g.aindex[a] == e.area else g.aindex[a]
             leave = g.exit_state.get((other, q))
             if leave is not None and not enter_blocked[leave]:
-                goals_via.setdefault(other, []).append((q, gi, link))
+                goals_via.setdefault(other, []).append((q, gi, link + ep[leave]))
 
     heap: list[tuple[float, float, int]] = []
     best = (inf, -1, -1, "", -1)  # cost, goal, start, how, via
@@ -114,7 +121,10 @@ def search(
                 best = (c, gi, si, "direct", -1)
         for q, c in e.links.items():
             t = g.exit_state.get((e.area, q))
-            if t is None or enter_blocked[t] or c >= dist[t]:
+            if t is None or enter_blocked[t]:
+                continue
+            c += ep[t]
+            if c >= dist[t]:
                 continue
             dist[t], pred_start[t] = c, si
             heapq.heappush(heap, (c + h(t), c, t))
@@ -149,13 +159,13 @@ def search(
                 e2 = ct.get(q)
                 if e2 is None or pair_blocked[e2[1]]:
                     continue
-                c = d + e2[0] + link
+                c = d + e2[0] + link + pp[e2[1]]
                 if c < dist[goal_node]:
                     dist[goal_node] = c
                     best, best_state = (c, gi, -1, "via", q), s
                     heapq.heappush(heap, (c, c, goal_node))
         for t, c, pair in adj[s]:
-            nd = d + c
+            nd = d + c + ep[t] + pp[pair]
             if nd < dist[t] and not enter_blocked[t] and not pair_blocked[pair]:
                 dist[t] = nd
                 pred[t] = s

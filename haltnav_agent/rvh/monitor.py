@@ -237,6 +237,20 @@ class HaltingMonitor:
 
     # -- internals --------------------------------------------------------------------------
 
+    def look_at(self, obs: Observation, snippet: Snippet) -> TraversabilityScore | None:
+        """Score the way to ``snippet``'s passage in ``obs`` without halting anything.
+
+        For re-probing a passage believed closed that is in view: the worst valid score of the
+        scorers, or None when there is no scorer, the passage is out of range or out of view,
+        or no scorer could judge the frame.
+        """
+        if not self.scorers or not self._passage_in_range(obs, snippet):
+            return None
+        valid = [
+            r for r in (self._run_scorer(s, obs, snippet) for s in self.scorers) if r.status == "ok"
+        ]
+        return min(valid, key=lambda r: r.score) if valid else None
+
     def _passage_in_range(self, obs: Observation, snippet: Snippet) -> bool:
         if snippet.passage_segment is None and not self.score_target_legs:
             return False

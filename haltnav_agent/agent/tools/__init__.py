@@ -15,12 +15,14 @@ from haltnav_agent.agent.toolkit import Tool, ToolBox
 from haltnav_agent.agent.tools import (
     block_area,
     block_passage_pair,
+    clear_block,
     dispatch_snippet,
     find_places,
     finish,
     get_route,
     invalidate_passage,
     query_osmag_subgraph,
+    reopen_passage,
     replan,
     set_goal,
 )
@@ -62,6 +64,8 @@ NAV_TOOLS: tuple[Tool[NavContext], ...] = (
     invalidate_passage.TOOL,
     block_area.TOOL,
     block_passage_pair.TOOL,
+    reopen_passage.TOOL,
+    clear_block.TOOL,
     replan.TOOL,
     finish.TOOL,
 )

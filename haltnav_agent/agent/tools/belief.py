@@ -1,4 +1,4 @@
-"""What the three belief tools share: the result after an update."""
+"""What the belief tools share: the evidence behind an update, and the result after it."""
 
 from __future__ import annotations
 
@@ -7,7 +7,22 @@ from haltnav_agent.agent.events import MapUpdated
 from haltnav_agent.agent.tools.results import BeliefOutput
 from haltnav_agent.grounding import ground
 
-__all__ = ["area_of", "belief_output"]
+__all__ = ["area_of", "belief_output", "halt_evidence"]
+
+
+def halt_evidence(ctx: NavContext, passage: str) -> tuple[str, float]:
+    """``(source, confidence)`` of an update about ``passage``: the last halt there, if any.
+
+    A dispatcher that invalidates the door the robot just halted at records the monitor's
+    evidence (a visual halt is as sure as its score says the way is blocked); anything else is
+    the dispatcher's own decision, an operator's.
+    """
+    h = ctx.halts[-1] if ctx.halts else None
+    if h is None or h.passage != passage:
+        return "operator", 1.0
+    if h.halt_kind == "collision":
+        return "collision", 1.0
+    return "halt", min(max(1.0 - float(h.score), 0.0), 1.0)
 
 
 def area_of(ctx: NavContext, ref: str) -> str:
@@ -29,4 +44,5 @@ def belief_output(ctx: NavContext, change: str, target: str, reason: str) -> Bel
         target=target,
         closed_passages=sorted(b.closed),
         blocked_areas=sorted(b.blocked_areas),
+        blocked_pairs=sorted(f"{a}:{p}~{q}" for a, p, q in b.blocked_pairs),
     )

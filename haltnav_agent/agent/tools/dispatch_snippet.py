@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import time
+
 from pydantic import ConfigDict, Field
 
 from haltnav_agent.agent.context import HistoryEntry, NavContext
-from haltnav_agent.agent.events import HaltRaised, SnippetDispatched, SnippetEnded
+from haltnav_agent.agent.events import HaltRaised, MapUpdated, SnippetDispatched, SnippetEnded
 from haltnav_agent.agent.placement import snippet_through, snippet_to_point
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
 from haltnav_agent.agent.tools.goal import GOAL_KEYWORD, place_point
@@ -48,6 +50,48 @@ def _scalar_evidence(ev: object) -> dict[str, float | str | bool | None]:
     return out
 
 
+def _trusted_closed(ctx: NavContext, pid: str) -> bool:
+    # An expired (uncertain) closure may be re-probed: that is what the route is doing.
+    check = getattr(ctx.planner, "trusted_closed", None)
+    return check(pid) if check is not None else pid in ctx.planner.belief.closed
+
+
+def _passed(ctx: NavContext, pid: str, index: int) -> None:
+    """The monitor's verdict on arrival: the robot went through ``pid``, so it is open."""
+    if pid in ctx.planner.belief.closed:
+        ctx.planner.restore_passage(pid, f"passed without a halt on snippet {index}", source="halt")
+        ctx.events.emit(MapUpdated("reopened passage", pid, "passed without a halt"))
+
+
+def _glance(ctx: NavContext, target: str | None, index: int) -> None:
+    """Opportunistic re-probing: score the doors believed closed that the robot now sees.
+
+    Each closed door of the robot's area other than the snippet's own target is scored on the
+    snippet's last frame (when in range and view); a free way reopens it, a blocked one
+    refreshes an expired entry. Monitors without a ``look_at`` (no scorer) skip this.
+    """
+    look = getattr(ctx.executor.monitor, "look_at", None)
+    obs, area = ctx.observation, ctx.robot_area()
+    if look is None or obs is None or area is None:
+        return
+    tau = float(getattr(ctx.executor.monitor, "score_threshold_tau_s", 0.5))
+    for p in ctx.map.passages_of(area):
+        ev = ctx.planner.belief.closed.get(p.id)
+        if p.id == target or ev is None or ev.source == "map":
+            continue
+        score = look(obs, snippet_through(ctx.map, p, area, "look at the door", index))
+        if score is None:
+            continue
+        why = f"seen from the robot after snippet {index}: {score.explanation}"
+        if score.score >= tau:
+            ctx.planner.restore_passage(p.id, why, source="halt", confidence=float(score.score))
+            ctx.events.emit(MapUpdated("reopened passage", p.id, why))
+        elif ev.uncertain(time.time()):
+            conf = min(max(1.0 - float(score.score), 0.0), 1.0)
+            ctx.planner.invalidate_passage(p.id, why, source="halt", confidence=conf)
+            ctx.events.emit(MapUpdated("invalidated passage", p.id, why))
+
+
 def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
     """Hand one door-to-door snippet to the executor and wait until it ends.
 
@@ -68,7 +112,7 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
                 f"passage {passage.id} does not touch the robot's area {area}; "
                 f"its passages are: {options or 'none'}"
             )
-        if passage.id in ctx.planner.belief.closed:
+        if _trusted_closed(ctx, passage.id):
             raise ToolRetry(f"passage {passage.id} is invalidated in the map; replan first")
         budget = ctx.snippet_steps(passage.id, passage.midpoint)
         snippet = snippet_through(
@@ -122,6 +166,9 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
                 "evidence": _scalar_evidence(dict(h.evidence)),
             }
         )
+    if result.status == "arrived" and snippet.target_passage is not None:
+        _passed(ctx, snippet.target_passage, index)
+    _glance(ctx, snippet.target_passage, index)
     ctx.history.append(
         HistoryEntry(
             index,
@@ -145,7 +192,7 @@ def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
     """
     if isinstance(last, RouteOutput) and last.status == "ok":
         if last.next_passage:
-            closed = set(ctx.planner.belief.closed)
+            closed = {p for p in ctx.planner.belief.closed if _trusted_closed(ctx, p)}
             doors = [p.id for p in ctx.map.passages_of(ctx.robot_area() or "")]
             # The route's next door first: small models copy the first allowed value readily.
             ordered = (

@@ -6,7 +6,7 @@ from pydantic import Field
 
 from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
-from haltnav_agent.agent.tools.belief import belief_output
+from haltnav_agent.agent.tools.belief import belief_output, halt_evidence
 from haltnav_agent.agent.tools.halt_rule import HALT_RULE
 from haltnav_agent.agent.tools.ids import PassageId
 from haltnav_agent.agent.tools.results import BeliefOutput, DispatchOutput
@@ -24,7 +24,8 @@ class InvalidateArgs(ToolArgs):
 def invalidate_passage(ctx: NavContext, args: InvalidateArgs) -> BeliefOutput:
     """Mark a passage as blocked in the map (its cost becomes infinity) so routes avoid it."""
     p = ctx.map.passage(args.passage_id)
-    ctx.planner.invalidate_passage(p.id, args.reason)
+    source, confidence = halt_evidence(ctx, p.id)
+    ctx.planner.invalidate_passage(p.id, args.reason, source=source, confidence=confidence)
     if p.id not in ctx.invalidated:
         ctx.invalidated.append(p.id)
     return belief_output(ctx, "invalidated passage", p.id, args.reason)

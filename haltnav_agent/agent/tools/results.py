@@ -214,12 +214,16 @@ class BeliefOutput(ToolOutput):
     target: str = ""
     closed_passages: list[str] = Field(default_factory=list)
     blocked_areas: list[str] = Field(default_factory=list)
+    blocked_pairs: list[str] = Field(default_factory=list)
 
     def to_text(self) -> str:
         """One line for the model."""
+        pairs = f"; blocked pairs: {', '.join(self.blocked_pairs)}" if self.blocked_pairs else ""
         return (
-            f"{self.change} {self.target}; closed passages: {', '.join(self.closed_passages)}"
-            f"; blocked areas: {', '.join(self.blocked_areas) or 'none'}; now call {HALT_RULE.then}"
+            f"{self.change} {self.target}; closed passages: "
+            f"{', '.join(self.closed_passages) or 'none'}"
+            f"; blocked areas: {', '.join(self.blocked_areas) or 'none'}{pairs}"
+            f"; now call {HALT_RULE.then}"
         )
 
 

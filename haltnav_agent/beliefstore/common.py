@@ -1,0 +1,60 @@
+"""What the store backends share: the row layout and its conversion to entries."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from haltnav_agent.planning.belief import Entry
+
+__all__ = ["COLUMNS", "entry_of_row", "row_of_entry"]
+
+COLUMNS = ("kind", "target", "source", "at", "confidence", "expires", "reason", "x", "y", "level")
+"""The entry columns, in insert order (``seq`` and ``writer`` come on top)."""
+
+# Observations another robot made reach this one as "another robot"; an operator's or the map's
+# entries keep their source, since that is who decided them.
+_RELAYED = frozenset({"halt", "collision", "detector"})
+
+
+def row_of_entry(e: Entry, writer: str) -> tuple[Any, ...]:
+    """One insert row: the entry's columns, then the writer."""
+    ev = e.evidence
+    x, y, lv = ev.where if ev.where is not None else (None, None, None)
+    return (
+        e.kind,
+        e.target,
+        ev.source,
+        ev.at,
+        ev.confidence,
+        ev.expires,
+        ev.reason,
+        x,
+        y,
+        lv,
+        writer,
+    )
+
+
+def entry_of_row(row: Sequence[Any], me: str) -> Entry:
+    """An entry from ``(seq, *COLUMNS, writer)``; another writer's observations are relayed.
+
+    Raises:
+        ValueError, KeyError, TypeError: The row is not an entry (a corrupted store).
+    """
+    _seq, kind, target, source, at, conf, exp, reason, x, y, lv, writer = row
+    if writer != me and source in _RELAYED:
+        reason = f"{writer} ({source}): {reason}" if reason else f"{writer} ({source})"
+        source = "robot"
+    d: dict[str, Any] = {
+        "kind": kind,
+        "target": target,
+        "source": source,
+        "at": at,
+        "confidence": conf,
+        "expires": exp,
+        "reason": reason,
+    }
+    if x is not None:
+        d["where"] = [x, y, lv]
+    return Entry.from_dict(d)
