@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 import threading
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
@@ -138,6 +140,7 @@ class NavContext:
         cancel: Set by the host app to stop the episode cooperatively.
         route_request: The constraints routes follow (the episode's, then the last
             ``get_route`` call's).
+        clock: The time belief ages in the model's text are counted to (fixed in snapshots).
     """
 
     map: OsmAGMap
@@ -157,6 +160,7 @@ class NavContext:
     max_total_steps: int = EPISODE_MAX_STEPS
     cancel: threading.Event = field(default_factory=threading.Event)
     route_request: RouteRequest = field(default_factory=RouteRequest)
+    clock: Callable[[], float] = time.time
     history: list[HistoryEntry] = field(default_factory=list)
     snippet_results: list[SnippetResult] = field(default_factory=list)
     halts: list[Halt] = field(default_factory=list)

@@ -154,9 +154,9 @@ def task_message(ctx: NavContext, prompts: PromptSet, goal: str, hops: int) -> U
             area,
             hops,
             robot_area=area,
-            closed_passages=set(ctx.planner.belief.closed),
-            blocked_areas=set(ctx.planner.belief.blocked_areas),
             goal_area=ctx.goal.area_id if ctx.goal else None,
+            belief=ctx.planner.belief,
+            now=ctx.clock(),
         ).text
         if area is not None
         else "(robot position unknown)"

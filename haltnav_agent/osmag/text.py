@@ -8,10 +8,15 @@ syntax, JOSM attributes), which makes it far smaller than the raw XML of the sam
 from __future__ import annotations
 
 import re
+import time
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from haltnav_agent.osmag.model import Area, OsmAGMap
+
+if TYPE_CHECKING:
+    from haltnav_agent.planning.belief import BeliefState, Evidence
 
 __all__ = ["SubgraphView", "area_kind", "neighbourhood", "render_subgraph"]
 
@@ -68,6 +73,39 @@ def _label(m: OsmAGMap, area_id: str, unique: Mapping[str, int]) -> str:
     return f"{a.label}#{a.id}"
 
 
+def _marked(flag: str, ev: Evidence | None, verb: str, now: float) -> str:
+    """``CLOSED (closed 12 min ago, visual halt)``; ``CLOSED?`` once the entry has expired."""
+    if ev is None or ev.source == "map":
+        return flag
+    return f"{flag}{'?' if ev.uncertain(now) else ''} ({ev.describe(verb, now)})"
+
+
+def _belief_lines(
+    m: OsmAGMap, belief: BeliefState, inside: set[str], names: Mapping[str, int], now: float
+) -> list[str]:
+    out: list[str] = []
+    pairs = sorted(k for k in belief.blocked_pairs if k[0] in inside)
+    if pairs:
+        out.append("blocked pairs: area: passage~passage (why)")
+        for k in pairs:
+            ev = belief.blocked_pairs[k]
+            mark = "?" if ev.uncertain(now) else ""
+            out.append(
+                f"- {_label(m, k[0], names)}: {k[1]}~{k[2]}{mark} ({ev.describe('blocked', now)})"
+            )
+    seen = sorted(k for k in belief.objects if k.split("|", 1)[0] in inside)
+    if seen:
+        out.append("objects seen: name area (x, y) (when)")
+        for k in seen:
+            aid, name = k.split("|", 1)
+            ev = belief.objects[k]
+            x, y, _lv = ev.where or (0.0, 0.0, 0)
+            out.append(
+                f"- {name} {_label(m, aid, names)} ({x:.1f}, {y:.1f}) ({ev.describe('seen', now)})"
+            )
+    return out
+
+
 def render_subgraph(
     m: OsmAGMap,
     center: str,
@@ -78,6 +116,8 @@ def render_subgraph(
     blocked_areas: Collection[str] = (),
     passage_costs: Mapping[str, float] | None = None,
     goal_area: str | None = None,
+    belief: BeliefState | None = None,
+    now: float | None = None,
 ) -> SubgraphView:
     """Render the areas within ``hops`` of ``center`` and the passages between them.
 
@@ -90,7 +130,15 @@ def render_subgraph(
         blocked_areas: Areas the belief holds blocked.
         passage_costs: Route cost in metres from the robot to each passage, where known.
         goal_area: Marks the goal area.
+        belief: The belief: its closed passages and blocked areas are marked with their age
+            and source ("closed 12 min ago, visual halt"), an expired one with ``?``, and its
+            blocked pairs and objects seen inside the neighbourhood are listed.
+        now: The time ages are counted to (default: now).
     """
+    t = time.time() if now is None else now
+    if belief is not None:
+        closed_passages = set(closed_passages) | set(belief.closed)
+        blocked_areas = set(blocked_areas) | set(belief.blocked_areas)
     ids = neighbourhood(m, center, hops)
     inside = set(ids)
     names: dict[str, int] = {}
@@ -113,7 +161,8 @@ def render_subgraph(
         if aid == goal_area:
             flags.append("GOAL")
         if aid in blocked_areas:
-            flags.append("BLOCKED")
+            ev = belief.blocked_areas.get(aid) if belief is not None else None
+            flags.append(_marked("BLOCKED", ev, "blocked", t))
         objs = f" [{', '.join(a.objects)}]" if a.objects else ""
         flag = f" {' '.join(flags)}" if flags else ""
         lines.append(f"- {_label(m, aid, names)} {area_kind(a)} L{a.level}{objs}{flag}")
@@ -126,12 +175,16 @@ def render_subgraph(
             continue
         pids.append(p.id)
         state = "CLOSED" if (p.id in closed_passages or p.closed) else "open"
+        if belief is not None and p.id in belief.closed:
+            state = _marked("CLOSED", belief.closed[p.id], "closed", t)
         cost = ""
         if passage_costs is not None and p.id in passage_costs:
             c = passage_costs[p.id]
             cost = f" {c:.0f}m" if c != float("inf") else " unreachable"
         la, lb = _label(m, pa, names), _label(m, pb, names)
         lines.append(f"- {p.id}: {la}<->{lb} {p.width:.1f}m {state}{cost}")
+    if belief is not None:
+        lines += _belief_lines(m, belief, inside, names, t)
     return SubgraphView(
         text="\n".join(lines), center=center, area_ids=tuple(ids), passage_ids=tuple(pids)
     )

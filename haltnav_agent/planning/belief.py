@@ -736,8 +736,9 @@ def _pk(target: str) -> PairKey:
 
 def _ago(seconds: float) -> str:
     s = max(seconds, 0.0)
+    # Under a minute is "just now": ages in a model's prompt stay the same within an episode.
     if s < 60:
-        return "just now" if s < 1 else f"{s:.0f} s ago"
+        return "just now"
     if s < 3600:
         return f"{s / 60:.0f} min ago"
     if s < 86400 * 2:

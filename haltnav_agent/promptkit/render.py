@@ -30,6 +30,9 @@ from haltnav_agent.osmag.text import area_kind, neighbourhood, render_subgraph
 from haltnav_agent.planning.belief import BeliefState
 from haltnav_agent.types import Observation
 
+SNAPSHOT_TIME = 1_800_000_000.0
+"""The clock of rendered prompts: belief entries are made and read at this time."""
+
 __all__ = ["PROMPT_FILES", "PromptState", "default_states", "render_map_prompts", "render_prompts"]
 
 PROMPT_FILES = ("system.md", "task.md", "subgraph.txt", "snippets.txt", "tools.json")
@@ -71,9 +74,9 @@ class _BeliefOnly:
 def _context(m: OsmAGMap, state: PromptState, area_id: str) -> NavContext:
     belief = BeliefState()
     for pid in state.closed_passages:
-        belief.close_passage(m.passage(pid).id, "snapshot", at=0.0)
+        belief.close_passage(m.passage(pid).id, "snapshot", at=SNAPSHOT_TIME, source="halt")
     for aid in state.blocked_areas:
-        belief.block_area(m.find_area(aid).id, "snapshot", at=0.0)
+        belief.block_area(m.find_area(aid).id, "snapshot", at=SNAPSHOT_TIME)
     ps = m.passages_of(area_id)
     pose = start_pose(m, area_id, ps[0].midpoint if ps else None)
     obs = Observation(np.zeros((1, 1, 3), np.uint8), np.zeros((1, 1), np.float32), pose)
@@ -85,6 +88,7 @@ def _context(m: OsmAGMap, state: PromptState, area_id: str) -> NavContext:
         observation=obs,
     )
     ctx.history.extend(state.history)
+    ctx.clock = lambda: SNAPSHOT_TIME
     ctx.instruction = state.goal
     place = ground(m, state.goal).place
     if place is not None:
@@ -134,9 +138,9 @@ def render_prompts(
         area_id,
         state.subgraph_hops,
         robot_area=area_id,
-        closed_passages=set(ctx.planner.belief.closed),
-        blocked_areas=set(ctx.planner.belief.blocked_areas),
         goal_area=goal_area,
+        belief=ctx.planner.belief,
+        now=SNAPSHOT_TIME,
     )
     tools = tools_to_openai(make_toolbox().specs)
     return {

@@ -42,10 +42,10 @@ def query_osmag_subgraph(ctx: NavContext, args: SubgraphArgs) -> SubgraphOutput:
         center,
         args.hops,
         robot_area=robot_area,
-        closed_passages=set(ctx.planner.belief.closed),
-        blocked_areas=set(ctx.planner.belief.blocked_areas),
         passage_costs=costs,
         goal_area=ctx.goal.area_id if ctx.goal else None,
+        belief=ctx.planner.belief,
+        now=ctx.clock(),
     )
     return SubgraphOutput(
         status="ok",
