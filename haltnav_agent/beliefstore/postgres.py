@@ -1,6 +1,6 @@
 """The fleet belief store: a PostgreSQL table, with LISTEN/NOTIFY so robots hear of news at once.
 
-Each insert fires a trigger that sends the new row's sequence number on the channel
+Each insert statement fires a trigger that sends its newest sequence number on the channel
 ``haltnav_belief``; :meth:`PostgresBeliefStore.wait` listens on its own autocommit connection.
 A robot that missed notifications (it was disconnected) loses nothing: it reads by sequence
 number, and ``wait`` checks the table before it listens.
@@ -8,6 +8,7 @@ number, and ``wait`` checks the table before it listens.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -37,20 +38,21 @@ CREATE TABLE IF NOT EXISTS belief_log (
 );
 CREATE OR REPLACE FUNCTION haltnav_belief_notify() RETURNS trigger AS $$
 BEGIN
-    PERFORM pg_notify('{CHANNEL}', NEW.seq::text);
-    RETURN NEW;
+    PERFORM pg_notify('{CHANNEL}', (SELECT MAX(seq) FROM new_rows)::text);
+    RETURN NULL;
 END $$ LANGUAGE plpgsql;
 DROP TRIGGER IF EXISTS haltnav_belief_notify ON belief_log;
+-- One notification per statement, with the newest sequence number it wrote.
 CREATE TRIGGER haltnav_belief_notify AFTER INSERT ON belief_log
-    FOR EACH ROW EXECUTE FUNCTION haltnav_belief_notify();
+    REFERENCING NEW TABLE AS new_rows
+    FOR EACH STATEMENT EXECUTE FUNCTION haltnav_belief_notify();
 """
 # Robots starting at once would race on CREATE TABLE; one advisory lock makes it one at a time.
 _SCHEMA_LOCK = 0x68616C74
 
-_INSERT = (
-    f"INSERT INTO belief_log ({', '.join(COLUMNS)}, writer) "
-    f"VALUES ({', '.join(['%s'] * (len(COLUMNS) + 1))})"
-)
+_INSERT = f"INSERT INTO belief_log ({', '.join(COLUMNS)}, writer) VALUES "
+_CHUNK = 2000
+_ROW = f"({', '.join(['%s'] * (len(COLUMNS) + 1))})"
 _SELECT = f"SELECT seq, {', '.join(COLUMNS)}, writer FROM belief_log WHERE seq > %s ORDER BY seq"
 
 
@@ -111,17 +113,19 @@ class PostgresBeliefStore:
         if not entries:
             return self.last_seq()
         rows = [row_of_entry(e, self.writer) for e in entries]
+        seqs: list[int] = []
         try:
-            with self._db.transaction(), self._db.cursor() as cur:
-                cur.executemany(_INSERT + " RETURNING seq", rows, returning=True)
-                last = 0
-                while True:
-                    last = max(last, int(cur.fetchone()[0]))
-                    if not cur.nextset():
-                        break
+            # One statement per chunk (a statement takes at most 65535 parameters); a small
+            # write is one autocommitted statement, one round trip to the server.
+            with self._db.transaction() if len(rows) > _CHUNK else contextlib.nullcontext():
+                for i in range(0, len(rows), _CHUNK):
+                    part = rows[i : i + _CHUNK]
+                    sql = _INSERT + ", ".join([_ROW] * len(part)) + " RETURNING seq"
+                    got = self._db.execute(sql, [v for r in part for v in r]).fetchall()
+                    seqs += [int(s[0]) for s in got]
         except self._pg.Error as exc:
             raise self._error("cannot write to", exc) from None
-        return last
+        return max(seqs)
 
     def read(self, after: int = 0) -> StoreBatch:
         """Entries appended after ``after``, oldest first.
