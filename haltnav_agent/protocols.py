@@ -14,16 +14,17 @@ if TYPE_CHECKING:
     import numpy.typing as npt
 
     from haltnav_agent.messages import LLMResponse, LLMSettings, Message, ToolSpec
-    from haltnav_agent.planning.belief import Entry, StoreBatch
     from haltnav_agent.types import (
         ActionSpace,
         Decision,
         DepthImage,
+        Entry,
         Observation,
         PerturbResult,
         Pose,
         RGBImage,
         Snippet,
+        StoreBatch,
         TraversabilityScore,
     )
 
@@ -127,7 +128,7 @@ class BeliefStore(Protocol):
     """Belief entries shared by several robots: an append-only log with a sequence number.
 
     Writers append; readers fold what is new into their own belief by the merge rule of
-    :func:`haltnav_agent.planning.belief.supersedes`, so the order entries arrive in does not
+    ``haltnav_agent.planning.belief.supersedes``, so the order entries arrive in does not
     change the result.
     """
 

@@ -1,4 +1,4 @@
-"""The value types every layer shares: poses, observations, snippets, monitor decisions.
+"""The value types every layer shares: poses, observations, snippets, monitor decisions, evidence.
 
 They sit on the ground floor beside :mod:`haltnav_agent.protocols` so that backends, local
 policies, the planner, the executor, monitors and the data pipeline can all speak them without
@@ -11,10 +11,11 @@ Poses are ``(x, y, level, yaw)`` in the map's local metres; ``yaw`` is in radian
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Any, Literal, TypeAlias
+from typing import Any, Literal, TypeAlias, get_args
 
 import numpy as np
 import numpy.typing as npt
@@ -26,6 +27,16 @@ __all__ = [
     "THROUGH_MARGIN_M",
     "Action",
     "ActionSpace",
+    "BLOCK_KINDS",
+    "ENTRY_KINDS",
+    "Entry",
+    "EntryKind",
+    "Evidence",
+    "PairKey",
+    "SOURCES",
+    "SOURCE_WORDS",
+    "Source",
+    "StoreBatch",
     "Continue",
     "Decision",
     "DepthImage",
@@ -42,6 +53,12 @@ __all__ = [
     "StepEvent",
     "Target",
     "TraversabilityScore",
+    "VERBS",
+    "finite_value",
+    "object_key",
+    "pair_key",
+    "pair_of",
+    "text_value",
 ]
 
 HaltKind = Literal["collision", "visual"]
@@ -319,3 +336,236 @@ class PerturbResult:
     distance_m: float | None = None
     depth_source: Literal["depth", "horizon", "none"] = "none"
     message: str = ""
+
+
+# ---- belief evidence: what a belief entry, a store row and a map tag hold ----------------
+
+PairKey = tuple[str, str, str]
+"""``(area, passage, passage)`` with the two passages in sorted order."""
+
+EntryKind = Literal[
+    "passage_closed",
+    "passage_open",
+    "pair_blocked",
+    "pair_open",
+    "area_blocked",
+    "area_open",
+    "object_seen",
+]
+"""What an entry says. ``*_open`` entries are kept too: they are evidence against a block."""
+ENTRY_KINDS: tuple[str, ...] = get_args(EntryKind)
+VERBS: dict[str, str] = {
+    "passage_closed": "closed",
+    "passage_open": "seen open",
+    "pair_blocked": "blocked",
+    "pair_open": "cleared",
+    "area_blocked": "blocked",
+    "area_open": "cleared",
+    "object_seen": "seen",
+}
+BLOCK_KINDS: frozenset[str] = frozenset({"passage_closed", "pair_blocked", "area_blocked"})
+"""The kinds that take a way out of the route search."""
+
+Source = Literal["halt", "collision", "operator", "robot", "map", "detector"]
+"""Where evidence came from: the visual-halting monitor (a halt, or a pass without one), the
+collision monitor, an operator or dispatcher tool, another robot through a shared store, the map
+file, or an object detector."""
+SOURCES: tuple[str, ...] = get_args(Source)
+
+SOURCE_WORDS: dict[str, str] = {
+    "halt": "visual halt",
+    "collision": "collision",
+    "operator": "operator",
+    "robot": "another robot",
+    "map": "map file",
+    "detector": "object detector",
+}
+"""How the subgraph text names a source."""
+
+
+def pair_key(area: str, p1: str, p2: str) -> PairKey:
+    """The canonical key of an (undirected) passage pair inside an area."""
+    a, b = sorted((p1, p2))
+    return (area, a, b)
+
+
+def object_key(area: str, name: str) -> str:
+    """The target of an ``object_seen`` entry: one entry per object name per area."""
+    return f"{area}|{name}"
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """One observation behind a belief entry.
+
+    Attributes:
+        reason: The evidence text, e.g. ``"halted: person in doorway"``.
+        at: Unix time of the observation.
+        source: Where it came from (:data:`Source`).
+        confidence: How sure the source is, in [0, 1].
+        expires: Unix time from which the entry is uncertain; None: trusted until cleared.
+        where: For an object seen: ``(x, y, level)``.
+    """
+
+    reason: str
+    at: float
+    source: str = "operator"
+    confidence: float = 1.0
+    expires: float | None = None
+    where: tuple[float, float, int] | None = None
+
+    def uncertain(self, now: float) -> bool:
+        """Whether the entry is past its time-to-live at ``now``."""
+        return self.expires is not None and now >= self.expires
+
+    def describe(self, verb: str, now: float) -> str:
+        """``"closed 12 min ago, visual halt"`` (plus ``", uncertain"`` once expired)."""
+        text = f"{verb} {_ago(now - self.at)}, {SOURCE_WORDS.get(self.source, self.source)}"
+        return text + (", uncertain" if self.uncertain(now) else "")
+
+
+@dataclass(frozen=True)
+class Entry:
+    """A belief entry as one flat record: what a store row, a map tag and a JSON item hold.
+
+    Attributes:
+        kind: What it says.
+        target: The passage id, ``"area|p1|p2"`` for a pair, the area id, or ``"area|name"``
+            for an object.
+        evidence: Why.
+    """
+
+    kind: EntryKind
+    target: str
+    evidence: Evidence
+
+    def describe(self, now: float | None = None) -> str:
+        """One line: ``"passage P closed 12 min ago, visual halt: person in doorway"``."""
+        t = time.time() if now is None else now
+        ev = self.evidence
+        subject, _, rest = self.kind.partition("_")
+        what = {"passage": "passage", "pair": "pair", "area": "area", "object": "object"}[subject]
+        target = self.target
+        if subject == "pair":
+            a, p, q = target.split("|")
+            target = f"{p}~{q} in {a}"
+        elif subject == "object":
+            a, name = target.split("|", 1)
+            x, y, lv = ev.where or (0.0, 0.0, 0)
+            target = f"{name} in {a} at ({x:.1f}, {y:.1f}) L{lv}"
+        verb = VERBS[self.kind]
+        why = f": {ev.reason}" if ev.reason else ""
+        return f"{what} {target} {ev.describe(verb, t)}{why}"
+
+    @property
+    def subject(self) -> str:
+        """The slot it fills: ``passage:P``, ``pair:A|p|q``, ``area:A`` or ``object:A|name``."""
+        return f"{self.kind.split('_')[0]}:{self.target}"
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-safe dict (see :meth:`from_dict`)."""
+        e = self.evidence
+        out: dict[str, Any] = {
+            "kind": self.kind,
+            "target": self.target,
+            "reason": e.reason,
+            "at": e.at,
+            "source": e.source,
+            "confidence": e.confidence,
+            "expires": e.expires,
+        }
+        if e.where is not None:
+            out["where"] = list(e.where)
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Entry:
+        """Read one record written by :meth:`to_dict`.
+
+        Raises:
+            ValueError, KeyError, TypeError: It is not such a record.
+        """
+        kind = d["kind"]
+        if kind not in ENTRY_KINDS:
+            raise ValueError(f"unknown entry kind {kind!r}")
+        target = text_value(d["target"])
+        if kind.startswith("pair_"):
+            target = "|".join(pair_of(target))
+        return cls(kind, target, _evidence(d))
+
+
+@dataclass(frozen=True)
+class StoreBatch:
+    """What a :class:`~haltnav_agent.protocols.BeliefStore` read returns.
+
+    Attributes:
+        status: ``"ok"``.
+        entries: Entries written after the sequence number asked for, oldest first.
+        last_seq: The sequence number of the last of them (or the one asked for, if none).
+    """
+
+    status: Literal["ok"]
+    entries: tuple[Entry, ...]
+    last_seq: int
+
+
+def pair_of(target: str) -> PairKey:
+    """The pair key a ``"area|p1|p2"`` target names (``ValueError`` if it names none)."""
+    parts = target.split("|")
+    if len(parts) != 3:
+        raise ValueError(f"pair target {target!r} is not 'area|p1|p2'")
+    return pair_key(*parts)
+
+
+def _ago(seconds: float) -> str:
+    s = max(seconds, 0.0)
+    # Under a minute is "just now": ages in a model's prompt stay the same within an episode.
+    if s < 60:
+        return "just now"
+    if s < 3600:
+        return f"{s / 60:.0f} min ago"
+    if s < 86400 * 2:
+        return f"{s / 3600:.1f} h ago"
+    return f"{s / 86400:.0f} days ago"
+
+
+def _evidence(d: Mapping[str, Any]) -> Evidence:
+    src = d.get("source", "operator")
+    if src == "belief":
+        src = "operator"  # version 1 said "belief" for every update made through the API
+    if src not in SOURCES:
+        raise ValueError(f"bad source {src!r}")
+    conf = d.get("confidence", 1.0)
+    if isinstance(conf, bool) or not isinstance(conf, int | float) or not 0 <= conf <= 1:
+        raise ValueError(f"confidence {conf!r:.40} is not in [0, 1]")
+    exp = d.get("expires")
+    where = d.get("where")
+    if where is not None:
+        if not isinstance(where, list | tuple) or len(where) != 3:
+            raise ValueError(f"where {where!r:.60} is not [x, y, level]")
+        where = (finite_value(where[0]), finite_value(where[1]), int(where[2]))
+    return Evidence(
+        text_value(d.get("reason", "")),
+        finite_value(d["at"]),
+        src,
+        float(conf),
+        None if exp is None else finite_value(exp),
+        where,
+    )
+
+
+def text_value(value: Any) -> str:
+    """``value`` if it is a string (``ValueError`` otherwise): for reading saved data."""
+    if not isinstance(value, str):
+        raise ValueError(f"expected a string, got {type(value).__name__}")
+    return value
+
+
+def finite_value(value: Any) -> float:
+    """A saved time or coordinate: a finite number (JSON has no NaN, and 1e999 parses as inf)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"update time {value!r:.40} is not a number")
+    at = float(value)  # OverflowError for an integer past the float range
+    if not math.isfinite(at):
+        raise ValueError(f"update time {value!r:.40} is not finite")
+    return at

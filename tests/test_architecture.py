@@ -47,7 +47,11 @@ LAYERS: tuple[tuple[tuple[str, tuple[str, ...]], ...], ...] = (
     (("osmag", ("osmag",)),),
     (("grounding", ("grounding",)),),
     (("planning", ("planning",)),),
-    (("sim", ("executor.sim",)), ("policies", ("executor.policies",))),
+    (
+        ("sim", ("executor.sim",)),
+        ("policies", ("executor.policies",)),
+        ("beliefstore", ("beliefstore",)),
+    ),
     (("executor", ("executor",)), ("rvh", ("rvh",))),
     (("agent", ("agent",)),),
     (

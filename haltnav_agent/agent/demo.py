@@ -75,8 +75,8 @@ def run_demo(
     ``out_dir`` is made if missing; files that cannot be written are in the result's ``output``.
     """
     from haltnav_agent.grounding import ground
-    from haltnav_agent.osmag.belief_tags import write_belief_map
     from haltnav_agent.osmag.render import render_map
+    from haltnav_agent.planning.belief_tags import write_belief_map
     from haltnav_agent.planning.planner import Planner
 
     m = load_map(bundled_map(map_name))

@@ -155,7 +155,7 @@ def task_message(ctx: NavContext, prompts: PromptSet, goal: str, hops: int) -> U
             hops,
             robot_area=area,
             goal_area=ctx.goal.area_id if ctx.goal else None,
-            belief=ctx.planner.belief,
+            belief=ctx.planner.belief.entries(),
             now=ctx.clock(),
         ).text
         if area is not None

@@ -306,7 +306,7 @@ def run_episode(
     episode = session.navigator.run(goal, start=where, route=RouteConstraints.of(via, avoid))
     if write_map is None:
         return EpisodeRun(episode)
-    from haltnav_agent.osmag.belief_tags import write_belief_map
+    from haltnav_agent.planning.belief_tags import write_belief_map
 
     belief = session.planner.belief
     output = write_each([(Path(write_map), lambda p: write_belief_map(session.map, belief, p))])

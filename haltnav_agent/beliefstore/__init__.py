@@ -16,6 +16,7 @@ import socket
 import time
 from pathlib import Path
 
+from haltnav_agent.beliefstore.common import store_label
 from haltnav_agent.errors import BeliefStoreError, UserError
 from haltnav_agent.planning.belief import BeliefState, Entry
 from haltnav_agent.protocols import BeliefStore
@@ -26,11 +27,6 @@ __all__ = ["belief_of", "default_writer", "open_store", "parse_duration", "store
 def default_writer() -> str:
     """Who writes, as stored with each entry: ``host:pid``."""
     return f"{socket.gethostname()}:{os.getpid()}"
-
-
-def store_label(spec: str) -> str:
-    """``spec`` with any password in a URL hidden, for messages."""
-    return re.sub(r"(://[^:/@]+:)[^@]*@", r"\1***@", spec)
 
 
 def open_store(spec: str | Path, *, writer: str | None = None) -> BeliefStore:

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from typing import Any
 
 from haltnav_agent.planning.belief import Entry
 
-__all__ = ["COLUMNS", "entry_of_row", "row_of_entry"]
+__all__ = ["COLUMNS", "entry_of_row", "row_of_entry", "store_label"]
 
 COLUMNS = ("kind", "target", "source", "at", "confidence", "expires", "reason", "x", "y", "level")
 """The entry columns, in insert order (``seq`` and ``writer`` come on top)."""
@@ -15,6 +16,11 @@ COLUMNS = ("kind", "target", "source", "at", "confidence", "expires", "reason", 
 # Observations another robot made reach this one as "another robot"; an operator's or the map's
 # entries keep their source, since that is who decided them.
 _RELAYED = frozenset({"halt", "collision", "detector"})
+
+
+def store_label(spec: str) -> str:
+    """``spec`` with any password in a URL hidden, for messages."""
+    return re.sub(r"(://[^:/@]+:)[^@]*@", r"\1***@", spec)
 
 
 def row_of_entry(e: Entry, writer: str) -> tuple[Any, ...]:

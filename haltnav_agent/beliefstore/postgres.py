@@ -13,7 +13,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from haltnav_agent.beliefstore.common import COLUMNS, entry_of_row, row_of_entry
+from haltnav_agent.beliefstore.common import COLUMNS, entry_of_row, row_of_entry, store_label
 from haltnav_agent.errors import BeliefStoreError, DependencyMissing
 from haltnav_agent.planning.belief import Entry, StoreBatch
 
@@ -78,8 +78,6 @@ class PostgresBeliefStore:
     """
 
     def __init__(self, url: str, *, writer: str, connect_timeout_s: float = 10.0) -> None:
-        from haltnav_agent.beliefstore import store_label
-
         self._pg = _psycopg()
         self.url = url
         self.writer = writer

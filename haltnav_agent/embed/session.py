@@ -381,9 +381,9 @@ class NavSession:
     def write_map(self, path: str | Path) -> Path:
         """Write the map as osmAG XML with every belief entry in ``haltnav:belief:`` tags.
 
-        Loading the written map restores the belief (see :mod:`haltnav_agent.osmag.belief_tags`).
+        Loading the written map restores the belief (see :mod:`haltnav_agent.planning.belief_tags`).
         """
-        from haltnav_agent.osmag.belief_tags import write_belief_map
+        from haltnav_agent.planning.belief_tags import write_belief_map
 
         write_belief_map(self.map, self.navigator.planner.belief, path)
         return Path(path)

@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import re
 import time
-from collections.abc import Collection, Mapping
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from haltnav_agent.osmag.model import Area, OsmAGMap
 
 if TYPE_CHECKING:
-    from haltnav_agent.planning.belief import BeliefState, Evidence
+    from haltnav_agent.types import Entry, Evidence
 
 __all__ = ["SubgraphView", "area_kind", "neighbourhood", "render_subgraph"]
 
@@ -80,15 +80,27 @@ def _marked(flag: str, ev: Evidence | None, verb: str, now: float) -> str:
     return f"{flag}{'?' if ev.uncertain(now) else ''} ({ev.describe(verb, now)})"
 
 
+class _Held:
+    """The entries a neighbourhood shows, by what they are about."""
+
+    def __init__(self, entries: Sequence[Entry]) -> None:
+        def of(kind: str) -> dict[str, Evidence]:
+            return {e.target: e.evidence for e in entries if e.kind == kind}
+
+        self.closed, self.areas = of("passage_closed"), of("area_blocked")
+        self.pairs = {tuple(k.split("|")): v for k, v in of("pair_blocked").items()}
+        self.objects = of("object_seen")
+
+
 def _belief_lines(
-    m: OsmAGMap, belief: BeliefState, inside: set[str], names: Mapping[str, int], now: float
+    m: OsmAGMap, belief: _Held, inside: set[str], names: Mapping[str, int], now: float
 ) -> list[str]:
     out: list[str] = []
-    pairs = sorted(k for k in belief.blocked_pairs if k[0] in inside)
+    pairs = sorted(k for k in belief.pairs if k[0] in inside)
     if pairs:
         out.append("blocked pairs: area: passage~passage (why)")
         for k in pairs:
-            ev = belief.blocked_pairs[k]
+            ev = belief.pairs[k]
             mark = "?" if ev.uncertain(now) else ""
             out.append(
                 f"- {_label(m, k[0], names)}: {k[1]}~{k[2]}{mark} ({ev.describe('blocked', now)})"
@@ -116,7 +128,7 @@ def render_subgraph(
     blocked_areas: Collection[str] = (),
     passage_costs: Mapping[str, float] | None = None,
     goal_area: str | None = None,
-    belief: BeliefState | None = None,
+    belief: Sequence[Entry] | None = None,
     now: float | None = None,
 ) -> SubgraphView:
     """Render the areas within ``hops`` of ``center`` and the passages between them.
@@ -130,15 +142,15 @@ def render_subgraph(
         blocked_areas: Areas the belief holds blocked.
         passage_costs: Route cost in metres from the robot to each passage, where known.
         goal_area: Marks the goal area.
-        belief: The belief: its closed passages and blocked areas are marked with their age
+        belief: The belief's entries: closed passages and blocked areas are marked with their age
             and source ("closed 12 min ago, visual halt"), an expired one with ``?``, and its
             blocked pairs and objects seen inside the neighbourhood are listed.
         now: The time ages are counted to (default: now).
     """
     t = time.time() if now is None else now
-    if belief is not None:
-        closed_passages = set(closed_passages) | set(belief.closed)
-        blocked_areas = set(blocked_areas) | set(belief.blocked_areas)
+    b = _Held(belief or ())
+    closed_passages = set(closed_passages) | set(b.closed)
+    blocked_areas = set(blocked_areas) | set(b.areas)
     ids = neighbourhood(m, center, hops)
     inside = set(ids)
     names: dict[str, int] = {}
@@ -161,8 +173,7 @@ def render_subgraph(
         if aid == goal_area:
             flags.append("GOAL")
         if aid in blocked_areas:
-            ev = belief.blocked_areas.get(aid) if belief is not None else None
-            flags.append(_marked("BLOCKED", ev, "blocked", t))
+            flags.append(_marked("BLOCKED", b.areas.get(aid), "blocked", t))
         objs = f" [{', '.join(a.objects)}]" if a.objects else ""
         flag = f" {' '.join(flags)}" if flags else ""
         lines.append(f"- {_label(m, aid, names)} {area_kind(a)} L{a.level}{objs}{flag}")
@@ -175,16 +186,15 @@ def render_subgraph(
             continue
         pids.append(p.id)
         state = "CLOSED" if (p.id in closed_passages or p.closed) else "open"
-        if belief is not None and p.id in belief.closed:
-            state = _marked("CLOSED", belief.closed[p.id], "closed", t)
+        if p.id in b.closed:
+            state = _marked("CLOSED", b.closed[p.id], "closed", t)
         cost = ""
         if passage_costs is not None and p.id in passage_costs:
             c = passage_costs[p.id]
             cost = f" {c:.0f}m" if c != float("inf") else " unreachable"
         la, lb = _label(m, pa, names), _label(m, pb, names)
         lines.append(f"- {p.id}: {la}<->{lb} {p.width:.1f}m {state}{cost}")
-    if belief is not None:
-        lines += _belief_lines(m, belief, inside, names, t)
+    lines += _belief_lines(m, b, inside, names, t)
     return SubgraphView(
         text="\n".join(lines), center=center, area_ids=tuple(ids), passage_ids=tuple(pids)
     )

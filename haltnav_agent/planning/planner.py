@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING
 
 from haltnav_agent.errors import MapError, NoRoute, UnknownPassage, UserError
 from haltnav_agent.grounding import Place, ground, ground_point
-from haltnav_agent.osmag.belief_tags import belief_from_map
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.assemble import assemble_route, describe_no_route
 from haltnav_agent.planning.attach import Attacher, Attachment
@@ -30,6 +29,7 @@ from haltnav_agent.planning.belief import (
     default_policy,
     pair_key,
 )
+from haltnav_agent.planning.belief_tags import belief_from_map
 from haltnav_agent.planning.constraints import (
     PROFILES,
     RobotProfile,

@@ -139,7 +139,7 @@ def render_prompts(
         state.subgraph_hops,
         robot_area=area_id,
         goal_area=goal_area,
-        belief=ctx.planner.belief,
+        belief=ctx.planner.belief.entries(),
         now=SNAPSHOT_TIME,
     )
     tools = tools_to_openai(make_toolbox().specs)

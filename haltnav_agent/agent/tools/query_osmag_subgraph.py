@@ -44,7 +44,7 @@ def query_osmag_subgraph(ctx: NavContext, args: SubgraphArgs) -> SubgraphOutput:
         robot_area=robot_area,
         passage_costs=costs,
         goal_area=ctx.goal.area_id if ctx.goal else None,
-        belief=ctx.planner.belief,
+        belief=ctx.planner.belief.entries(),
         now=ctx.clock(),
     )
     return SubgraphOutput(

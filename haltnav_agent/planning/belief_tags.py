@@ -22,7 +22,9 @@ from typing import IO, Any
 
 from haltnav_agent.errors import MapError
 from haltnav_agent.osmag.model import Node, OsmAGMap
+from haltnav_agent.osmag.passages import STATUS_KEY
 from haltnav_agent.osmag.projection import LocalProjection
+from haltnav_agent.osmag.write import CLOSED_REASON_KEY
 from haltnav_agent.planning.belief import BeliefState, Entry
 
 __all__ = ["BELIEF_PREFIX", "OBJECT_TAG", "belief_from_map", "map_with_belief", "write_belief_map"]
@@ -52,13 +54,16 @@ def map_with_belief(m: OsmAGMap, belief: BeliefState) -> tuple[OsmAGMap, dict[st
     nodes = {nid: n for nid, n in m.nodes.items() if OBJECT_TAG not in n.tags}
     closed: dict[str, str] = {}
     proj = LocalProjection(*m.origin)
-    numeric = [int(n) for n in m.nodes if n.lstrip("-").isdigit()]
+    numeric = [int(n) for n in nodes if n.lstrip("-").isdigit()]
     next_id = min([0, *numeric]) - 1
     for e in belief.entries():
         subject = e.kind.split("_")[0]
         if subject == "passage":
             p = passages[e.target]
-            tags = {**p.tags, BELIEF_PREFIX + e.kind: _value(e)}
+            # The status and reason tags are written again from the entry, after it, so a
+            # re-written map keeps its tag order.
+            kept = {k: v for k, v in p.tags.items() if k not in (STATUS_KEY, CLOSED_REASON_KEY)}
+            tags = {**kept, BELIEF_PREFIX + e.kind: _value(e)}
             # Seen open: the file's closed flag (if any) was the prior the evidence overrode.
             passages[e.target] = replace(p, tags=tags, closed=p.closed and e.kind != "passage_open")
             if e.kind == "passage_closed":
