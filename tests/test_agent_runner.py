@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -122,3 +123,36 @@ def test_the_dispatcher_grounds_the_words_and_nothing_grounds_them_again(
     assert phrases == [words, words]
     # The live account prints the grounding the dispatcher used.
     assert any(line.startswith(f"goal {words!r} -> ") for line in lines), lines
+
+
+def _through(ep: Any) -> list[str]:
+    from haltnav_agent.agent.events import SnippetDispatched
+
+    return [e.target_passage for e in ep.events if isinstance(e, SnippetDispatched)]
+
+
+def test_a_shared_store_carries_a_halt_and_an_expired_one_is_re_probed(tmp_path: Path) -> None:
+    import time
+
+    from haltnav_agent.beliefstore import belief_of, expire_store, open_store
+    from haltnav_agent.types import Entry, Evidence
+
+    door, store = "-200014", f"sqlite:{tmp_path / 'fleet.db'}"
+    # Robot A halted at the master bedroom's hallway door and its invalidation went to the store.
+    a = open_store(store, writer="robot-a")
+    a.write([Entry("passage_closed", door, Evidence("depth: blocked", time.time(), "halt"))])
+    # Robot B, another run, the door still shut: it plans around it and never halts there.
+    b = run_episode("home_apartment", "master_bedroom", start="living_room", obstacles=(door,),
+                    belief=store).episode  # fmt: skip
+    assert b.status == "succeeded" and not b.halts and door not in b.invalidated
+    # Hours later (expired) with the door open again: the route looks, finds it open, uses it.
+    # The detour here is short, so the test makes any saving worth a look.
+    assert expire_store(open_store(store), 0.0)
+    policy = tmp_path / "policy.toml"
+    policy.write_text("uncertain_penalty_m = 0.0\n")
+    c = run_episode("home_apartment", "master_bedroom", start="living_room", belief=store,
+                    belief_policy=str(policy)).episode  # fmt: skip
+    assert c.status == "succeeded" and not c.halts
+    assert door not in _through(b) and door in _through(c)
+    after = belief_of(open_store(store))
+    assert door not in after.closed and door in after.seen_open

@@ -89,12 +89,15 @@ def test_an_invalidation_after_a_halt_records_the_monitor_as_its_source(ctx: Nav
 def test_an_expired_closure_is_re_probed_and_passing_it_clears_it(ctx: NavContext) -> None:
     pl = ctx.planner
     pl.invalidate_passage(STUDY_DOOR, "door shut", source="halt")
-    refused = call(ctx, "dispatch_snippet", instruction="Leave the study.", target_passage=STUDY_DOOR)
+    refused = call(
+        ctx, "dispatch_snippet", instruction="Leave the study.", target_passage=STUDY_DOOR
+    )
     assert refused.is_error and "invalidated" in refused.content  # trusted: replan first
     pl.expire(0.0)
-    assert "CLOSED? (closed just now, visual halt, uncertain)" in call(
-        ctx, "query_osmag_subgraph", center="robot", hops=1
-    ).content
+    assert (
+        "CLOSED? (closed just now, visual halt, uncertain)"
+        in call(ctx, "query_osmag_subgraph", center="robot", hops=1).content
+    )
     res = call(ctx, "dispatch_snippet", instruction="Leave the study.", target_passage=STUDY_DOOR)
     assert not res.is_error and res.output.status == "arrived"  # type: ignore[union-attr]
     assert STUDY_DOOR not in pl.belief.closed

@@ -53,6 +53,9 @@ def test_run_with_obstacle_detours_and_monitor_off_does_not(tmp_path) -> None:
     written = load_map(out_map)
     assert written.passage(door).closed
     assert "blocked" in written.passage(door).tags.get("haltnav:closed_reason", "")
+    # The written map carries the whole entry: loading it restores the halt's evidence.
+    restored = Planner(written).belief.closed[door]
+    assert restored.source == "halt" and "blocked" in restored.reason and restored.expires
     none = CliRunner().invoke(cli, [*args, "--monitor", "none"])
     data = json.loads(none.output)
     assert data["halts"] == 0 and not data["invalidated"]

@@ -360,6 +360,36 @@ def test_write_map_marks_believed_closed_passages(tmp_path: Path) -> None:
     assert "a person in the doorway" in out.read_text()
 
 
+def test_write_map_and_the_belief_file_hold_the_same_entries(tmp_path: Path) -> None:
+    from haltnav_agent.planning.belief import BeliefState
+    from haltnav_agent.planning.belief_tags import belief_from_map
+
+    s = _session()
+    pl = s.navigator.planner
+    pl.block_pair("hallway", "-200009", "-200010", "a trolley", source="collision")
+    pl.block_area("kitchen", "wet floor")
+    pl.see_object("keys", "hallway", 1.0, 4.5, 1, evidence="seen on the shelf")
+    m = load_map(s.write_map(tmp_path / "all.osm"))
+    saved = BeliefState.from_dict(
+        json.loads(s.save_belief(tmp_path / "b.json").read_text())["belief"]
+    )
+    assert belief_from_map(m).entries() == saved.entries() == pl.belief.entries()
+    assert len(saved.entries()) == 3
+
+
+def test_sessions_share_a_belief_through_a_store(tmp_path: Path) -> None:
+    store = f"sqlite:{tmp_path / 'fleet.db'}"
+    a = _session(belief=store)
+    a.navigator.planner.invalidate_passage("-200014", "depth: blocked", source="halt")
+    b = _session(belief=store)  # another robot, later: it starts with A's halt
+    ev = b.navigator.planner.belief.closed["-200014"]
+    assert ev.source == "robot" and "depth: blocked" in ev.reason
+    assert "-200014" not in b.navigator.planner.route("hallway", "master_bedroom").passages
+    a.navigator.planner.restore_passage("-200014", "door open again", source="operator")
+    # B learns of the reopening before its next query, without reloading anything.
+    assert b.navigator.planner.route("hallway", "master_bedroom").passages == ("-200014",)
+
+
 def test_tool_driven_episode_through_execute() -> None:
     s = _session()
     ids = iter(range(1, 100))

@@ -233,12 +233,13 @@ def open_chat(
     scorer: str | None = None,
     scorer_options: Mapping[str, Any] | None = None,
     belief: str | None = None,
+    belief_policy: str | None = None,
 ) -> ChatSession:
     """A chat over a simulator session, with the robot placed at ``start`` (or the first room).
 
     ``guided``, ``enums``, ``timeout_s`` and ``max_tokens`` choose the dispatcher as in
     :func:`~haltnav_agent.agent.runner.make_dispatcher`; ``scorer`` (a registry name, with
-    ``scorer_options``) is the full monitor's visual scorer; ``belief`` a shared belief store.
+    ``scorer_options``) is the full monitor's visual scorer; ``belief`` a shared belief store and ``belief_policy`` its TOML policy.
     """
     from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.runner import make_dispatcher, resolve_start
@@ -250,6 +251,7 @@ def open_chat(
     session = build_sim_session(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
         config=d.config, scorer=scorer, scorer_options=scorer_options, belief=belief,
+        belief_policy=belief_policy,
     )  # fmt: skip
     m = session.map
     if start is None:

@@ -265,6 +265,7 @@ def build_sim_session(
     scorer: str | Scorer | None = None,
     scorer_options: Mapping[str, Any] | None = None,
     belief: str | Path | BeliefStore | None = None,
+    belief_policy: str | Path | None = None,
 ) -> SimSession:
     """A Navigator in the built-in simulator, with closed doors at ``obstacles``.
 
@@ -284,12 +285,18 @@ def build_sim_session(
         scorer_options: Constructor options of a named scorer.
         belief: A belief store shared with other robots (``sqlite:PATH``, a ``postgresql://``
             URL or a BeliefStore): the planner folds in its entries and writes its updates.
+        belief_policy: A TOML file over the packaged ``belief.toml`` (times-to-live, the
+            uncertain penalty).
 
     Raises:
         BeliefStoreError: The store cannot be opened.
     """
     world = sim_world(map_ref, planner=planner, renderer=renderer)
     world.close_passages(obstacles)
+    if belief_policy is not None:
+        from haltnav_agent.planning.belief import BeliefPolicy
+
+        world.planner.policy = BeliefPolicy.load(belief_policy)
     if belief is not None:
         from haltnav_agent.beliefstore import open_store
 

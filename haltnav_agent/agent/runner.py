@@ -252,6 +252,7 @@ def run_episode(
     avoid: Sequence[str] = (),
     profile: str | RobotProfile = "default",
     belief: str | None = None,
+    belief_policy: str | None = None,
 ) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
 
@@ -280,6 +281,7 @@ def run_episode(
         avoid: Areas or area kinds the routes never enter.
         profile: The robot profile (a :class:`RobotProfile` or text for :func:`parse_profile`).
         belief: A belief store shared with other robots (``sqlite:PATH``, ``postgresql://``).
+        belief_policy: A TOML file of belief times-to-live and the uncertain penalty.
 
     Raises:
         UserError: An unknown profile, or a place to pass or area to avoid not in the map.
@@ -292,7 +294,7 @@ def run_episode(
     session = build_sim_session(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
         policy=policy, seed=seed, config=_with_budget(d.config, snippet_budget), scorer=scorer,
-        scorer_options=scorer_options, belief=belief,
+        scorer_options=scorer_options, belief=belief, belief_policy=belief_policy,
     )  # fmt: skip
     session.planner.profile = robot
     if echo is not None:

@@ -10,6 +10,7 @@ same log agree whatever order they read it in.
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 import socket
@@ -24,9 +25,16 @@ from haltnav_agent.protocols import BeliefStore
 __all__ = ["belief_of", "default_writer", "open_store", "parse_duration", "store_label"]
 
 
+_OPENED = itertools.count(1)
+
+
 def default_writer() -> str:
-    """Who writes, as stored with each entry: ``host:pid``."""
-    return f"{socket.gethostname()}:{os.getpid()}"
+    """Who writes, as stored with each entry: ``host:pid``, then ``#n`` for a process's n-th store.
+
+    Two sessions in one process are two robots: each must see the other's entries as news.
+    """
+    n = next(_OPENED)
+    return f"{socket.gethostname()}:{os.getpid()}" + (f"#{n}" if n > 1 else "")
 
 
 def open_store(spec: str | Path, *, writer: str | None = None) -> BeliefStore:

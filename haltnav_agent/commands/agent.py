@@ -45,6 +45,7 @@ class EpisodeOptions:
     timeout_s: float | None
     max_tokens: int | None
     belief: str | None
+    belief_policy: str | None
 
     def kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :func:`run_episode` and :func:`open_chat`.
@@ -112,6 +113,11 @@ def _episode_options(fn: F) -> F:
             default=None, show_envvar=True, help="Completion token cap per turn (default 512).",
         ),
         belief_option(),
+        click.option(
+            "--belief-policy", default=None, metavar="TOML", envvar="HALTNAV_BELIEF_POLICY",
+            show_envvar=True,
+            help="Belief times-to-live and the uncertain penalty, over the packaged belief.toml.",
+        ),
     ]  # fmt: skip
     out: Any = command
     for opt in reversed(options):

@@ -181,6 +181,17 @@ class Planner:
         return self.pull()
 
     @property
+    def policy(self) -> BeliefPolicy:
+        """How long entries are trusted and what an uncertain one costs."""
+        return self._belief.policy
+
+    @policy.setter
+    def policy(self, value: BeliefPolicy) -> None:
+        # Times-to-live are fixed when an entry is recorded; the penalty applies from now on.
+        self._belief.policy = value
+        self._sync()
+
+    @property
     def store(self) -> BeliefStore | None:
         """The shared store the belief is written to, if any."""
         return self._store
