@@ -29,6 +29,8 @@ __all__ = [
     "ActionSpace",
     "BLOCK_KINDS",
     "ENTRY_KINDS",
+    "BlockKind",
+    "OpenKind",
     "Entry",
     "EntryKind",
     "Evidence",
@@ -343,28 +345,17 @@ class PerturbResult:
 PairKey = tuple[str, str, str]
 """``(area, passage, passage)`` with the two passages in sorted order."""
 
-EntryKind = Literal[
-    "passage_closed",
-    "passage_open",
-    "pair_blocked",
-    "pair_open",
-    "area_blocked",
-    "area_open",
-    "object_seen",
-]
-"""What an entry says. ``*_open`` entries are kept too: they are evidence against a block."""
-ENTRY_KINDS: tuple[str, ...] = get_args(EntryKind)
-VERBS: dict[str, str] = {
-    "passage_closed": "closed",
-    "passage_open": "seen open",
-    "pair_blocked": "blocked",
-    "pair_open": "cleared",
-    "area_blocked": "blocked",
-    "area_open": "cleared",
-    "object_seen": "seen",
-}
-BLOCK_KINDS: frozenset[str] = frozenset({"passage_closed", "pair_blocked", "area_blocked"})
+BlockKind = Literal["passage_closed", "pair_blocked", "area_blocked"]
 """The kinds that take a way out of the route search."""
+OpenKind = Literal["passage_open", "pair_open", "area_open"]
+"""Evidence against a block: a passage seen open, a pair or an area cleared."""
+EntryKind = BlockKind | OpenKind | Literal["object_seen"]
+"""What an entry says. ``*_open`` entries are kept too: they are evidence against a block."""
+BLOCK_KINDS: tuple[str, ...] = get_args(BlockKind)
+ENTRY_KINDS: tuple[str, ...] = (*BLOCK_KINDS, *get_args(OpenKind), "object_seen")
+# The verb of each kind, in ENTRY_KINDS order, for texts like "closed 12 min ago".
+_VERBS = ("closed", "blocked", "blocked", "seen open", "cleared", "cleared", "seen")
+VERBS: dict[str, str] = dict(zip(ENTRY_KINDS, _VERBS, strict=True))
 
 Source = Literal["halt", "collision", "operator", "robot", "map", "detector"]
 """Where evidence came from: the visual-halting monitor (a halt, or a pass without one), the
@@ -372,15 +363,9 @@ collision monitor, an operator or dispatcher tool, another robot through a share
 file, or an object detector."""
 SOURCES: tuple[str, ...] = get_args(Source)
 
-SOURCE_WORDS: dict[str, str] = {
-    "halt": "visual halt",
-    "collision": "collision",
-    "operator": "operator",
-    "robot": "another robot",
-    "map": "map file",
-    "detector": "object detector",
-}
-"""How the subgraph text names a source."""
+_WORDS = ("visual halt", "collision", "operator", "another robot", "map file", "object detector")
+SOURCE_WORDS: dict[str, str] = dict(zip(SOURCES, _WORDS, strict=True))
+"""How texts name each source."""
 
 
 def pair_key(area: str, p1: str, p2: str) -> PairKey:

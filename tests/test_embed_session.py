@@ -368,7 +368,7 @@ def test_write_map_and_the_belief_file_hold_the_same_entries(tmp_path: Path) -> 
     pl = s.navigator.planner
     pl.block_pair("hallway", "-200009", "-200010", "a trolley", source="collision")
     pl.block_area("kitchen", "wet floor")
-    pl.see_object("keys", "hallway", 1.0, 4.5, 1, evidence="seen on the shelf")
+    pl.belief.see_object("keys", "-200002", 1.0, 4.5, 1, evidence="seen on the shelf")
     m = load_map(s.write_map(tmp_path / "all.osm"))
     saved = BeliefState.from_dict(
         json.loads(s.save_belief(tmp_path / "b.json").read_text())["belief"]

@@ -62,7 +62,7 @@ def test_every_update_records_its_evidence(strip: Planner) -> None:
     strip.invalidate_passage("ac", "person", at=t - 5, source="halt", confidence=0.7)
     strip.block_pair("D", "ad", "db", "boxes", at=t - 4, source="collision")
     strip.block_area("C", "wet", at=t - 3)
-    seen = strip.see_object("cup", "A", 1.0, 3.0, 1, evidence="yolo 0.9", confidence=0.9)
+    seen = strip.belief.see_object("cup", "A", 1.0, 3.0, 1, evidence="yolo 0.9", confidence=0.9)
     strip.restore_passage("bc1", "passed", source="halt")
     kinds = {(e.kind, e.target, e.evidence.source) for e in strip.belief.entries()}
     assert kinds == {
@@ -83,7 +83,7 @@ def test_every_update_records_its_evidence(strip: Planner) -> None:
     with pytest.raises(UserError, match="confidence"):
         strip.invalidate_passage("dc", confidence=1.5)
     with pytest.raises(UserError, match="finite"):
-        strip.see_object("cup", "A", float("nan"), 0.0, 1)
+        strip.belief.see_object("cup", "A", float("nan"), 0.0, 1)
 
 
 def test_see_object_has_the_signature_other_modules_call() -> None:
@@ -193,7 +193,7 @@ def test_policy_file_overrides_the_packaged_one_and_bad_keys_are_named(tmp_path:
 
 def test_saved_state_keeps_every_field_and_version_1_files_still_load(strip: Planner) -> None:
     strip.invalidate_passage("ac", "person", at=5.0, source="halt", confidence=0.6)
-    strip.see_object("cup", "A", 1.0, 3.0, 1, at=8.0)
+    strip.belief.see_object("cup", "A", 1.0, 3.0, 1, at=8.0)
     strip.block_pair("D", "ad", "db", "boxes", at=6.0)
     strip.restore_pair("D", "db", "ad", "moved", at=9.0)
     strip.expire(0.0, now=10.0)
@@ -206,10 +206,20 @@ def test_saved_state_keeps_every_field_and_version_1_files_still_load(strip: Pla
         BeliefState.from_dict({"version": 2, "objects": {"A|cup": {"at": 1.0}}})
 
 
-def test_probing_a_detour_leaves_no_entry_behind(strip: Planner) -> None:
+def test_probing_a_detour_leaves_no_entry_behind(strip: Planner, tmp_path: Path) -> None:
+    import time
+
+    from haltnav_agent.beliefstore import open_store
+    from haltnav_agent.planning.belief import Entry, Evidence
     from haltnav_agent.planning.route import detour_exists
 
-    written: list[object] = []
-    strip.belief.sink = written.append
+    store = open_store(tmp_path / "b.db", writer="me")
+    strip.attach_store(store)
+    other = open_store(tmp_path / "b.db", writer="another robot")
+    other.write([Entry("area_blocked", "C", Evidence("wet", time.time(), "halt"))])
     assert detour_exists(strip, "ad", "D", "A")
-    assert strip.belief.entries() == [] and not strip.belief.history and not written
+    # The probe wrote nothing, and news that came in meanwhile is not lost with the trial.
+    assert [e.target for e in store.read(0).entries] == ["C"]
+    strip.pull()
+    assert list(strip.belief.blocked_areas) == ["C"]
+    assert [e.kind for e in strip.belief.history] == ["merge"]

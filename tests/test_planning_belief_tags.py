@@ -29,7 +29,7 @@ def test_write_back_restores_every_entry_and_the_text_shows_them(
     home.invalidate_passage("-200014", "depth: blocked 2.8 m ahead", at=t - 720, source="halt")
     home.block_pair(HALLWAY, "-200011", "-200013", "boxes", at=t - 300, source="collision")
     home.block_area(KITCHEN, "wet floor", at=t - 60)
-    home.see_object("red mug", BATHROOM, 1.25, -0.5, 1, evidence="yolo 0.91", confidence=0.9)
+    home.belief.see_object("red mug", BATHROOM, 1.25, -0.5, 1, evidence="yolo 0.91", confidence=0.9)
     home.restore_passage("-200016", "passed", at=t - 30, source="halt")
     home.block_pair(HALLWAY, "-200009", "-200010", "cart", at=t - 50)
     home.restore_pair(HALLWAY, "-200010", "-200009", "cart gone", at=t - 40)

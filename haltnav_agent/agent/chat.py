@@ -239,7 +239,8 @@ def open_chat(
 
     ``guided``, ``enums``, ``timeout_s`` and ``max_tokens`` choose the dispatcher as in
     :func:`~haltnav_agent.agent.runner.make_dispatcher`; ``scorer`` (a registry name, with
-    ``scorer_options``) is the full monitor's visual scorer; ``belief`` a shared belief store and ``belief_policy`` its TOML policy.
+    ``scorer_options``) is the full monitor's visual scorer; ``belief`` a shared belief store
+    and ``belief_policy`` its TOML policy.
     """
     from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.runner import make_dispatcher, resolve_start

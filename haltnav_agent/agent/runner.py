@@ -310,6 +310,6 @@ def run_episode(
         return EpisodeRun(episode)
     from haltnav_agent.planning.belief_tags import write_belief_map
 
-    belief = session.planner.belief
-    output = write_each([(Path(write_map), lambda p: write_belief_map(session.map, belief, p))])
+    state = session.planner.belief
+    output = write_each([(Path(write_map), lambda p: write_belief_map(session.map, state, p))])
     return EpisodeRun(episode, output)

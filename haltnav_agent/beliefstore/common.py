@@ -6,9 +6,10 @@ import re
 from collections.abc import Sequence
 from typing import Any
 
-from haltnav_agent.planning.belief import Entry
+from haltnav_agent.errors import BeliefStoreError
+from haltnav_agent.planning.belief import Entry, StoreBatch
 
-__all__ = ["COLUMNS", "entry_of_row", "row_of_entry", "store_label"]
+__all__ = ["COLUMNS", "LogStore", "entry_of_row", "row_of_entry", "store_label"]
 
 COLUMNS = ("kind", "target", "source", "at", "confidence", "expires", "reason", "x", "y", "level")
 """The entry columns, in insert order (``seq`` and ``writer`` come on top)."""
@@ -64,3 +65,40 @@ def entry_of_row(row: Sequence[Any], me: str) -> Entry:
     if x is not None:
         d["where"] = [x, y, lv]
     return Entry.from_dict(d)
+
+
+class LogStore:
+    """What both backends do the same way around their own SQL: reading and naming errors.
+
+    A backend sets ``writer`` and ``_label`` and supplies :meth:`_rows`, :meth:`last_seq` and
+    ``_db_errors`` (its driver's exception base).
+    """
+
+    writer: str
+    _label: str
+    _db_errors: type[Exception] | tuple[type[Exception], ...] = ()
+    _hint = "check the store"
+
+    def _rows(self, after: int) -> list[Sequence[Any]]:
+        raise NotImplementedError
+
+    def _error(self, what: str, exc: Exception) -> BeliefStoreError:
+        why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        return BeliefStoreError(
+            f"{what} belief store {self._label}: {why}; {self._hint}", store=self._label
+        )
+
+    def read(self, after: int = 0) -> StoreBatch:
+        """Entries appended after sequence number ``after``, oldest first.
+
+        Raises:
+            BeliefStoreError: The store cannot be read or holds a row that is not an entry.
+        """
+        try:
+            rows = self._rows(after)
+            entries = tuple(entry_of_row(r, self.writer) for r in rows)
+        except self._db_errors as exc:
+            raise self._error("cannot read", exc) from None
+        except (ValueError, KeyError, TypeError) as exc:
+            raise self._error("a corrupted row in", exc) from None
+        return StoreBatch("ok", entries, int(rows[-1][0]) if rows else after)

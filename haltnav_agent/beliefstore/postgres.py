@@ -13,9 +13,9 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from haltnav_agent.beliefstore.common import COLUMNS, entry_of_row, row_of_entry, store_label
-from haltnav_agent.errors import BeliefStoreError, DependencyMissing
-from haltnav_agent.planning.belief import Entry, StoreBatch
+from haltnav_agent.beliefstore.common import COLUMNS, LogStore, row_of_entry, store_label
+from haltnav_agent.errors import DependencyMissing
+from haltnav_agent.planning.belief import Entry
 
 __all__ = ["CHANNEL", "PostgresBeliefStore"]
 
@@ -64,7 +64,7 @@ def _psycopg() -> Any:
     return psycopg
 
 
-class PostgresBeliefStore:
+class PostgresBeliefStore(LogStore):
     """A belief log in a PostgreSQL database.
 
     Args:
@@ -77,8 +77,11 @@ class PostgresBeliefStore:
         DependencyMissing: psycopg is not installed.
     """
 
+    _hint = "check the URL and that the server runs"
+
     def __init__(self, url: str, *, writer: str, connect_timeout_s: float = 10.0) -> None:
         self._pg = _psycopg()
+        self._db_errors = self._pg.Error
         self.url = url
         self.writer = writer
         self._label = store_label(url)
@@ -94,13 +97,6 @@ class PostgresBeliefStore:
                     self._db.execute(_SCHEMA)
         except self._pg.Error as exc:
             raise self._error("cannot open", exc) from None
-
-    def _error(self, what: str, exc: Exception) -> BeliefStoreError:
-        why = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        return BeliefStoreError(
-            f"{what} belief store {self._label}: {why}; check the URL and that the server runs",
-            store=self._label,
-        )
 
     def write(self, entries: Sequence[Entry]) -> int:
         """Append ``entries`` in one transaction; the sequence number of the last one.
@@ -125,20 +121,8 @@ class PostgresBeliefStore:
             raise self._error("cannot write to", exc) from None
         return max(seqs)
 
-    def read(self, after: int = 0) -> StoreBatch:
-        """Entries appended after ``after``, oldest first.
-
-        Raises:
-            BeliefStoreError: The table cannot be read or holds a row that is not an entry.
-        """
-        try:
-            rows = self._db.execute(_SELECT, (after,)).fetchall()
-            entries = tuple(entry_of_row(r, self.writer) for r in rows)
-        except self._pg.Error as exc:
-            raise self._error("cannot read", exc) from None
-        except (ValueError, KeyError, TypeError) as exc:
-            raise self._error("a corrupted row in", exc) from None
-        return StoreBatch("ok", entries, int(rows[-1][0]) if rows else after)
+    def _rows(self, after: int) -> list[Sequence[Any]]:
+        return list(self._db.execute(_SELECT, (after,)).fetchall())
 
     def last_seq(self) -> int:
         """The sequence number of the newest entry (0 for an empty store)."""

@@ -12,12 +12,14 @@ import sqlite3
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-from haltnav_agent.beliefstore.common import COLUMNS, entry_of_row, row_of_entry
-from haltnav_agent.errors import BeliefStoreError
-from haltnav_agent.planning.belief import Entry, StoreBatch
+from haltnav_agent.beliefstore.common import COLUMNS, LogStore, row_of_entry
+from haltnav_agent.planning.belief import Entry
 
 __all__ = ["SqliteBeliefStore"]
+
+_HINT = "give a writable SQLite file made by haltnav (or a new path)"
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS belief_log (
@@ -42,7 +44,7 @@ _INSERT = (
 _SELECT = f"SELECT seq, {', '.join(COLUMNS)}, writer FROM belief_log WHERE seq > ? ORDER BY seq"
 
 
-class SqliteBeliefStore:
+class SqliteBeliefStore(LogStore):
     """A belief log in one SQLite file.
 
     Args:
@@ -54,6 +56,8 @@ class SqliteBeliefStore:
     Raises:
         BeliefStoreError: The file cannot be opened or is not a belief store.
     """
+
+    _hint = _HINT
 
     def __init__(
         self,
@@ -67,6 +71,7 @@ class SqliteBeliefStore:
         self.writer = writer
         self.poll_s = poll_s
         self._label = f"sqlite:{self.path}"
+        self._db_errors = sqlite3.Error
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             # isolation_level=None: no implicit deferred BEGIN; each write says BEGIN IMMEDIATE.
@@ -77,13 +82,6 @@ class SqliteBeliefStore:
             self._db.execute("SELECT seq FROM belief_log LIMIT 1").fetchall()
         except (OSError, sqlite3.Error) as exc:
             raise self._error("cannot open", exc) from None
-
-    def _error(self, what: str, exc: Exception) -> BeliefStoreError:
-        return BeliefStoreError(
-            f"{what} belief store {self._label}: {exc}; give a writable SQLite file made by "
-            "haltnav (or a new path)",
-            store=self._label,
-        )
 
     def write(self, entries: Sequence[Entry]) -> int:
         """Append ``entries`` in one transaction; the sequence number of the last one.
@@ -107,20 +105,8 @@ class SqliteBeliefStore:
             raise self._error("cannot write to", exc) from None
         return int(last)
 
-    def read(self, after: int = 0) -> StoreBatch:
-        """Entries appended after ``after``, oldest first.
-
-        Raises:
-            BeliefStoreError: The file cannot be read or holds a row that is not an entry.
-        """
-        try:
-            rows = self._db.execute(_SELECT, (after,)).fetchall()
-            entries = tuple(entry_of_row(r, self.writer) for r in rows)
-        except sqlite3.Error as exc:
-            raise self._error("cannot read", exc) from None
-        except (ValueError, KeyError, TypeError) as exc:
-            raise self._error("a corrupted row in", exc) from None
-        return StoreBatch("ok", entries, int(rows[-1][0]) if rows else after)
+    def _rows(self, after: int) -> list[Sequence[Any]]:
+        return list(self._db.execute(_SELECT, (after,)).fetchall())
 
     def last_seq(self) -> int:
         """The sequence number of the newest entry (0 for an empty store)."""

@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
+from typing import TYPE_CHECKING, TypeVar
 
 import click
 
 from haltnav_agent.commands.common import fail
 from haltnav_agent.errors import HaltnavError
 
+if TYPE_CHECKING:
+    from haltnav_agent.protocols import BeliefStore
+
 __all__ = ["register"]
+
+T = TypeVar("T")
 
 _STORE = click.argument("store", metavar="STORE")
 
@@ -19,19 +26,28 @@ def belief_group() -> None:
     """Inspect and manage a shared belief store (sqlite:PATH, a path, or postgresql://...)."""
 
 
+def _with_store(store: str, fn: Callable[[BeliefStore], T]) -> T:
+    """``fn`` on the opened store, closed after; a bad store is a usage error naming it."""
+    from haltnav_agent.beliefstore import open_store
+
+    try:
+        s = open_store(store)
+        try:
+            return fn(s)
+        finally:
+            s.close()
+    except HaltnavError as exc:
+        fail(exc)
+
+
 @belief_group.command("show")
 @_STORE
 @click.option("--json", "as_json", is_flag=True, help="Print the folded belief as JSON.")
 def show_cmd(store: str, as_json: bool) -> None:
     """Print what the store's entries add up to, one entry a line, with age and source."""
-    from haltnav_agent.beliefstore import belief_of, open_store
+    from haltnav_agent.beliefstore import belief_of
 
-    try:
-        s = open_store(store)
-        state = belief_of(s)
-        s.close()
-    except HaltnavError as exc:
-        fail(exc)
+    state = _with_store(store, belief_of)
     if as_json:
         click.echo(json.dumps(state.to_dict(), indent=2, sort_keys=True))
         return
@@ -47,14 +63,9 @@ def show_cmd(store: str, as_json: bool) -> None:
 @click.option("--reason", default="cleared by operator", show_default=True)
 def clear_cmd(store: str, reason: str) -> None:
     """Lift every block for every robot (objects seen stay); the log keeps the history."""
-    from haltnav_agent.beliefstore import clear_store, open_store
+    from haltnav_agent.beliefstore import clear_store
 
-    try:
-        s = open_store(store)
-        written = clear_store(s, reason)
-        s.close()
-    except HaltnavError as exc:
-        fail(exc)
+    written = _with_store(store, lambda s: clear_store(s, reason))
     click.echo(f"cleared {len(written)} block(s)")
 
 
@@ -66,15 +77,13 @@ def clear_cmd(store: str, reason: str) -> None:
 )  # fmt: skip
 def expire_cmd(store: str, older_than: str) -> None:
     """Make old entries uncertain, so routes re-probe them (they are not deleted)."""
-    from haltnav_agent.beliefstore import expire_store, open_store, parse_duration
+    from haltnav_agent.beliefstore import expire_store, parse_duration
 
     try:
         seconds = parse_duration(older_than)
-        s = open_store(store)
-        marked = expire_store(s, seconds)
-        s.close()
     except HaltnavError as exc:
         fail(exc)
+    marked = _with_store(store, lambda s: expire_store(s, seconds))
     click.echo(f"expired {len(marked)} entr{'y' if len(marked) == 1 else 'ies'}")
 
 

@@ -105,12 +105,12 @@ def _belief_lines(
             out.append(
                 f"- {_label(m, k[0], names)}: {k[1]}~{k[2]}{mark} ({ev.describe('blocked', now)})"
             )
-    seen = sorted(k for k in belief.objects if k.split("|", 1)[0] in inside)
+    seen = sorted(t for t in belief.objects if t.split("|", 1)[0] in inside)
     if seen:
         out.append("objects seen: name area (x, y) (when)")
-        for k in seen:
-            aid, name = k.split("|", 1)
-            ev = belief.objects[k]
+        for target in seen:
+            aid, name = target.split("|", 1)
+            ev = belief.objects[target]
             x, y, _lv = ev.where or (0.0, 0.0, 0)
             out.append(
                 f"- {name} {_label(m, aid, names)} ({x:.1f}, {y:.1f}) ({ev.describe('seen', now)})"

@@ -22,7 +22,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal, get_args
+from typing import Any, Literal, TypedDict, Unpack, get_args
 
 from haltnav_agent.errors import UserError
 from haltnav_agent.types import (
@@ -54,6 +54,7 @@ __all__ = [
     "BeliefPolicy",
     "BeliefState",
     "Blocked",
+    "How",
     "Entry",
     "EntryKind",
     "Evidence",
@@ -121,6 +122,13 @@ def supersedes(new: Evidence, old: Evidence) -> bool:
     return (new.expires if new.expires is not None else inf) < (
         old.expires if old.expires is not None else inf
     )
+
+
+class How(TypedDict, total=False):
+    """Where an update's evidence came from and how sure it is (see :class:`Evidence`)."""
+
+    source: str
+    confidence: float
 
 
 @dataclass(frozen=True)
@@ -325,89 +333,60 @@ class BeliefState:
             else:
                 d.pop(key, None)
 
-    def close_passage(
+    def note(
         self,
-        pid: str,
+        kind: EntryKind,
+        target: str,
         reason: str = "",
         at: float | None = None,
-        *,
-        source: str = "operator",
-        confidence: float = 1.0,
+        **how: Unpack[How],
+    ) -> bool:
+        """Record an observation of ``kind`` about ``target``; True if it changed the subject.
+
+        ``how`` is the evidence's ``source`` (default ``"operator"``) and ``confidence``.
+        """
+        before = self.current(kind, target)
+        ev = self._evidence(
+            kind, reason, at, how.get("source", "operator"), how.get("confidence", 1.0)
+        )
+        self.record(Entry(kind, target, ev))
+        return before is not None and before.kind != kind
+
+    def close_passage(
+        self, pid: str, reason: str = "", at: float | None = None, **how: Unpack[How]
     ) -> None:
-        """Record that passage ``pid`` is closed."""
-        ev = self._evidence("passage_closed", reason, at, source, confidence)
-        self.record(Entry("passage_closed", pid, ev))
+        """Record that passage ``pid`` is closed (``how``: see :meth:`note`)."""
+        self.note("passage_closed", pid, reason, at, **how)
 
     def open_passage(
-        self,
-        pid: str,
-        reason: str = "",
-        at: float | None = None,
-        *,
-        source: str = "operator",
-        confidence: float = 1.0,
+        self, pid: str, reason: str = "", at: float | None = None, **how: Unpack[How]
     ) -> bool:
         """Record that ``pid`` is open (reopened, or passed); False if it was not closed."""
-        was = pid in self.closed
-        ev = self._evidence("passage_open", reason, at, source, confidence)
-        self.record(Entry("passage_open", pid, ev))
-        return was
+        return self.note("passage_open", pid, reason, at, **how)
 
     def block_pair(
-        self,
-        key: PairKey,
-        reason: str = "",
-        at: float | None = None,
-        *,
-        source: str = "operator",
-        confidence: float = 1.0,
+        self, key: PairKey, reason: str = "", at: float | None = None, **how: Unpack[How]
     ) -> None:
         """Record that the pair ``key`` cannot be traversed."""
-        ev = self._evidence("pair_blocked", reason, at, source, confidence)
-        self.record(Entry("pair_blocked", "|".join(key), ev))
+        self.note("pair_blocked", "|".join(key), reason, at, **how)
 
     def unblock_pair(
-        self,
-        key: PairKey,
-        reason: str = "",
-        at: float | None = None,
-        *,
-        source: str = "operator",
-        confidence: float = 1.0,
+        self, key: PairKey, reason: str = "", at: float | None = None, **how: Unpack[How]
     ) -> bool:
         """Record that the pair ``key`` is passable again; False if it was not blocked."""
-        was = key in self.blocked_pairs
-        ev = self._evidence("pair_open", reason, at, source, confidence)
-        self.record(Entry("pair_open", "|".join(key), ev))
-        return was
+        return self.note("pair_open", "|".join(key), reason, at, **how)
 
     def block_area(
-        self,
-        aid: str,
-        reason: str = "",
-        at: float | None = None,
-        *,
-        source: str = "operator",
-        confidence: float = 1.0,
+        self, aid: str, reason: str = "", at: float | None = None, **how: Unpack[How]
     ) -> None:
         """Record that area ``aid`` is impassable."""
-        ev = self._evidence("area_blocked", reason, at, source, confidence)
-        self.record(Entry("area_blocked", aid, ev))
+        self.note("area_blocked", aid, reason, at, **how)
 
     def unblock_area(
-        self,
-        aid: str,
-        reason: str = "",
-        at: float | None = None,
-        *,
-        source: str = "operator",
-        confidence: float = 1.0,
+        self, aid: str, reason: str = "", at: float | None = None, **how: Unpack[How]
     ) -> bool:
         """Record that area ``aid`` is passable again; False if it was not blocked."""
-        was = aid in self.blocked_areas
-        ev = self._evidence("area_open", reason, at, source, confidence)
-        self.record(Entry("area_open", aid, ev))
-        return was
+        return self.note("area_open", aid, reason, at, **how)
 
     def see_object(
         self,

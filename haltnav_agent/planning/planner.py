@@ -13,7 +13,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Unpack
 
 from haltnav_agent.errors import MapError, NoRoute, UnknownPassage, UserError
 from haltnav_agent.grounding import Place, ground, ground_point
@@ -25,7 +25,9 @@ from haltnav_agent.planning.belief import (
     BeliefPolicy,
     BeliefState,
     Entry,
+    EntryKind,
     Evidence,
+    How,
     default_policy,
     pair_key,
 )
@@ -177,7 +179,11 @@ class Planner:
         Returns how many of the store's entries changed the belief.
         """
         self._store, self._seq = store, 0
-        self._belief.sink = lambda e: store.write([e])
+
+        def write(entry: Entry) -> None:
+            store.write([entry])
+
+        self._belief.sink = write
         return self.pull()
 
     @property
@@ -285,14 +291,14 @@ class Planner:
     @contextmanager
     def hypothetical(self) -> Iterator[None]:
         """Belief updates inside the block are undone at its end and written to no store."""
-        saved = self._belief
-        trial = saved.copy()
-        self._belief = trial
+        saved, store = self._belief, self._store
+        # No store inside: a pull would fold news into the trial belief and lose it with it.
+        self._belief, self._store = saved.copy(), None
         self._sync()
         try:
             yield
         finally:
-            self._belief = saved
+            self._belief, self._store = saved, store
             self._sync()
 
     def trusted_closed(self, passage: str) -> bool:
@@ -319,34 +325,24 @@ class Planner:
     def _area_id(self, ref: str) -> str:
         return ref if ref in self.map.areas else self.map.find_area(ref).id
 
+    def _update(
+        self, kind: EntryKind, target: str, reason: str, at: float | None, how: How
+    ) -> bool:
+        was = self._belief.note(kind, target, reason, at, **how)
+        self._apply(kind, target)
+        return was
+
     def invalidate_passage(
-        self,
-        passage: str,
-        reason: str = "",
-        at: float | None = None,
-        *,
-        source: str = "operator",
-        confidence: float = 1.0,
+        self, passage: str, reason: str = "", at: float | None = None, **how: Unpack[How]
     ) -> None:
-        """Close a passage (by id, or by a unique name)."""
-        pid = self._passage_id(passage)
-        self._belief.close_passage(pid, reason, at, source=source, confidence=confidence)
-        self._apply("passage_closed", pid)
+        """Close a passage (by id, or a unique name); ``how``: the evidence's source, confidence."""
+        self._update("passage_closed", self._passage_id(passage), reason, at, how)
 
     def restore_passage(
-        self,
-        passage: str,
-        reason: str = "",
-        at: float | None = None,
-        *,
-        source: str = "operator",
-        confidence: float = 1.0,
+        self, passage: str, reason: str = "", at: float | None = None, **how: Unpack[How]
     ) -> bool:
         """Reopen a passage (or record it seen open); False if it was not closed."""
-        pid = self._passage_id(passage)
-        was = self._belief.open_passage(pid, reason, at, source=source, confidence=confidence)
-        self._apply("passage_open", pid)
-        return was
+        return self._update("passage_open", self._passage_id(passage), reason, at, how)
 
     def block_pair(
         self,
@@ -355,14 +351,10 @@ class Planner:
         p2: str,
         reason: str = "",
         at: float | None = None,
-        *,
-        source: str = "operator",
-        confidence: float = 1.0,
+        **how: Unpack[How],
     ) -> None:
         """Make moving between doors ``p1`` and ``p2`` inside ``area`` impossible (cost = inf)."""
-        key = self._pair(area, p1, p2)
-        self._belief.block_pair(key, reason, at, source=source, confidence=confidence)
-        self._apply("pair_blocked", "|".join(key))
+        self._update("pair_blocked", "|".join(self._pair(area, p1, p2)), reason, at, how)
 
     def restore_pair(
         self,
@@ -371,15 +363,10 @@ class Planner:
         p2: str,
         reason: str = "",
         at: float | None = None,
-        *,
-        source: str = "operator",
-        confidence: float = 1.0,
+        **how: Unpack[How],
     ) -> bool:
         """Undo :meth:`block_pair`; False if the pair was not blocked."""
-        key = self._pair(area, p1, p2)
-        was = self._belief.unblock_pair(key, reason, at, source=source, confidence=confidence)
-        self._apply("pair_open", "|".join(key))
-        return was
+        return self._update("pair_open", "|".join(self._pair(area, p1, p2)), reason, at, how)
 
     def _pair(self, area: str, p1: str, p2: str) -> tuple[str, str, str]:
         aid = self._area_id(area)
@@ -392,52 +379,16 @@ class Planner:
         return key
 
     def block_area(
-        self,
-        area: str,
-        reason: str = "",
-        at: float | None = None,
-        *,
-        source: str = "operator",
-        confidence: float = 1.0,
+        self, area: str, reason: str = "", at: float | None = None, **how: Unpack[How]
     ) -> None:
         """Make an area impassable (routes may still leave it if they start there)."""
-        aid = self._area_id(area)
-        self._belief.block_area(aid, reason, at, source=source, confidence=confidence)
-        self._apply("area_blocked", aid)
+        self._update("area_blocked", self._area_id(area), reason, at, how)
 
     def restore_area(
-        self,
-        area: str,
-        reason: str = "",
-        at: float | None = None,
-        *,
-        source: str = "operator",
-        confidence: float = 1.0,
+        self, area: str, reason: str = "", at: float | None = None, **how: Unpack[How]
     ) -> bool:
         """Undo :meth:`block_area`; False if the area was not blocked."""
-        aid = self._area_id(area)
-        was = self._belief.unblock_area(aid, reason, at, source=source, confidence=confidence)
-        self._apply("area_open", aid)
-        return was
-
-    def see_object(
-        self,
-        name: str,
-        area: str,
-        x: float,
-        y: float,
-        level: int,
-        *,
-        source: str = "detector",
-        evidence: str = "",
-        confidence: float = 1.0,
-        at: float | None = None,
-    ) -> Entry:
-        """Record an object seen at a place (see :meth:`BeliefState.see_object`)."""
-        aid = self._area_id(area)
-        return self._belief.see_object(
-            name, aid, x, y, level, source=source, evidence=evidence, confidence=confidence, at=at
-        )
+        return self._update("area_open", self._area_id(area), reason, at, how)
 
     def expire(self, older_than_s: float, now: float | None = None) -> list[Entry]:
         """Make entries observed at least ``older_than_s`` ago uncertain (they are re-probed)."""

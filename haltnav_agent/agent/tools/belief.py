@@ -4,10 +4,21 @@ from __future__ import annotations
 
 from haltnav_agent.agent.context import NavContext
 from haltnav_agent.agent.events import MapUpdated
+from haltnav_agent.agent.toolkit import Offer, ToolOutput
 from haltnav_agent.agent.tools.results import BeliefOutput
 from haltnav_agent.grounding import ground
 
-__all__ = ["area_of", "belief_output", "halt_evidence"]
+__all__ = ["area_of", "belief_output", "halt_evidence", "never_offered"]
+
+
+def never_offered(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
+    """A ``prepare`` hook that leaves the tool out of guided turns.
+
+    For the tools that lift a block: nothing the robot sees in a turn reopens a door or clears
+    an area (the monitor's own verdicts do that), so a small model is never offered them.
+    """
+    del ctx, last
+    return None
 
 
 def halt_evidence(ctx: NavContext, passage: str) -> tuple[str, float]:

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pydantic import Field
 
 from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
-from haltnav_agent.agent.tools.belief import area_of, belief_output
+from haltnav_agent.agent.toolkit import Tool, ToolArgs
+from haltnav_agent.agent.tools.belief import area_of, belief_output, never_offered
 from haltnav_agent.agent.tools.ids import AreaRef, PassageId
 from haltnav_agent.agent.tools.results import BeliefOutput
 from haltnav_agent.errors import ToolRetry
@@ -46,10 +46,4 @@ def clear_block(ctx: NavContext, args: ClearBlockArgs) -> BeliefOutput:
     return belief_output(ctx, "cleared area", aid, args.reason)
 
 
-def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
-    """Never offered in a guided turn: nothing the robot sees in a turn lifts a block."""
-    del ctx, last
-    return None
-
-
-TOOL: Tool[NavContext] = Tool.from_function(clear_block, prepare=prepare)
+TOOL: Tool[NavContext] = Tool.from_function(clear_block, prepare=never_offered)

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pydantic import Field
 
 from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
-from haltnav_agent.agent.tools.belief import belief_output
+from haltnav_agent.agent.toolkit import Tool, ToolArgs
+from haltnav_agent.agent.tools.belief import belief_output, never_offered
 from haltnav_agent.agent.tools.ids import PassageId
 from haltnav_agent.agent.tools.results import BeliefOutput
 from haltnav_agent.errors import ToolRetry
@@ -31,10 +31,4 @@ def reopen_passage(ctx: NavContext, args: ReopenArgs) -> BeliefOutput:
     return belief_output(ctx, "reopened passage", p.id, args.reason)
 
 
-def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
-    """Never offered in a guided turn: nothing the robot sees in a turn reopens a door."""
-    del ctx, last
-    return None
-
-
-TOOL: Tool[NavContext] = Tool.from_function(reopen_passage, prepare=prepare)
+TOOL: Tool[NavContext] = Tool.from_function(reopen_passage, prepare=never_offered)
