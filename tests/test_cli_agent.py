@@ -234,7 +234,7 @@ def test_run_openai_unguided_without_enums() -> None:
         out = CliRunner().invoke(cli, args)
         assert out.exit_code == 1 and json.loads(out.output)["status"] == "failed", out.output
         (req,) = srv.requests
-    assert len(req.body["tools"]) == 10 and req.body["max_tokens"] == 64
+    assert len(req.body["tools"]) == 12 and req.body["max_tokens"] == 64
     assert req.body["tool_choice"] == "auto" and "enum" not in json.dumps(req.body["tools"])
 
 
