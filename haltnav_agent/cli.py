@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "haltnav_agent.commands.synth",
     "haltnav_agent.commands.embed",
     "haltnav_agent.commands.belief",
+    "haltnav_agent.commands.record",
 )
 
 

@@ -23,6 +23,7 @@ from haltnav_agent.planning.constraints import RobotProfile, RouteConstraints, p
 from haltnav_agent.protocols import LLMBackend
 
 if TYPE_CHECKING:
+    from haltnav_agent.agent.navigator import Navigator
     from haltnav_agent.planning.planner import Planner
 
 __all__ = [
@@ -253,6 +254,7 @@ def run_episode(
     profile: str | RobotProfile = "default",
     belief: str | None = None,
     belief_policy: str | None = None,
+    observers: Sequence[Callable[[Navigator], object]] = (),
 ) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
 
@@ -282,6 +284,8 @@ def run_episode(
         profile: The robot profile (a :class:`RobotProfile` or text for :func:`parse_profile`).
         belief: A belief store shared with other robots (``sqlite:PATH``, ``postgresql://``).
         belief_policy: A TOML file of belief times-to-live and the uncertain penalty.
+        observers: Each is called with the navigator before the episode (to subscribe a
+            recorder or a viewer to its events).
 
     Raises:
         UserError: An unknown profile, or a place to pass or area to avoid not in the map.
@@ -299,6 +303,8 @@ def run_episode(
     session.planner.profile = robot
     if echo is not None:
         session.navigator.subscribe(LiveReporter(session.map, echo))
+    for observe in observers:
+        observe(session.navigator)
     where: Place | str = (
         resolve_start(session.map, start)
         if start
