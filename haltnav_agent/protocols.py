@@ -18,15 +18,25 @@ if TYPE_CHECKING:
         ActionSpace,
         Decision,
         DepthImage,
+        Entry,
         Observation,
         PerturbResult,
         Pose,
         RGBImage,
         Snippet,
+        StoreBatch,
         TraversabilityScore,
     )
 
-__all__ = ["Backend", "Inpainter", "LLMBackend", "LocalPolicy", "Monitor", "Scorer"]
+__all__ = [
+    "Backend",
+    "BeliefStore",
+    "Inpainter",
+    "LLMBackend",
+    "LocalPolicy",
+    "Monitor",
+    "Scorer",
+]
 
 
 @runtime_checkable
@@ -110,4 +120,30 @@ class LLMBackend(Protocol):
         self, messages: Sequence[Message], tools: Sequence[ToolSpec], settings: LLMSettings
     ) -> LLMResponse:
         """One model turn."""
+        ...
+
+
+@runtime_checkable
+class BeliefStore(Protocol):
+    """Belief entries shared by several robots: an append-only log with a sequence number.
+
+    Writers append; readers fold what is new into their own belief by the merge rule of
+    ``haltnav_agent.planning.belief.supersedes``, so the order entries arrive in does not
+    change the result.
+    """
+
+    def write(self, entries: Sequence[Entry]) -> int:
+        """Append ``entries`` in one transaction; the sequence number of the last one."""
+        ...
+
+    def read(self, after: int = 0) -> StoreBatch:
+        """Entries appended after sequence number ``after``, oldest first."""
+        ...
+
+    def wait(self, after: int, timeout_s: float) -> bool:
+        """Block until an entry past ``after`` exists (True) or ``timeout_s`` passes (False)."""
+        ...
+
+    def close(self) -> None:
+        """Release connections (the data stays)."""
         ...

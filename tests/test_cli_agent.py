@@ -53,6 +53,9 @@ def test_run_with_obstacle_detours_and_monitor_off_does_not(tmp_path) -> None:
     written = load_map(out_map)
     assert written.passage(door).closed
     assert "blocked" in written.passage(door).tags.get("haltnav:closed_reason", "")
+    # The written map carries the whole entry: loading it restores the halt's evidence.
+    restored = Planner(written).belief.closed[door]
+    assert restored.source == "halt" and "blocked" in restored.reason and restored.expires
     none = CliRunner().invoke(cli, [*args, "--monitor", "none"])
     data = json.loads(none.output)
     assert data["halts"] == 0 and not data["invalidated"]
@@ -231,7 +234,7 @@ def test_run_openai_unguided_without_enums() -> None:
         out = CliRunner().invoke(cli, args)
         assert out.exit_code == 1 and json.loads(out.output)["status"] == "failed", out.output
         (req,) = srv.requests
-    assert len(req.body["tools"]) == 10 and req.body["max_tokens"] == 64
+    assert len(req.body["tools"]) == 12 and req.body["max_tokens"] == 64
     assert req.body["tool_choice"] == "auto" and "enum" not in json.dumps(req.body["tools"])
 
 

@@ -252,6 +252,8 @@ def run_episode(
     via: Sequence[str] = (),
     avoid: Sequence[str] = (),
     profile: str | RobotProfile = "default",
+    belief: str | None = None,
+    belief_policy: str | None = None,
     observers: Sequence[Callable[[Navigator], object]] = (),
 ) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
@@ -280,6 +282,8 @@ def run_episode(
         via: Places the routes pass, in order.
         avoid: Areas or area kinds the routes never enter.
         profile: The robot profile (a :class:`RobotProfile` or text for :func:`parse_profile`).
+        belief: A belief store shared with other robots (``sqlite:PATH``, ``postgresql://``).
+        belief_policy: A TOML file of belief times-to-live and the uncertain penalty.
         observers: Each is called with the navigator before the episode (to subscribe a
             recorder or a viewer to its events).
 
@@ -294,7 +298,7 @@ def run_episode(
     session = build_sim_session(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
         policy=policy, seed=seed, config=_with_budget(d.config, snippet_budget), scorer=scorer,
-        scorer_options=scorer_options,
+        scorer_options=scorer_options, belief=belief, belief_policy=belief_policy,
     )  # fmt: skip
     session.planner.profile = robot
     if echo is not None:
@@ -310,10 +314,8 @@ def run_episode(
     episode = session.navigator.run(goal, start=where, route=RouteConstraints.of(via, avoid))
     if write_map is None:
         return EpisodeRun(episode)
-    from haltnav_agent.osmag.write import write_osm
+    from haltnav_agent.planning.belief_tags import write_belief_map
 
-    closed = {pid: b.reason for pid, b in session.planner.belief.closed.items()}
-    output = write_each(
-        [(Path(write_map), lambda p: write_osm(session.map, p, closed_passages=closed))]
-    )
+    state = session.planner.belief
+    output = write_each([(Path(write_map), lambda p: write_belief_map(session.map, state, p))])
     return EpisodeRun(episode, output)

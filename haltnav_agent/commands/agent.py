@@ -12,6 +12,7 @@ import click
 
 from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.commands.common import (
+    belief_option,
     episode_exit_code,
     exit_after_writes,
     fail,
@@ -45,6 +46,8 @@ class EpisodeOptions:
     enums: Switch
     timeout_s: float | None
     max_tokens: int | None
+    belief: str | None
+    belief_policy: str | None
 
     def kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :func:`run_episode` and :func:`open_chat`.
@@ -110,6 +113,12 @@ def _episode_options(fn: F) -> F:
         click.option(
             "--max-tokens", type=click.IntRange(min=1), envvar="HALTNAV_LLM_MAX_TOKENS",
             default=None, show_envvar=True, help="Completion token cap per turn (default 512).",
+        ),
+        belief_option(),
+        click.option(
+            "--belief-policy", default=None, metavar="TOML", envvar="HALTNAV_BELIEF_POLICY",
+            show_envvar=True,
+            help="Belief times-to-live and the uncertain penalty, over the packaged belief.toml.",
         ),
     ]  # fmt: skip
     out: Any = command
