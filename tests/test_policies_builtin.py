@@ -229,3 +229,46 @@ def test_snippet_that_starts_on_a_level_links_pad_steps_off_and_rides() -> None:
     res = ex.run(snip)
     assert res.status == "arrived", res.message
     assert res.final_pose.level == "2"
+
+
+def _dead_end_room() -> tuple[list[Wall], Snippet]:
+    # A corridor wraps round a room R (x 2-10, y 0-9.5) whose only door faces the robot; the
+    # leg's door is in the corridor's far wall (x = 14). The straight line leads into R, and the
+    # way round (the north strip, y 9.5-11) lies beyond the leg's box plus 3 m.
+    walls = [
+        Wall(0.5, 0.0, 0.5, 11.0),
+        Wall(0.5, 11.0, 14.0, 11.0),
+        Wall(14.0, 11.0, 14.0, 2.5),
+        Wall(14.0, 1.5, 14.0, 0.0),
+        Wall(14.0, 0.0, 0.5, 0.0),
+        Wall(14.0, 0.0, 17.0, 0.0),
+        Wall(17.0, 0.0, 17.0, 4.0),
+        Wall(17.0, 4.0, 14.0, 4.0),
+        Wall(2.0, 0.0, 2.0, 3.5),
+        Wall(2.0, 4.5, 2.0, 9.5),
+        Wall(2.0, 9.5, 10.0, 9.5),
+        Wall(10.0, 9.5, 10.0, 0.0),
+    ]
+    snippet = Snippet(
+        "follow the corridor to the door at its far end",
+        Target(15.0, 2.0),
+        target_passage="far",
+        passage_segment=((14.0, 1.5), (14.0, 2.5)),
+        max_steps=400,
+    )
+    return walls, snippet
+
+
+def test_a_dead_end_room_on_the_straight_line_is_left_for_the_way_round() -> None:
+    # fixid F1-19 -> E1c-F2-16: the leg out of a room's door into the corridor pointed back
+    # through that room. Before, its memory ended 3 m round the leg's box, so once it had seen
+    # the room closed it found "no free way" and pushed into the wall (3 collisions: a false
+    # collision halt), or stopped for "no progress" while the way round led away from the goal.
+    walls, snip = _dead_end_room()
+    sim = GridWorldBackend(walls, width=64, height=48)
+    ex = Executor(sim, BuiltinPolicy())
+    ex.reset(Pose(1.25, 4.0, None, 0.0))
+    r = ex.run(snip)
+    assert r.status == "arrived", r.message
+    assert r.collisions == 0
+    assert max(p.y for p in r.trajectory) > 9.5  # round the north side, not through the room

@@ -76,6 +76,10 @@ class BuiltinPolicy:
             forward check allows and turns in place otherwise.
         pad_leave_m: A snippet to another level that starts this close to its target (the
             level link's pad) first moves this far from it, so that stepping back on rides.
+        detour_margin_m: The memory first covers the leg's box plus 3 m; when it holds no way
+            to the goal, it grows by this much on every side before the policy gives up or
+            pushes, because unseen cells are free and the way round (out of a dead-end room,
+            round a wing) often leaves the box.
     """
 
     name = "builtin"
@@ -97,6 +101,7 @@ class BuiltinPolicy:
         give_up_when_blocked: bool = False,
         push_when_blocked: bool = True,
         pad_leave_m: float = 0.8,
+        detour_margin_m: float = 12.0,
     ) -> None:
         self.noise = noise or NoiseModel()
         self.seed = seed if seed is not None else self.noise.seed
@@ -113,6 +118,7 @@ class BuiltinPolicy:
         self.give_up_when_blocked = give_up_when_blocked
         self.push_when_blocked = push_when_blocked
         self.pad_leave_m = pad_leave_m
+        self.detour_margin_m = detour_margin_m
         self.last_reason = ""
         self._snippet: Snippet | None = None
         self.reset("")
@@ -130,6 +136,7 @@ class BuiltinPolicy:
         self._path_goal: Point | None = None
         self._path_age = 0
         self._best = math.inf
+        self._best_left = math.inf
         self._since_best = 0
         self._blocked_seen = 0
         self._last_action: int | None = None
@@ -184,6 +191,7 @@ class BuiltinPolicy:
         self._map = LocalMap(self.map_resolution)
         self._map_level = pose.level
         self._path = None
+        self._grown = False
         pts = [(pose.x, pose.y), leg.target]
         if leg.door is not None:
             pts += [leg.door[0], leg.door[1]]
@@ -237,10 +245,18 @@ class BuiltinPolicy:
             else:
                 self._blocked_seen = 0
         goal, tol = self._goal(leg, here)
-        # Progress towards the current goal; a new goal restarts the count.
+        # Progress towards the current goal, as the crow flies or, on the way to the door,
+        # along the plan (a detour round a dead end first leads away from the goal; through the
+        # opening a longer plan is a blocked door); a new goal restarts the count.
         d_goal = math.dist(here, goal)
-        if self._path_goal != goal or d_goal < self._best - 0.2:
-            self._best, self._since_best = d_goal, 0
+        along = self._path_goal == goal and not _crossing(leg)
+        left = self._plan_left(here) if along else math.inf
+        if self._path_goal != goal:
+            self._best = self._best_left = math.inf
+        if d_goal < self._best - 0.2 or left < self._best_left - 0.2:
+            self._best = min(self._best, d_goal)
+            self._best_left = min(self._best_left, left)
+            self._since_best = 0
         else:
             self._since_best += 1
             if self._since_best >= self.stuck_steps:
@@ -248,6 +264,10 @@ class BuiltinPolicy:
         if not self._plan_ok(here, goal):
             hard = self.robot_radius + 0.05
             path = m.plan(here, goal, hard_m=hard, soft_m=self.clearance_m, goal_tolerance_m=tol)
+            if path is None and self._grow_for_detour(leg):
+                path = m.plan(
+                    here, goal, hard_m=hard, soft_m=self.clearance_m, goal_tolerance_m=tol
+                )
             self._path_goal = goal
             self._path_age = 0
             if path is None:
@@ -270,6 +290,10 @@ class BuiltinPolicy:
                     )
                 )
             self._path = np.asarray(path, dtype=np.float64)
+            new_left = self._plan_left(here)
+            if not _crossing(leg) and new_left > self._best_left + 1.0:
+                # What it saw made the way longer: following the new plan is progress again.
+                self._best_left = new_left
         self._path_age += 1
         return self._steer(obs, cam)
 
@@ -283,6 +307,20 @@ class BuiltinPolicy:
             max_height_m=c.max_height_m,
             max_range_m=c.max_range_m,
         )
+
+    def _grow_for_detour(self, leg: _Leg) -> bool:
+        """Grow the memory by ``detour_margin_m`` once per level; True when it grew.
+
+        Not while crossing the opening: a way through the door that is not there is a blocked
+        door, which the policy pushes at (and the monitor judges), not a reason to go round.
+        """
+        if self._grown or _crossing(leg) or self.detour_margin_m <= 0.0:
+            return False
+        self._grown = True
+        m, g = self._map, self.detour_margin_m
+        h, w = m.occ.shape
+        m.ensure(m.x0 - g, m.y0 - g, m.x0 + w * m.res + g, m.y0 + h * m.res + g)
+        return True
 
     def _mark_bump(self, pose: Pose) -> None:
         # A bump means something is there even if the camera missed it (too low, too close).
@@ -355,6 +393,16 @@ class BuiltinPolicy:
         c = clear[rows[ok], cols[ok]]
         # The first cells may sit near a wall the robot already stands by; judge what is ahead.
         return bool(np.all(c[3:] >= self.robot_radius + 0.05))
+
+    def _plan_left(self, here: Point) -> float:
+        """Length of the current plan from its point nearest ``here`` (inf without a plan)."""
+        path = self._path
+        if path is None or len(path) == 0:
+            return math.inf
+        d = np.hypot(path[:, 0] - here[0], path[:, 1] - here[1])
+        i = int(np.argmin(d))
+        seg = np.hypot(np.diff(path[i:, 0]), np.diff(path[i:, 1]))
+        return float(d[i] + seg.sum())
 
     def _push(self, pose: Pose, goal: Point) -> tuple[int, str]:
         """Drive straight at the goal, into whatever is in the way (no free way is left)."""
@@ -448,6 +496,11 @@ class BuiltinPolicy:
             free_run = 0.0 if occ else free_run + step
             best = max(best, free_run)
         return seen and best < 2.0 * self.robot_radius + 0.1
+
+
+def _crossing(leg: _Leg) -> bool:
+    """Whether the robot is lined up with the opening and now drives through it."""
+    return leg.door is not None and leg.approached and not leg.passed
 
 
 def _dot(a: Point, b: Point) -> float:

@@ -217,11 +217,23 @@ class LocalMap:
                 return None
             g_idx = best[1]
             gc, gr = g_idx % w, g_idx // w
+        if not _connected(clear >= hard_m, (sc, sr), (gc, gr)):
+            # A failed A* expands every reachable cell in Python; the flood fill in C says
+            # the same at once (8-connected moves are a superset of A*'s).
+            return None
         goals = {g_idx}
         found = _astar(s_idx, goals, (gc, gr), w, h, cost, passable)
         if found is None:
             return None
         return [self.centre(i % w, i // w) for i in found]
+
+
+def _connected(passable: npt.NDArray[np.bool_], a: tuple[int, int], b: tuple[int, int]) -> bool:
+    """Whether cells ``a`` and ``b`` (``(col, row)``) are 8-connected through passable cells."""
+    mask = passable.astype(np.uint8)
+    mask[a[1], a[0]] = mask[b[1], b[0]] = 1
+    _, labels = cv2.connectedComponents(mask, connectivity=8)
+    return bool(labels[a[1], a[0]] == labels[b[1], b[0]])
 
 
 def _astar(
