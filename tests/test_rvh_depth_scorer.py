@@ -333,3 +333,34 @@ def test_door_in_the_side_wall_of_a_corridor(along: float, off: float) -> None:
     if math.degrees(math.atan2(along, off)) > 50:
         # The way found is about as long as the robot drives it (the grid's octagonal metric).
         assert open_s.evidence["way_m"] >= math.hypot(along, off) - 0.2
+
+
+def test_robot_by_a_wall_corner_facing_past_the_way_is_not_judged_blocked() -> None:
+    # Semantic-map bench task 003: just through a door, the robot stands 0.45 m from the
+    # corner of a room (x >= -0.36, y <= -0.27) and faces along the room's side wall; the door
+    # it heads for is 3 m away in the corridor's far wall (x = -2.9). The way that keeps its
+    # clearance from the corner leaves past the left edge of the view. Before, cells outside
+    # the view were never passable, so it was "blocked 0.4 m ahead, 0.3 m free" (a false halt
+    # that invalidated the door twice and ended the episode no_route).
+    quads: list[Quad] = [
+        (-0.36, -0.27, 4.0, -0.27, 0.0, 2.6),  # the room's top wall
+        (-0.36, -0.27, -0.36, -5.0, 0.0, 2.6),  # its side wall, along the corridor
+        (-2.9, 2.0, -2.9, -0.6, 0.0, 2.6),  # the corridor's far wall, the door at y -0.6..-1.5
+        (-2.9, -1.5, -2.9, -5.0, 0.0, 2.6),
+        (-6.0, 2.0, -6.0, -5.0, 0.0, 2.6),  # the room behind the door
+    ]
+    door: Quad = (-2.9, -0.6, -2.9, -1.5, 0.0, 2.0)
+    snip = Snippet(
+        instruction="through the door",
+        target=Target(-3.4, -1.05),
+        target_passage="west",
+        passage_segment=((-2.9, -0.6), (-2.9, -1.5)),
+    )
+    pose = Pose(0.0, 0.0, yaw=-2.29)
+    scorer = DepthGeometryScorer()
+    open_s = scorer.score(RGB, render_depth(pose, quads), snip, pose)
+    assert open_s.score >= 0.5, open_s.explanation
+    strict = DepthGeometryScorer(look_round_m=0.0).score(RGB, render_depth(pose, quads), snip, pose)
+    assert strict.score < 0.5, strict.explanation  # the cells outside the view make the way
+    closed = scorer.score(RGB, render_depth(pose, [*quads, door]), snip, pose)
+    assert closed.score < 0.5, closed.explanation

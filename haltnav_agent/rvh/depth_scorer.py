@@ -128,6 +128,10 @@ class DepthGeometryScorer:
             passage (its door, its jambs, what stands in it): what they hide is blocked.
         opening_slack_m: The way may cross the passage line this far beyond either end of the
             map's segment (door nodes are often off the wall gap).
+        look_round_m: Cells this close to the robot, and farther than ``passage_wall_m`` from
+            the passage, may lie outside the view: standing by a wall corner, the robot turns
+            to look before it drives there, and what stands there says nothing about the
+            passage (a robot 0.4 m from a corner, facing past the way, was judged blocked).
         name: The scorer's name in scores and monitor statistics.
     """
 
@@ -153,6 +157,7 @@ class DepthGeometryScorer:
         detour_m: float = 1.5,
         passage_wall_m: float = 0.5,
         opening_slack_m: float = 0.2,
+        look_round_m: float = 1.0,
         name: str = "depth",
     ) -> None:
         positive = {
@@ -166,10 +171,12 @@ class DepthGeometryScorer:
         for arg, value in positive.items():
             if not value > 0:
                 raise UserError(f"DepthGeometryScorer: {arg} must be > 0, got {value}")
-        if min(margin_m, lateral_slack_m, detour_m, passage_wall_m, opening_slack_m) < 0:
+        if min(margin_m, lateral_slack_m, detour_m, passage_wall_m, opening_slack_m) < 0 or (
+            look_round_m < 0
+        ):
             raise UserError(
-                "DepthGeometryScorer: margin_m, lateral_slack_m, detour_m, passage_wall_m and"
-                " opening_slack_m must be >= 0"
+                "DepthGeometryScorer: margin_m, lateral_slack_m, detour_m, passage_wall_m,"
+                " opening_slack_m and look_round_m must be >= 0"
             )
         if row_step < 1 or col_step < 1 or min_points_per_bin < 1:
             raise UserError("DepthGeometryScorer: row_step, col_step, min_points_per_bin >= 1")
@@ -197,6 +204,7 @@ class DepthGeometryScorer:
         self.detour_m = detour_m
         self.passage_wall_m = passage_wall_m
         self.opening_slack_m = opening_slack_m
+        self.look_round_m = look_round_m
 
     @property
     def needed_width_m(self) -> float:
@@ -365,8 +373,10 @@ class DepthGeometryScorer:
         goal = in_span & (np.abs(s_cell) <= cell * 0.75)
         body_r = max(self.needed_width_m / 2.0, self.min_range_m) + cell
         body = r_cell <= body_r
+        off_passage = np.hypot(s_cell, np.maximum(np.abs(t_cell) - width / 2.0, 0.0))
+        look_round = (r_cell <= self.look_round_m) & ~beyond & (off_passage > self.passage_wall_m)
         # Beside the opening, what lies hidden beyond the line is behind the wall.
-        base = (seen | hidden_ok | body) & ~(beyond & ~in_span & ~seen & ~body)
+        base = (seen | hidden_ok | body | look_round) & ~(beyond & ~in_span & ~seen & ~body)
 
         # Width of the opening whose far side lies outside the view: it cannot be judged.
         ts = np.arange(-width / 2.0 + cell / 2.0, width / 2.0, cell)
