@@ -221,7 +221,24 @@ def test_real_map_opens_every_door_passage(name: str) -> None:
     opened = {p for g in w.levels.values() for p in g.openings}
     usable = {p.id for p in m.passages.values() if not p.vertical}
     assert usable <= opened
-    assert {link.kind for link in w.links} == {"boundary"}
+    # merge_v1.semantic's only cross-level door, -125420, is no link (see the next test).
+    assert {link.kind for link in w.links} == ({"boundary"} if "fixid" in name else set())
+
+
+def test_a_cross_level_door_with_floor_on_both_levels_is_no_link() -> None:
+    # merge_v1.semantic's -125420 joins the level-1 corridor E1d-F2-COR-01 to the level-0 copy
+    # of the lift E2-P4, over the level-1 door -125392. As a link it took a robot walking into
+    # the lift on level 1 down to level 0 (a run from inside E2-P3 on the fixed file looped).
+    # merge_2.fixid's lifts exist on level 1 only, so its level-2 doors into them still ride.
+    sem = World(load_map(REAL_MAPS / "shanghaitech_merge_v1.semantic.osm"))
+    assert "-125420" not in {link.passage_id for link in sem.links}
+    pose = Pose(-58.1, 10.85, "1", 0.0)  # in the corridor, facing the lift's door
+    for _ in range(6):
+        pose = sem.move(pose, 0.25, 0.2, sliding=True).pose
+    assert pose.x > -57.0 and pose.level == "1"
+    assert sem.area_at(pose.x, pose.y, pose.level).id == "-125319"  # E2-P4 on level 1
+    fixid = World(load_map(REAL_MAPS / "shanghaitech_merge_2.fixid.osm"))
+    assert {"-179125", "-179126"} <= {link.passage_id for link in fixid.links}
 
 
 def test_duplicated_area_is_one_area_in_the_world() -> None:

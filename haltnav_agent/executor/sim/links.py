@@ -19,7 +19,10 @@ Levels are joined by the map's cross-level passages, of two kinds:
   leave the disc before it can trigger again. Several discs entered at once (a stairwell
   serving three floors) resolve in the direction of the last level change, upwards by default.
 
-A closed door on a passage disables its link.
+A closed door on a passage disables its link. A cross-level door whose two sides both have floor
+on both levels is no link (merge_v1.semantic's -125420 joins the level-1 corridor to the level-0
+copy of a lift that level 1 has too, over the level-1 door -125392): it is a door within a level
+given the wrong level, and riding it took a robot walking into the lift down a floor.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ from collections.abc import Callable, Collection, Iterable
 from dataclasses import dataclass
 from typing import Literal
 
-from haltnav_agent.osmag.model import Area, OsmAGMap, level_sort_key
+from haltnav_agent.osmag.model import Area, OsmAGMap, Passage, level_sort_key
 
 __all__ = ["LevelLink", "build_links", "level_after"]
 
@@ -64,6 +67,8 @@ def build_links(m: OsmAGMap, levels: Collection[Level]) -> tuple[LevelLink, ...]
     for p in m.passages.values():
         a, b = (m.areas[i] for i in p.areas)
         if a.level == b.level or a.level not in levels or b.level not in levels:
+            continue
+        if not p.vertical and _doubles_a_level_door(m, p):
             continue
         (x0, y0), (x1, y1) = p.segment
         side = 0.0
@@ -145,6 +150,37 @@ def level_after(
         return (0 if up == (bias >= 0) else 1, level_sort_key(h[0]))
 
     return min(hits, key=rank)
+
+
+def _doubles_a_level_door(m: OsmAGMap, p: Passage) -> bool:
+    """Whether both sides of cross-level door ``p`` have floor on both its levels.
+
+    Then the doorway is a door within each level, named once with the wrong level: a real
+    cross-level door opens into an area that the other level lacks there (a lift drawn on one
+    floor only, which the next floor's corridor opens into).
+    """
+    (x0, y0), (x1, y1) = p.segment
+    w = math.hypot(x1 - x0, y1 - y0)
+    if w < 1e-6:
+        return False
+    nx, ny = -(y1 - y0) / w, (x1 - x0) / w
+    mx, my = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+    a, b = (m.areas[i] for i in p.areas)
+    for here, other in ((a, b), (b, a)):
+        inside = [
+            q
+            for q in ((mx + off * nx, my + off * ny) for off in (0.3, -0.3))
+            if here.contains(*q) and not other.contains(*q)
+        ]
+        if not inside or not any(
+            c.level == other.level
+            and c.id != other.id
+            and c.area_type != "structure"  # a wing or floor outline is no floor there
+            and c.contains(*inside[0])
+            for c in m.leaf_areas()
+        ):
+            return False
+    return True
 
 
 def _crosses(
