@@ -236,7 +236,8 @@ def test_a_cross_level_door_with_floor_on_both_levels_is_no_link() -> None:
     for _ in range(6):
         pose = sem.move(pose, 0.25, 0.2, sliding=True).pose
     assert pose.x > -57.0 and pose.level == "1"
-    assert sem.area_at(pose.x, pose.y, pose.level).id == "-125319"  # E2-P4 on level 1
+    lift = sem.area_at(pose.x, pose.y, pose.level)
+    assert lift is not None and lift.id == "-125319"  # E2-P4 on level 1
     fixid = World(load_map(REAL_MAPS / "shanghaitech_merge_2.fixid.osm"))
     assert {"-179125", "-179126"} <= {link.passage_id for link in fixid.links}
 
