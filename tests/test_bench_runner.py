@@ -28,7 +28,9 @@ def tasks():
     return ts
 
 
-CFG = BenchConfig(methods=("haltnav", "map_free"), levels=("L2",), workers=1)
+CFG = BenchConfig(
+    methods=("haltnav", "map_free_oracle"), levels=("L2",), workers=1, profile="ideal"
+)
 
 
 def test_run_scores_every_episode(tmp_path, tasks) -> None:
@@ -41,7 +43,7 @@ def test_run_scores_every_episode(tmp_path, tasks) -> None:
         assert r["shortest_path_m"] > 0 and r["trajectory"]
     o = [r for r in hn if r["setting"] == "O"]
     assert all(r["obstacle"] for r in o)
-    mf = [r for r in run.records if r["method"] == "map_free"]
+    mf = [r for r in run.records if r["method"] == "map_free_oracle"]
     assert all(r["stop_called"] for r in mf if r["status"] in ("arrived", "stopped"))
     assert all(r["sr"] == float(r["ne"] < 3.0) for r in mf if r["stop_called"])
 
@@ -59,7 +61,9 @@ def test_resume_skips_done_and_redoes_torn_line(tmp_path, tasks) -> None:
 
 
 # One cheap episode per task: the resume tests are about the log, not the navigation.
-ONE = BenchConfig(methods=("haltnav",), levels=("L2",), settings=("B",), workers=1)
+ONE = BenchConfig(
+    methods=("haltnav",), levels=("L2",), settings=("B",), workers=1, profile="ideal"
+)
 
 
 def test_resume_skips_lines_that_are_not_records_and_says_which(tmp_path, tasks) -> None:
@@ -162,7 +166,8 @@ def test_process_pool_matches_inline(tmp_path, tasks) -> None:
 def test_ray_engine_on_a_local_instance(tmp_path, tasks) -> None:
     pytest.importorskip("ray")
     cfg = BenchConfig(
-        methods=("haltnav",), levels=("L2",), settings=("B",), workers=2, engine="ray"
+        methods=("haltnav",), levels=("L2",), settings=("B",), workers=2, engine="ray",
+        profile="ideal",
     )
     run = run_bench(tasks[:1], tmp_path, cfg)
     assert run.ran == 1 and run.records[0]["sr"] == 1.0
@@ -173,7 +178,7 @@ def test_report_files(tmp_path, tasks) -> None:
     files = write_report(run.records, tmp_path / "rep", meta={"suite": "test"})
     rows = list(csv.DictReader(files.csv.open()))
     assert tuple(rows[0].keys()) == CSV_COLUMNS
-    assert {r["method"] for r in rows} == {"haltnav", "map_free"}
+    assert {r["method"] for r in rows} == {"haltnav", "map_free_oracle"}
     hn = next(r for r in rows if r["method"] == "haltnav")
     assert float(hn["sr_B"]) == 100.0
     assert float(hn["sr_drop"]) == pytest.approx(float(hn["sr_B"]) - float(hn["sr_O"]))

@@ -78,7 +78,7 @@ def test_bad_task_file_names_the_line(tmp_path) -> None:
 
 def test_expand_skips_o_without_obstacle() -> None:
     t = generate_tasks("home_studio_loft", 2)
-    eps = list(expand_episodes(t, ["haltnav", "map_free"], ["L2"], ["B", "O"]))
+    eps = list(expand_episodes(t, ["haltnav", "map_free_oracle"], ["L2"], ["B", "O"]))
     n_o = sum(x.obstacle is not None for x in t)
     assert len(eps) == 2 * (len(t) + n_o)
     assert len({e.key for e in eps}) == len(eps)

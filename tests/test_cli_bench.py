@@ -14,6 +14,7 @@ from haltnav_agent.cli import cli
 
 # One cheap episode: these tests are about where the results go.
 ONE = ["bench", "--limit", "1", "--methods", "haltnav", "--levels", "L2", "--settings", "B",
+       "--profile", "ideal",
        "--workers", "1"]  # fmt: skip
 
 

@@ -13,6 +13,7 @@ from haltnav_agent.bench.report import ReportFiles, report_markdown, write_repor
 from haltnav_agent.bench.runner import EPISODES_FILE, BenchConfig, BenchRun, run_bench
 from haltnav_agent.bench.tasks import check_task_maps, expand_episodes, load_tasks
 from haltnav_agent.errors import OutputError
+from haltnav_agent.executor.sim.profiles import get_profile
 from haltnav_agent.planning.budget import StepBudget
 
 __all__ = ["BenchReport", "run_and_report"]
@@ -75,12 +76,17 @@ def run_and_report(
     scorer: str | None = None,
     scorer_options: Mapping[str, Any] | None = None,
     accept_changed_maps: bool = False,
+    profile: str = "realistic",
+    noise_scale: float = 1.0,
+    policy: str = "builtin",
 ) -> BenchReport:
     """Run ``suite`` (``builtin`` or a JSONL file) and write the report into ``out_dir``.
 
     ``scorer`` (a registry name, with ``scorer_options``) is the full monitor's visual scorer;
     None keeps the default (depth geometry). A task map whose geometry changed since its
-    tasks were made is refused unless ``accept_changed_maps``.
+    tasks were made is refused unless ``accept_changed_maps``. ``profile`` is the world profile
+    (``realistic`` by default; ``ideal`` is the reference world), its noise times
+    ``noise_scale``; ``policy`` the local policy by registry name or URL.
 
     Raises:
         UserError: A bad suite, method, engine or scorer; a task map that cannot be found or
@@ -94,7 +100,8 @@ def run_and_report(
     cfg = BenchConfig(
         methods=tuple(methods), levels=tuple(levels), settings=tuple(settings),
         workers=workers, engine=engine, llm=llm, seed=seed, snippet_budget=snippet_budget,
-        scorer=scorer, scorer_options=scorer_options,
+        scorer=scorer, scorer_options=scorer_options, profile=profile,
+        noise_scale=noise_scale, policy=policy,
     )  # fmt: skip
     total = sum(1 for _ in expand_episodes(tasks, cfg.methods, cfg.levels, cfg.settings))
     count = {"n": 0}
@@ -110,6 +117,7 @@ def run_and_report(
         "suite": str(path), "tasks": len(tasks), "episodes": len(run.records),
         "ran now": run.ran, "resumed (already done)": run.skipped,
         "methods": ", ".join(methods), "dispatcher": llm,
+        "profile": get_profile(profile, noise_scale).label, "local policy": policy,
         **({"visual scorer": scorer} if scorer is not None else {}), "engine": engine,
         "workers": workers, "seed": seed, "wall time (s)": round(time.perf_counter() - began, 1),
         "success radius": "3.0 m geodesic (strict), STOP = finish(success=true)",

@@ -3,25 +3,35 @@
 - ``haltnav``: dispatcher + executor + full RVH monitor (collision window and visual scorer).
 - ``haltnav_no_monitor``: the same without the monitor (the ablation that pushes into obstacles).
 - ``haltnav_collision``: with the collision term only (bottom-up halting).
-- ``map_free``: the local policy alone with the whole instruction and no osmAG: it is given the
-  goal point (an oracle a VLN model does not have) but no rooms or doors to route through.
+- ``map_free_oracle``: the local policy alone with the whole instruction and no osmAG: it is
+  given the goal point (an oracle a VLN model does not have) but no rooms or doors to route
+  through. Labelled as an oracle in every report.
+
+Every method runs in a world profile (:mod:`haltnav_agent.executor.sim.profiles`): ``ideal`` is
+the simulator as it is; any other puts a
+:class:`~haltnav_agent.executor.sim.noisy.NoisyBackend` between the methods and the simulator,
+so they see the estimate and noisy images while the metrics measure the true trajectory.
 """
 
 from __future__ import annotations
 
+import hashlib
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
+import numpy as np
+
 from haltnav_agent.bench.metrics import EpisodeTrace, score_episode
-from haltnav_agent.bench.tasks import EpisodeSpec, ObstacleSpec
+from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec, ObstacleSpec
 from haltnav_agent.errors import UserError
-from haltnav_agent.executor.sim.placing import block_passage
+from haltnav_agent.executor.sim.placing import beside_passage, block_passage
+from haltnav_agent.executor.sim.profiles import Profile, get_profile
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.protocols import LLMBackend
-from haltnav_agent.types import Pose, Snippet, Target
+from haltnav_agent.types import Halt, Pose, Snippet, Target
 
 __all__ = [
     "METHODS",
@@ -52,7 +62,9 @@ METHODS: dict[str, MethodSpec] = {
     "haltnav": MethodSpec("full", False, "dispatcher + executor + full monitor"),
     "haltnav_no_monitor": MethodSpec("none", False, "dispatcher + executor, no monitor"),
     "haltnav_collision": MethodSpec("collision", False, "dispatcher + executor, collision only"),
-    "map_free": MethodSpec("none", True, "local policy alone, whole instruction, no osmAG"),
+    "map_free_oracle": MethodSpec(
+        "none", True, "ORACLE: local policy alone, handed the goal point, no osmAG"
+    ),
 }
 
 
@@ -78,6 +90,47 @@ def clear_obstacles(sim: Any) -> None:
         sim.remove_obstacle(oid)
 
 
+def _episode_seed(spec: EpisodeSpec) -> int:
+    """A seed per episode, stable across processes (``hash`` is salted per process)."""
+    digest = hashlib.sha256(f"{spec.seed}/{spec.key}".encode()).digest()
+    return int.from_bytes(digest[:8], "little")
+
+
+def _place_clutter(
+    sim: Any,
+    m: OsmAGMap,
+    t: BenchTask,
+    rng: np.random.Generator,
+    prof: Profile,
+    start: Pose,
+    goal: tuple[float, float, str | None],
+) -> list[str]:
+    """With the profile's chance, a passable box beside one door on the route (none: ideal)."""
+    if prof.world.clutter_p <= 0.0 or rng.random() >= prof.world.clutter_p:
+        return []
+    from haltnav_agent.executor.sim.noisy import route_passages
+
+    passages = route_passages(m, t.route_areas)
+    order = [int(i) for i in rng.permutation(len(passages))]
+    keeps = ((start.x, start.y, start.level), goal)
+    for i in order:
+        pid = passages[i]
+        if m.passage(pid).width < 0.8:
+            continue  # a narrow door has no room to spare: the box would block it
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        area = m.passage(pid).areas[int(rng.integers(2))] if len(m.passage(pid).areas) > 1 else None
+        oid = beside_passage(sim, m, pid, side=side, area=area, keeps=keeps)
+        if oid is not None:
+            return [oid]
+    return []
+
+
+def _false_halts(halts: list[Halt], spec: EpisodeSpec, t: BenchTask) -> int:
+    """Halts where the way was passable: every halt in B; in O, those not at the blocked door."""
+    blocked = t.obstacle.passage if (spec.setting == "O" and t.obstacle is not None) else None
+    return sum(1 for h in halts if blocked is None or (h.passage not in (None, blocked)))
+
+
 def run_episode_spec(
     spec: EpisodeSpec,
     *,
@@ -88,11 +141,14 @@ def run_episode_spec(
     snippet_budget: StepBudget | None = None,
     scorer: str | None = None,
     scorer_options: Mapping[str, Any] | None = None,
+    profile: str | Profile = "ideal",
+    policy: str = "builtin",
 ) -> dict[str, Any]:
     """Run one episode and score it; returns the episode record (JSON-ready).
 
     ``scorer`` (a registry name, with ``scorer_options``) replaces the full monitor's default
-    visual scorer; methods whose monitor uses none ignore it.
+    visual scorer; methods whose monitor uses none ignore it. ``profile`` is the world profile
+    (a name or a :class:`Profile`); ``policy`` the local policy by registry name or URL.
     """
     from haltnav_agent.agent.compose import build_llm, build_monitor, build_policy, shared_world
     from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
@@ -104,19 +160,39 @@ def run_episode_spec(
     world = shared_world(spec.task.map)
     m, sim, planner = world.map, world.simulator, world.planner
     world.clear()
-    if spec.setting == "O" and spec.task.obstacle is not None:
-        obs = spec.task.obstacle
-        world.place_obstacle(obs.kind, obs.passage, area=obs.area)
     t = spec.task
     start = Pose(t.start[0], t.start[1], t.start[2], t.start[3])
     goal_xyl = (t.goal_point[0], t.goal_point[1], t.goal_point[2])
-    policy = build_policy("builtin", seed=spec.seed)
+    prof = get_profile(profile)
+    rng = np.random.default_rng(_episode_seed(spec))
+    late_door: str | None = None
+    if spec.setting == "O" and t.obstacle is not None:
+        obs = t.obstacle
+        if obs.kind == "door" and not prof.is_ideal and rng.random() < prof.world.late_door_p:
+            late_door = sim.close_passage(obs.passage)
+        else:
+            world.place_obstacle(obs.kind, obs.passage, area=obs.area)
+    clutter = _place_clutter(sim, m, t, rng, prof, start, goal_xyl)
+    # L* is measured on the setting's own map: a door that closes later counts as closed.
+    lstar = sim.geodesic_distance((start.x, start.y, start.level), goal_xyl)
+    backend: Any = sim
+    if not prof.is_ideal:
+        from haltnav_agent.executor.sim.noisy import NoisyBackend, route_passages
+
+        backend = NoisyBackend(
+            sim, prof, seed=int(rng.integers(2**31)),
+            route_passages=route_passages(m, t.route_areas),
+        )  # fmt: skip
+        if late_door is not None:
+            sim.remove_obstacle(late_door)
+            backend.close_passage_when_near(t.obstacle.passage if t.obstacle else "")
+    policy = build_policy(policy, seed=spec.seed)
     began = time.perf_counter()
     counters: dict[str, Any]
     grounded_area: str | None = None
     if method.map_free:
-        obs0 = sim.reset(start)
-        ex = Executor(sim, policy, monitor=None)
+        obs0 = backend.reset(start)
+        ex = Executor(backend, policy, monitor=None)
         snippet = Snippet(
             instruction=spec.instruction,
             target=Target(*goal_xyl),
@@ -134,6 +210,7 @@ def run_episode_spec(
             "status": res.status, "steps": res.steps, "collisions": res.collisions, "halts": 0,
             "replans": 0, "invalidated": 0, "llm_calls": 0, "tokens": 0,
         }  # fmt: skip
+        halts: list[Halt] = []
     else:
         cfg = NavigatorConfig(max_total_steps=max_steps)
         if snippet_budget is not None:
@@ -141,7 +218,8 @@ def run_episode_spec(
         with_scorer = scorer if method.monitor == "full" else None
         monitor = build_monitor(method.monitor, scorer=with_scorer, scorer_options=scorer_options)
         nav = Navigator(
-            m, sim, policy, build_llm(llm, m, llm_options), monitor, planner=planner, config=cfg,
+            m, backend, policy, build_llm(llm, m, llm_options), monitor, planner=planner,
+            config=cfg,
         )  # fmt: skip
         ep = nav.run(spec.instruction, start=start)
         poses = list(ep.trajectory)
@@ -152,9 +230,17 @@ def run_episode_spec(
             "halts": ep.halts, "replans": ep.replans, "invalidated": len(ep.invalidated),
             "llm_calls": ep.llm_calls, "tokens": ep.tokens,
         }  # fmt: skip
+        halts = [r.halt for r in ep.snippet_results if r.halt is not None]
     seconds = time.perf_counter() - began
+    noisy: dict[str, Any] = {}
+    if backend is not sim:
+        # The metrics measure where the robot really went, on the setting's static map.
+        poses = list(backend.true_trajectory)
+        backend.finish()
+        noisy = {"relocalisations": backend.fixes, "late_door_closed": bool(backend.closed_late)}
+        if late_door is not None and not backend.closed_late and t.obstacle is not None:
+            sim.close_passage(t.obstacle.passage)
     dist = [sim.geodesic_distance((p.x, p.y, p.level), goal_xyl) for p in poses]
-    lstar = sim.geodesic_distance((start.x, start.y, start.level), goal_xyl)
     trace = EpisodeTrace(
         positions=[(p.x, p.y) for p in poses],
         distances=dist,
@@ -173,6 +259,10 @@ def run_episode_spec(
         # Whether the dispatcher's goal was the task's (None: a method that grounds nothing).
         "grounded_area": grounded_area,
         "grounded": None if method.map_free else grounded_area == t.goal_area,
+        "profile": prof.label, "clutter": len(clutter),
+        "halt_kinds": [h.halt_kind for h in halts],
+        "false_halts": _false_halts(halts, spec, t),
+        **noisy,
     }  # fmt: skip
     if keep_trajectory:
         step = max(1, len(poses) // 200)

@@ -29,9 +29,10 @@ from haltnav_agent.bench.methods import METHODS, run_episode_spec
 from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec, expand_episodes
 from haltnav_agent.bench.workers import orphan_safe_pool
 from haltnav_agent.errors import DependencyMissing, OutputError, UserError
+from haltnav_agent.executor.sim.profiles import get_profile
 from haltnav_agent.outputs import ensure_dir, output_errors
 from haltnav_agent.planning.budget import StepBudget
-from haltnav_agent.registry import SCORERS
+from haltnav_agent.registry import POLICIES, SCORERS
 
 __all__ = [
     "BenchConfig",
@@ -70,6 +71,9 @@ class BenchConfig:
         snippet_budget: Step budget of each snippet (``None``: the Navigator's default).
         scorer: The full monitor's visual scorer by registry name (None: the default).
         scorer_options: Its constructor options.
+        profile: The world profile (``ideal``, ``realistic``, ``harsh``).
+        noise_scale: Multiplies the profile's noise (the sweep; 1.0: as documented).
+        policy: The local policy by registry name or URL.
     """
 
     methods: tuple[str, ...] = ("haltnav",)
@@ -84,6 +88,9 @@ class BenchConfig:
     snippet_budget: StepBudget | None = None
     scorer: str | None = None
     scorer_options: Mapping[str, Any] | None = None
+    profile: str = "realistic"
+    noise_scale: float = 1.0
+    policy: str = "builtin"
 
 
 @dataclass(frozen=True)
@@ -199,13 +206,16 @@ class EpisodeSettings:
     snippet_budget: StepBudget | None = None
     scorer: str | None = None
     scorer_options: Mapping[str, Any] | None = None
+    profile: str = "ideal"
+    noise_scale: float = 1.0
+    policy: str = "builtin"
 
     @classmethod
     def of(cls, cfg: BenchConfig) -> EpisodeSettings:
         """The settings a benchmark configuration runs its episodes with."""
         return cls(
             cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps, cfg.snippet_budget,
-            cfg.scorer, dict(cfg.scorer_options or {}),
+            cfg.scorer, dict(cfg.scorer_options or {}), cfg.profile, cfg.noise_scale, cfg.policy,
         )  # fmt: skip
 
 
@@ -222,6 +232,12 @@ def resume_key(spec: EpisodeSpec, settings: EpisodeSettings) -> str:
         "snippet_budget": budget, "scorer": st.scorer,
         "scorer_options": dict(st.scorer_options or {}),
     }  # fmt: skip
+    # Keys added later join only when they differ from what older runs implied, so records
+    # made before them (ideal world, built-in policy) still resume.
+    if (st.profile, st.noise_scale) != ("ideal", 1.0):
+        what["profile"] = [st.profile, st.noise_scale]
+    if st.policy != "builtin":
+        what["policy"] = st.policy
     # default=str: an option that is no JSON value (a path) still counts by its text.
     text = json.dumps(what, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -234,6 +250,7 @@ def _run(spec_json: str, settings: EpisodeSettings) -> str:
         rec = run_episode_spec(
             spec, llm=st.llm, llm_options=st.llm_options, max_steps=st.max_steps,
             snippet_budget=st.snippet_budget, scorer=st.scorer, scorer_options=st.scorer_options,
+            profile=get_profile(st.profile, st.noise_scale), policy=st.policy,
         )  # fmt: skip
     except Exception as exc:  # one broken episode is recorded as such, not a lost run
         rec = {
@@ -322,6 +339,9 @@ def run_bench(
         raise UserError(f"unknown engine {cfg.engine!r}: use local or ray")
     if cfg.scorer is not None:
         SCORERS.part(cfg.scorer)  # an unknown name fails here, before any episode runs
+    get_profile(cfg.profile, cfg.noise_scale)  # so does an unknown profile or a bad scale
+    if not cfg.policy.startswith(("http://", "https://")):
+        POLICIES.part(cfg.policy)
     out = ensure_dir(out_dir)
     task_list = list(tasks)[: limit if limit is not None else None]
     log = read_episode_log(out)

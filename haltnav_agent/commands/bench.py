@@ -9,7 +9,8 @@ import click
 from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.commands.common import EXIT_FAILED, EXIT_OUTPUT, fail, snippet_budget_options
 from haltnav_agent.errors import HaltnavError
-from haltnav_agent.registry import LLMS, SCORERS
+from haltnav_agent.executor.sim.profiles import PROFILE_NAMES
+from haltnav_agent.registry import LLMS, POLICIES, SCORERS
 
 
 def _csv(value: str) -> tuple[str, ...]:
@@ -39,6 +40,18 @@ def _csv(value: str) -> tuple[str, ...]:
     "--scorer-arg", "scorer_args", multiple=True, metavar="KEY=VALUE",
     help="Option of --scorer (repeatable), e.g. weights=head.safetensors.",
 )  # fmt: skip
+@click.option(
+    "--profile", type=click.Choice(PROFILE_NAMES), default="realistic", show_default=True,
+    help="World profile: ideal (the reference), realistic (noisy robot, walkers) or harsh.",
+)  # fmt: skip
+@click.option(
+    "--noise-scale", type=click.FloatRange(min=0.0), default=1.0, show_default=True,
+    help="Multiply the profile's noise (0: ideal sensors and motion).",
+)  # fmt: skip
+@click.option(
+    "--policy", type=RegistryChoice(POLICIES, urls=True), default="builtin", show_default=True,
+    help="Local policy: a registered name or a policy server URL.",
+)  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True)
 @snippet_budget_options
 @click.option(
@@ -51,7 +64,8 @@ def _csv(value: str) -> tuple[str, ...]:
 )  # fmt: skip
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
-    limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...], seed: int,
+    limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...],
+    profile: str, noise_scale: float, policy: str, seed: int,
     snippet_steps: int | None, snippet_factor: float | None, accept_changed_maps: bool,
     out_dir: str,
 ) -> None:  # fmt: skip
@@ -81,6 +95,7 @@ def bench_cmd(
                 settings=_csv(settings), workers=workers, engine=engine, limit=limit, llm=llm,
                 seed=seed, progress=progress, snippet_budget=budget, scorer=scorer,
                 scorer_options=scorer_options, accept_changed_maps=accept_changed_maps,
+                profile=profile, noise_scale=noise_scale, policy=policy,
             )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)

@@ -28,6 +28,7 @@ import numpy as np
 
 from haltnav_agent.executor.policies.localmap import DepthCamera, LocalMap, obstacle_points
 from haltnav_agent.executor.policies.noise import NoiseModel, perturb
+from haltnav_agent.executor.policies.recovery import Recovery
 from haltnav_agent.types import Action, ActionSpace, Observation, Pose, Snippet
 
 __all__ = ["BuiltinPolicy", "NoiseModel"]
@@ -76,6 +77,8 @@ class BuiltinPolicy:
             forward check allows and turns in place otherwise.
         pad_leave_m: A snippet to another level that starts this close to its target (the
             level link's pad) first moves this far from it, so that stepping back on rides.
+        rescans: Full-circle re-scans per snippet before it pushes where it sees no free way
+            (see :mod:`~haltnav_agent.executor.policies.recovery`); 0 pushes at once.
     """
 
     name = "builtin"
@@ -97,6 +100,7 @@ class BuiltinPolicy:
         give_up_when_blocked: bool = False,
         push_when_blocked: bool = True,
         pad_leave_m: float = 0.8,
+        rescans: int = 2,
     ) -> None:
         self.noise = noise or NoiseModel()
         self.seed = seed if seed is not None else self.noise.seed
@@ -113,6 +117,10 @@ class BuiltinPolicy:
         self.give_up_when_blocked = give_up_when_blocked
         self.push_when_blocked = push_when_blocked
         self.pad_leave_m = pad_leave_m
+        self.recovery = Recovery(
+            max_rescans=rescans,
+            turns_per_circle=max(1, round(2.0 * math.pi / self.action_space.turn_rad)),
+        )
         self.last_reason = ""
         self._snippet: Snippet | None = None
         self.reset("")
@@ -134,6 +142,7 @@ class BuiltinPolicy:
         self._blocked_seen = 0
         self._last_action: int | None = None
         self.last_reason = ""
+        self.recovery.reset()
 
     def act(self, observation: Observation, snippet: Snippet) -> Sequence[int]:
         """The next action (one per call)."""
@@ -223,6 +232,10 @@ class BuiltinPolicy:
         same_level = leg.level is None or pose.level is None or leg.level == pose.level
         if same_level and dist_t <= snippet.arrive_radius * self.stop_fraction:
             return int(Action.STOP), "at the target"
+        if self.recovery.active():
+            # Outside the progress count: turning in place to look is not being stuck.
+            self._path = None
+            return self.recovery.next_action()
         if leg.door is None and not same_level and not leg.stepped_off:
             self._off_the_pad(leg, pose, dist_t)
         if leg.door is not None and not leg.passed:
@@ -254,6 +267,10 @@ class BuiltinPolicy:
                 if self.give_up_when_blocked:
                     self._path = None
                     return int(Action.STOP), "no free way to the goal in what it has seen"
+                if self.recovery.can_rescan():
+                    self.recovery.start_rescan()
+                    self._path = None
+                    return self.recovery.next_action()
                 # Like an off-the-shelf VLN policy it keeps heading for its goal (and bumps):
                 # judging that the way is blocked is the monitor's job, not the executor's.
                 if self.push_when_blocked:
@@ -288,7 +305,7 @@ class BuiltinPolicy:
         # A bump means something is there even if the camera missed it (too low, too close).
         r = self.robot_radius + 0.05
         angs = pose.yaw + np.radians([-30.0, -15.0, 0.0, 15.0, 30.0])
-        self._map.mark(pose.x + r * np.cos(angs), pose.y + r * np.sin(angs))
+        self._map.mark(pose.x + r * np.cos(angs), pose.y + r * np.sin(angs), sticky=True)
         self._path = None
 
     def _off_the_pad(self, leg: _Leg, pose: Pose, dist_t: float) -> None:

@@ -4,6 +4,11 @@ This is what the built-in policy "sees": obstacle cells marked from depth pixels
 the floor and the robot's height, in the odometry (map) frame, remembered for one snippet. Cells
 never seen are free (planning under the free-space assumption), so the policy explores around what
 it has not seen yet and reroutes as soon as it sees it.
+
+Cells a later image sees through (the floor or a farther obstacle visible beyond them) are
+cleared again, so a person who walked on, a phantom cell from a noisy depth pixel or a wall
+marked from a pose estimate that has since been corrected do not block the plan for the rest of
+the snippet. Marks the robot did not see (a bump, the door jambs it knows from the map) stay.
 """
 
 from __future__ import annotations
@@ -76,6 +81,7 @@ class LocalMap:
         self.res = resolution
         self.x0 = self.y0 = 0.0
         self.occ = np.zeros((0, 0), dtype=np.uint8)
+        self.sticky = np.zeros((0, 0), dtype=np.uint8)
         self._clear: npt.NDArray[np.float32] | None = None
         self.version = 0
 
@@ -94,11 +100,13 @@ class LocalMap:
         if self.occ.size and (nw, nh) == (self.occ.shape[1], self.occ.shape[0]):
             return
         grid = np.zeros((nh, nw), dtype=np.uint8)
+        sticky = np.zeros((nh, nw), dtype=np.uint8)
         if self.occ.size:
             ox = round((self.x0 - nx0) / self.res)
             oy = round((self.y0 - ny0) / self.res)
             grid[oy : oy + self.occ.shape[0], ox : ox + self.occ.shape[1]] = self.occ
-        self.occ, self.x0, self.y0 = grid, nx0, ny0
+            sticky[oy : oy + self.occ.shape[0], ox : ox + self.occ.shape[1]] = self.sticky
+        self.occ, self.sticky, self.x0, self.y0 = grid, sticky, nx0, ny0
         self._touch()
 
     def cell(self, x: float, y: float) -> tuple[int, int]:
@@ -115,8 +123,13 @@ class LocalMap:
 
     # ---- marking ---------------------------------------------------------------------------
 
-    def mark(self, xs: npt.NDArray[np.float64], ys: npt.NDArray[np.float64]) -> int:
-        """Mark map points as obstacles; returns how many cells were new."""
+    def mark(
+        self, xs: npt.NDArray[np.float64], ys: npt.NDArray[np.float64], *, sticky: bool = False
+    ) -> int:
+        """Mark map points as obstacles; returns how many cells were new.
+
+        ``sticky`` marks are never cleared by what a later image sees (bumps, known walls).
+        """
         if xs.size == 0:
             return 0
         c = np.floor((xs - self.x0) / self.res).astype(np.intp)
@@ -124,22 +137,71 @@ class LocalMap:
         ok = (c >= 0) & (r >= 0) & (c < self.occ.shape[1]) & (r < self.occ.shape[0])
         c, r = c[ok], r[ok]
         new = int(np.count_nonzero(self.occ[r, c] == 0))
+        if sticky:
+            self.sticky[r, c] = 1
         if new:
             self.occ[r, c] = 1
             self._touch()
         return new
 
     def mark_segment(self, a: tuple[float, float], b: tuple[float, float]) -> None:
-        """Mark the cells along a segment (a known wall)."""
+        """Mark the cells along a segment (a known wall; the mark is sticky)."""
         n = max(2, math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / (self.res / 2.0)) + 1)
         t = np.linspace(0.0, 1.0, n)
-        self.mark(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]))
+        self.mark(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), sticky=True)
 
     def integrate(self, depth: npt.NDArray[np.float32], pose: Pose, cam: DepthCamera) -> int:
-        """Mark the obstacles a depth image shows from ``pose``; returns new cells."""
+        """Clear what the image sees through, then mark the obstacles it shows; new cells."""
+        self.clear_seen(depth, pose, cam)
         fwd, left = obstacle_points(depth, cam)
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         return self.mark(pose.x + c * fwd - s * left, pose.y + s * fwd + c * left)
+
+    def clear_seen(
+        self,
+        depth: npt.NDArray[np.float32],
+        pose: Pose,
+        cam: DepthCamera,
+        *,
+        margin_m: float = 0.25,
+        col_step: int = 4,
+    ) -> int:
+        """Clear the non-sticky cells the image sees through; returns how many were cleared.
+
+        Along each image column the view is free up to the nearest obstacle pixel, or to the
+        farthest floor pixel where the column shows none; the free fan stops ``margin_m``
+        short of it (depth noise and cell edges). Columns without a reading clear nothing.
+        """
+        if not self.occ.any():
+            return 0
+        h, w = depth.shape
+        col_slope, row_slope = ray_slopes(w, h, cam.hfov_deg)
+        cols = np.arange(col_step // 2, w, col_step)
+        d = depth[::2, cols].astype(np.float64)
+        down = row_slope[::2][:, None]
+        up = cam.height_m - down * d
+        ok = (d > 0.0) & (d < cam.max_range_m)
+        obst = ok & (up > cam.floor_tolerance_m) & (up < cam.max_height_m)
+        floor = ok & (up <= cam.floor_tolerance_m)
+        near_obst = np.where(obst, d, np.inf).min(axis=0)
+        far_floor = np.where(floor, d, 0.0).max(axis=0)
+        reach = np.where(np.isfinite(near_obst), near_obst, far_floor) - margin_m
+        if not (reach > 0.3).any():
+            return 0
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        right = col_slope[cols]
+        pts = [self.cell(pose.x, pose.y)]
+        for f, k in zip(np.maximum(reach, 0.0), right, strict=True):
+            left = -k * f
+            pts.append(self.cell(pose.x + c * f - s * left, pose.y + s * f + c * left))
+        mask = np.zeros(self.occ.shape, np.uint8)
+        cv2.fillPoly(mask, [np.asarray(pts, np.int32)], 1)
+        hit = (mask > 0) & (self.occ > 0) & (self.sticky == 0)
+        n = int(np.count_nonzero(hit))
+        if n:
+            self.occ[hit] = 0
+            self._touch()
+        return n
 
     def _touch(self) -> None:
         self._clear = None

@@ -37,6 +37,7 @@ if TYPE_CHECKING:
 __all__ = [
     "MOVABLE_KINDS",
     "PassageFrame",
+    "beside_passage",
     "block_passage",
     "make_obstacle",
     "row_across",
@@ -183,6 +184,49 @@ def block_passage(
         raise UserError(
             f"unknown obstacle kind {kind!r}; choose door or {', '.join(MOVABLE_KINDS)}"
         )
+
+
+def beside_passage(
+    sim: Simulator,
+    m: OsmAGMap,
+    passage: str,
+    *,
+    side: float = 1.0,
+    area: str | None = None,
+    keeps: tuple[tuple[float, float, str | None], tuple[float, float, str | None]] | None = None,
+    max_detour_m: float = 1.5,
+) -> str | None:
+    """A box beside ``passage`` that narrows its approach but leaves the way passable.
+
+    The box (0.5 x 0.4 m, 0.7 m tall) stands 0.8 m before the opening in ``area`` (default:
+    the passage's first area), its centre on the jamb at the ``side`` (+1 or -1) end, so it
+    juts about 0.25 m into the approach: a robot has to steer round it, and halting there is a
+    false halt. With ``keeps`` (start, goal) the box stays only if the geodesic between them
+    stays finite and grows by at most ``max_detour_m``; else it is removed again.
+
+    Returns:
+        The box's obstacle id, or None when it was not placed.
+    """
+    p = m.passage(passage)
+    a_id = area or p.areas[0]
+    level = m.areas[a_id].level
+    # The normal pointing into ``area``: towards its centroid from the passage midpoint.
+    frame = PassageFrame.of(p, level=level)
+    cx, cy = m.areas[a_id].centroid
+    if (cx - frame.mx) * frame.nx + (cy - frame.my) * frame.ny < 0:
+        frame = PassageFrame.of(p, normal=(-frame.nx, -frame.ny), level=level)
+    x, y = frame.at(0.8, p.width / 2.0 + 0.05, side)
+    before = sim.geodesic_distance(*keeps) if keeps is not None else 0.0
+    spec = make_obstacle("box", x, y, level, size=(0.5, 0.4, 0.7), yaw=frame.along_yaw)
+    oid = sim.add_obstacle(spec)
+    if keeps is not None:
+        start, _ = keeps
+        after = sim.geodesic_distance(*keeps)
+        on_start = sim.world.collides(start[0], start[1], start[2], sim.robot_radius)
+        if on_start or not math.isfinite(after) or after - before > max_detour_m:
+            sim.remove_obstacle(oid)
+            return None
+    return oid
 
 
 def stands_at(sim: Simulator, area: Area, x: float, y: float) -> bool:

@@ -15,6 +15,7 @@ from haltnav_agent.errors import ExecutorError, UserError
 from haltnav_agent.executor.sim.camera import Camera, Frame, Renderer
 from haltnav_agent.executor.sim.geodesic import GeodesicGrid, PointLike
 from haltnav_agent.executor.sim.obstacles import ObstacleSpec
+from haltnav_agent.executor.sim.profiles import MotionSample
 from haltnav_agent.executor.sim.world import World
 from haltnav_agent.osmag.model import OsmAGMap, level_sort_key
 from haltnav_agent.registry import RENDERERS
@@ -113,8 +114,14 @@ class Simulator:
         self._rode = None
         return self._observe(collided=False, info={"level_changed": False})
 
-    def step(self, action: int) -> Observation:
+    def step(self, action: int, *, motion: MotionSample | None = None) -> Observation:
         """Execute one action.
+
+        Args:
+            action: The action code.
+            motion: What a FORWARD or turn really does (actuation noise, see
+                :func:`~haltnav_agent.executor.sim.profiles.sample_motion`); None: exactly the
+                commanded step.
 
         Raises:
             UserError: ``action`` is not in ``action_space.allowed``.
@@ -132,7 +139,9 @@ class Simulator:
             )
         collided = False
         info: dict[str, object] = {"level_changed": False}
-        if code == Action.FORWARD:
+        if motion is not None and code in (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT):
+            collided, info = self._noisy_move(pose, motion, is_turn=code != Action.FORWARD)
+        elif code == Action.FORWARD:
             res = self.world.move(
                 pose,
                 self._space.forward_m,
@@ -201,6 +210,35 @@ class Simulator:
         self.close()
 
     # ---- internals ---------------------------------------------------------------------------
+
+    def _noisy_move(
+        self, pose: Pose, motion: MotionSample, *, is_turn: bool
+    ) -> tuple[bool, dict[str, object]]:
+        """Translate by ``motion`` in the body frame (walls stop it), then turn by its yaw."""
+        info: dict[str, object] = {"level_changed": False}
+        dist = math.hypot(motion.along, motion.lateral)
+        collided = False
+        moved = pose
+        if dist > 1e-9:
+            heading = pose.yaw + math.atan2(motion.lateral, motion.along)
+            res = self.world.move(
+                Pose(pose.x, pose.y, pose.level, heading), dist, self.robot_radius,
+                sliding=self.sliding, bias=self._bias, rode=self._rode,
+            )  # fmt: skip
+            if not (is_turn and res.collided):  # a turn's small slip never bumps (habitat)
+                self._rode = res.rode
+                collided = res.collided
+                if res.level_changed:
+                    up = level_sort_key(res.pose.level) > level_sort_key(pose.level)
+                    self._bias = 1 if up else -1
+                    info["level_changed"] = True
+                info["move"] = res.status
+                if res.passage_id is not None:
+                    info["via_passage"] = res.passage_id
+                moved = res.pose
+        yaw = math.remainder(pose.yaw + motion.yaw, 2.0 * math.pi)
+        self._pose = Pose(moved.x, moved.y, moved.level, yaw)
+        return collided, info
 
     def _require_pose(self) -> Pose:
         if self._pose is None:
