@@ -61,9 +61,7 @@ def test_resume_skips_done_and_redoes_torn_line(tmp_path, tasks) -> None:
 
 
 # One cheap episode per task: the resume tests are about the log, not the navigation.
-ONE = BenchConfig(
-    methods=("haltnav",), levels=("L2",), settings=("B",), workers=1, profile="ideal"
-)
+ONE = BenchConfig(methods=("haltnav",), levels=("L2",), settings=("B",), workers=1, profile="ideal")
 
 
 def test_resume_skips_lines_that_are_not_records_and_says_which(tmp_path, tasks) -> None:
@@ -166,7 +164,11 @@ def test_process_pool_matches_inline(tmp_path, tasks) -> None:
 def test_ray_engine_on_a_local_instance(tmp_path, tasks) -> None:
     pytest.importorskip("ray")
     cfg = BenchConfig(
-        methods=("haltnav",), levels=("L2",), settings=("B",), workers=2, engine="ray",
+        methods=("haltnav",),
+        levels=("L2",),
+        settings=("B",),
+        workers=2,
+        engine="ray",
         profile="ideal",
     )
     run = run_bench(tasks[:1], tmp_path, cfg)
