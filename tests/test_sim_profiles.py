@@ -142,3 +142,12 @@ def test_rgb_noise_has_its_sigma_and_gain_scales_brightness() -> None:
     assert out.std() == pytest.approx(25.5, rel=0.08)
     bright = noisy_rgb(img, RgbNoise(), 1.5, rng)
     assert (bright == 180).all()
+
+
+def test_a_turns_sideways_slip_is_not_read_as_a_quarter_turn() -> None:
+    # Regression: the rotate-translate-rotate split read an 8 cm slip as +-90 degrees turns,
+    # each with its rotation noise, so one turn could throw the heading off by 10 degrees.
+    odo = get_profile("realistic").odometry
+    rng = np.random.default_rng(7)
+    yaw_err = [odometry_increment(odo, 0.0, 0.08, 0.26, 0.0, rng)[2] - 0.26 for _ in range(2000)]
+    assert np.std(yaw_err) < 0.015

@@ -125,6 +125,13 @@ def _place_clutter(
     return []
 
 
+def _recovery_cost(policy: Any) -> dict[str, int]:
+    """Steps and re-scans a policy spent recovering (none for a policy without recovery)."""
+    rec = getattr(policy, "recovery", None)
+    steps, rescans = getattr(rec, "total_steps", 0), getattr(rec, "total_rescans", 0)
+    return {"recovery_steps": int(steps), "rescans": int(rescans)}
+
+
 def _false_halts(halts: list[Halt], spec: EpisodeSpec, t: BenchTask) -> int:
     """Halts where the way was passable: every halt in B; in O, those not at the blocked door."""
     blocked = t.obstacle.passage if (spec.setting == "O" and t.obstacle is not None) else None
@@ -262,6 +269,7 @@ def run_episode_spec(
         "profile": prof.label, "clutter": len(clutter),
         "halt_kinds": [h.halt_kind for h in halts],
         "false_halts": _false_halts(halts, spec, t),
+        **_recovery_cost(policy),
         **noisy,
     }  # fmt: skip
     if keep_trajectory:

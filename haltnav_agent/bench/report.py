@@ -5,6 +5,8 @@ B and O columns are computed over the *paired* tasks (those with an O variant), 
 are in percent, SPL in [0, 1], NE in metres (ne_delta = NE_O - NE_B). ``grounding`` is the
 percentage of the level's episodes (all tasks, both settings) whose dispatcher committed to the
 task's goal area: how well the instruction was understood, apart from how well it was driven.
+False halts are halts where the way was passable (any halt in B; in O, one not at the blocked
+passage); recovery steps are the local policy's re-scans and the like, per episode.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ __all__ = ["CSV_COLUMNS", "ReportFiles", "report_markdown", "summarise", "write_
 CSV_COLUMNS = (
     "method", "level", "episodes", "sr_B", "sr_O", "sr_drop", "spl_B", "spl_O", "spl_drop",
     "os_B", "os_O", "os_drop", "ne_B", "ne_O", "ne_delta", "grounding",
+    "false_halts_per_ep", "recovery_steps_per_ep",
 )  # fmt: skip
 
 
@@ -76,6 +79,9 @@ def summarise(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
         nb, no = m(b, "ne"), m(o, "ne")
         row["ne_B"], row["ne_O"], row["ne_delta"] = nb, no, no - nb
         row["grounding"] = _mean(grounded.get((method, level), []))
+        both = b + o
+        row["false_halts_per_ep"] = m(both, "false_halts")
+        row["recovery_steps_per_ep"] = m(both, "recovery_steps")
         rows.append(row)
     return rows
 
@@ -107,8 +113,9 @@ def _markdown(
         "dispatcher chose the task's goal area.",
         "",
         "| method | level | episodes | SR B | SR O | SR Drop | SPL B | SPL O | SPL Drop | "
-        "OS B | OS O | OS Drop | NE B | NE O | NE delta | Grounding |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "OS B | OS O | OS Drop | NE B | NE O | NE delta | Grounding | False halts/ep | "
+        "Recovery steps/ep |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
         lines.append("| " + " | ".join(_fmt(r[c], c) for c in CSV_COLUMNS) + " |")
@@ -125,6 +132,7 @@ def _markdown(
                   "| method | obstacle | failed | episodes |", "|---|---|---:|---:|"]  # fmt: skip
         for (meth, kind), n in sorted(totals.items()):
             lines.append(f"| {meth} | {kind} | {fails[(meth, kind)]} | {n} |")
+    lines += _halt_lines(records) + _map_lines(records)
     status: dict[tuple[str, str, str], int] = defaultdict(int)
     for r in records:
         status[(r["method"], r["setting"], str(r.get("status")))] += 1
@@ -133,6 +141,54 @@ def _markdown(
     for (meth, st, s), n in sorted(status.items()):
         lines.append(f"| {meth} | {st} | {s} | {n} |")
     return "\n".join(lines) + "\n"
+
+
+def _halt_lines(records: list[dict[str, Any]]) -> list[str]:
+    """Halts by kind, false halts and the cost of recoveries, per method and setting."""
+    acc: dict[tuple[str, str], dict[str, float]] = defaultdict(lambda: defaultdict(float))
+    for r in records:
+        a = acc[(str(r["method"]), str(r["setting"]))]
+        a["episodes"] += 1
+        for kind in r.get("halt_kinds") or ():
+            a[str(kind)] += 1
+        a["false"] += float(r.get("false_halts") or 0)
+        a["recovery"] += float(r.get("recovery_steps") or 0)
+        a["fixes"] += float(r.get("relocalisations") or 0)
+    if not acc:
+        return []
+    out = ["", "Halts by kind and recovery cost (per episode):", "",
+           "| method | setting | episodes | collision halts | visual halts | false halts | "
+           "recovery steps | re-localisations |",
+           "|---|---|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for (meth, st), a in sorted(acc.items()):
+        n = max(a["episodes"], 1.0)
+        out.append(
+            f"| {meth} | {st} | {int(a['episodes'])} | {a['collision'] / n:.2f} | "
+            f"{a['visual'] / n:.2f} | {a['false'] / n:.2f} | {a['recovery'] / n:.1f} | "
+            f"{a['fixes'] / n:.1f} |"
+        )
+    return out
+
+
+def _map_lines(records: list[dict[str, Any]]) -> list[str]:
+    """SR per method and map (real buildings are their own rows), B and O apart."""
+    acc: dict[tuple[str, str, str], list[float]] = defaultdict(list)
+    for r in records:
+        acc[(str(r["method"]), str(r.get("map")), str(r["setting"]))].append(float(r["sr"]))
+    keys = sorted({(m, mp) for m, mp, _ in acc})
+    if len({mp for _, mp in keys}) < 2:
+        return []
+    out = ["", "SR (%) by map:", "", "| method | map | episodes | SR B | SR O |",
+           "|---|---|---:|---:|---:|"]  # fmt: skip
+    for meth, mp in keys:
+        b, o = acc.get((meth, mp, "B"), []), acc.get((meth, mp, "O"), [])
+        cells = [_fmt(100.0 * _mean(v), "sr") if v else "-" for v in (b, o)]
+        out.append(f"| {meth} | {_short_map(mp)} | {len(b) + len(o)} | {cells[0]} | {cells[1]} |")
+    return out
+
+
+def _short_map(ref: str) -> str:
+    return Path(ref).stem if ("/" in ref or "\\" in ref) else ref
 
 
 def _bar_plot(rows: list[dict[str, Any]], path: Path) -> Path:

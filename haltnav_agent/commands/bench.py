@@ -116,6 +116,60 @@ def bench_cmd(
         raise SystemExit(EXIT_FAILED)
 
 
+@click.command("bench-sweep")
+@click.option("--suite", default="builtin", show_default=True, help="builtin or a JSONL file.")
+@click.option("--methods", default="haltnav,haltnav_no_monitor,haltnav_collision",
+              show_default=True, help="Comma-separated.")  # fmt: skip
+@click.option("--levels", default="L0,L1,L2", show_default=True)
+@click.option("--settings", default="B,O", show_default=True)
+@click.option(
+    "--profile", type=click.Choice(PROFILE_NAMES), default="realistic", show_default=True,
+    help="The profile whose noise is scaled.",
+)  # fmt: skip
+@click.option(
+    "--scales", default="0,0.5,1,1.5,2", show_default=True,
+    help="Comma-separated noise multiples.",
+)  # fmt: skip
+@click.option("--workers", type=int, default=2, show_default=True)
+@click.option("--limit", type=int, default=None, help="Only the first N tasks.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option(
+    "--out", "out_dir", default="bench-sweep", show_default=True,
+    help="Output folder; each scale runs (and resumes) in scale_<k> under it.",
+)  # fmt: skip
+def bench_sweep_cmd(
+    suite: str, methods: str, levels: str, settings: str, profile: str, scales: str,
+    workers: int, limit: int | None, seed: int, out_dir: str,
+) -> None:  # fmt: skip
+    """Run the benchmark at each noise scale and write sweep.csv and sr_vs_noise.png."""
+    from haltnav_agent.bench.sweep import run_sweep
+    from haltnav_agent.errors import UserError
+
+    started = time.perf_counter()
+    try:
+        try:
+            ks = [float(v) for v in _csv(scales)]
+        except ValueError:
+            raise UserError(f"--scales {scales!r}: give numbers, e.g. 0,0.5,1,2") from None
+        res = run_sweep(
+            suite, out_dir, ks, profile=profile, methods=_csv(methods), levels=_csv(levels),
+            settings=_csv(settings), workers=workers, limit=limit, seed=seed,
+        )  # fmt: skip
+    except HaltnavError as exc:
+        fail(exc)
+    click.echo("| scale | method | episodes | SR | SR B | SR O | false halts/ep |")
+    click.echo("|---:|---|---:|---:|---:|---:|---:|")
+    for r in res.rows:
+        click.echo(
+            f"| {r['scale']:g} | {r['method']} | {r['episodes']} | {r['sr']:.1f} | "
+            f"{r['sr_B']:.1f} | {r['sr_O']:.1f} | {r['false_halts_per_ep']:.2f} |"
+        )
+    click.echo(f"wall time {time.perf_counter() - started:.1f} s; wrote {res.csv} and {res.plot}")
+    if res.status != "written":
+        click.echo("error: some scale's report could not be written", err=True)
+        raise SystemExit(EXIT_OUTPUT)
+
+
 @click.command("bench-tasks")
 @click.argument("maps", nargs=-1, required=True)
 @click.option("--per-map", type=int, default=30, show_default=True)
@@ -152,3 +206,4 @@ def register(cli: click.Group) -> None:
     """Add this module's commands to the ``haltnav`` group."""
     cli.add_command(bench_cmd)
     cli.add_command(bench_tasks_cmd)
+    cli.add_command(bench_sweep_cmd)

@@ -108,7 +108,7 @@ class RgbNoise:
 
 @dataclass(frozen=True)
 class OdometryNoise:
-    """Odometry drift (Probabilistic Robotics' ``sample_motion_model_odometry``) and its fixes.
+    """Odometry drift (the alphas of Probabilistic Robotics' odometry model) and its fixes.
 
     Attributes:
         alpha1: Rotation variance per squared radian of rotation.
@@ -363,25 +363,23 @@ def odometry_increment(
 ) -> tuple[float, float, float]:
     """What the odometry reports for a true map-frame motion ``(dx, dy, dyaw)`` from ``yaw0``.
 
-    The motion is split into rotate-translate-rotate and each part perturbed with the alphas
-    (``amcl``'s corrected diff model: rotations count as at most 90 degrees either way). A
-    translation under 5 cm (a turn's slip; amcl uses 1 cm) defines no direction of travel, so
-    a turn in place is not read as a quarter turn, a slip and a quarter turn back.
+    The alphas mean what they mean in Probabilistic Robotics' odometry model: rotation error
+    from rotation (``alpha1``) and from translation (``alpha2``), translation error from
+    translation (``alpha3``) and from rotation (``alpha4``), all as variances. Unlike that
+    model's rotate-translate-rotate split, the errors are added in the robot's frame (along,
+    across, yaw): the split is ill-conditioned for the small sideways slip of habitat's turn
+    actions, which it reads as a quarter turn, a slip and a quarter turn back.
     """
-    trans = math.hypot(dx, dy)
-    rot1 = math.remainder(math.atan2(dy, dx) - yaw0, 2 * math.pi) if trans >= 0.05 else 0.0
-    rot2 = math.remainder(dyaw - rot1, 2 * math.pi)
-    r1 = min(abs(rot1), abs(math.pi - abs(rot1)))
-    r2 = min(abs(rot2), abs(math.pi - abs(rot2)))
+    c, s = math.cos(yaw0), math.sin(yaw0)
+    along, lat = c * dx + s * dy, -s * dx + c * dy
+    trans = math.hypot(along, lat)
     a1, a2, a3, a4 = noise.alpha1, noise.alpha2, noise.alpha3, noise.alpha4
-    rot1_n = rot1 - rng.normal(0.0, math.sqrt(a1 * r1 * r1 + a2 * trans * trans))
-    trans_n = trans - rng.normal(0.0, math.sqrt(a3 * trans * trans + a4 * (r1 * r1 + r2 * r2)))
-    rot2_n = rot2 - rng.normal(0.0, math.sqrt(a1 * r2 * r2 + a2 * trans * trans))
-    return (
-        trans_n * math.cos(yaw0 + rot1_n),
-        trans_n * math.sin(yaw0 + rot1_n),
-        rot1_n + rot2_n,
-    )
+    sig_t = math.sqrt(a3 * trans * trans + a4 * dyaw * dyaw)
+    sig_r = math.sqrt(a1 * dyaw * dyaw + a2 * trans * trans)
+    along += float(rng.normal(0.0, sig_t)) if sig_t > 0 else 0.0
+    lat += float(rng.normal(0.0, sig_t)) if sig_t > 0 else 0.0
+    yaw = dyaw + (float(rng.normal(0.0, sig_r)) if sig_r > 0 else 0.0)
+    return c * along - s * lat, s * along + c * lat, yaw
 
 
 def noisy_depth(
