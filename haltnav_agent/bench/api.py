@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from haltnav_agent.bench.generate import builtin_suite_path
+from haltnav_agent.bench.methods import Observe
 from haltnav_agent.bench.report import ReportFiles, report_markdown, write_report
 from haltnav_agent.bench.runner import EPISODES_FILE, BenchConfig, BenchRun, run_bench
 from haltnav_agent.bench.tasks import check_task_maps, expand_episodes, load_tasks
@@ -79,6 +80,7 @@ def run_and_report(
     profile: str = "realistic",
     noise_scale: float = 1.0,
     policy: str = "builtin",
+    observe: Observe | None = None,
 ) -> BenchReport:
     """Run ``suite`` (``builtin`` or a JSONL file) and write the report into ``out_dir``.
 
@@ -86,7 +88,8 @@ def run_and_report(
     None keeps the default (depth geometry). A task map whose geometry changed since its
     tasks were made is refused unless ``accept_changed_maps``. ``profile`` is the world profile
     (``realistic`` by default; ``ideal`` is the reference world), its noise times
-    ``noise_scale``; ``policy`` the local policy by registry name or URL.
+    ``noise_scale``; ``policy`` the local policy by registry name or URL. ``observe`` watches
+    each dispatcher episode that runs (see :class:`~haltnav_agent.bench.runner.BenchConfig`).
 
     Raises:
         UserError: A bad suite, method, engine or scorer; a task map that cannot be found or
@@ -102,6 +105,7 @@ def run_and_report(
         workers=workers, engine=engine, llm=llm, seed=seed, snippet_budget=snippet_budget,
         scorer=scorer, scorer_options=scorer_options, profile=profile,
         noise_scale=noise_scale, policy=policy,
+        observe=observe,
     )  # fmt: skip
     total = sum(1 for _ in expand_episodes(tasks, cfg.methods, cfg.levels, cfg.settings))
     count = {"n": 0}

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import hashlib
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,14 +33,22 @@ from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.protocols import LLMBackend
 from haltnav_agent.types import Halt, Pose, Snippet, Target
 
+if TYPE_CHECKING:
+    from haltnav_agent.agent.navigator import Navigator
+
 __all__ = [
     "METHODS",
     "MethodSpec",
+    "Observe",
     "clear_obstacles",
     "dispatcher_stopped",
     "inject_obstacle",
     "run_episode_spec",
 ]
+
+
+Observe = Callable[["Navigator", str], object]
+"""Watches a benchmark episode: called with its navigator and episode key before it runs."""
 
 
 @dataclass(frozen=True)
@@ -150,12 +158,15 @@ def run_episode_spec(
     scorer_options: Mapping[str, Any] | None = None,
     profile: str | Profile = "ideal",
     policy: str = "builtin",
+    observe: Observe | None = None,
 ) -> dict[str, Any]:
     """Run one episode and score it; returns the episode record (JSON-ready).
 
     ``scorer`` (a registry name, with ``scorer_options``) replaces the full monitor's default
     visual scorer; methods whose monitor uses none ignore it. ``profile`` is the world profile
     (a name or a :class:`Profile`); ``policy`` the local policy by registry name or URL.
+    ``observe`` is called with the navigator and the episode key before a dispatcher episode
+    runs (map-free methods have no navigator and are not observed).
     """
     from haltnav_agent.agent.compose import build_llm, build_monitor, build_policy, shared_world
     from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
@@ -228,6 +239,8 @@ def run_episode_spec(
             m, backend, policy, build_llm(llm, m, llm_options), monitor, planner=planner,
             config=cfg,
         )  # fmt: skip
+        if observe is not None:
+            observe(nav, spec.key)
         ep = nav.run(spec.instruction, start=start)
         poses = list(ep.trajectory)
         stop = dispatcher_stopped(ep.status)

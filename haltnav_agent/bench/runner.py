@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from haltnav_agent.bench.methods import METHODS, run_episode_spec
+from haltnav_agent.bench.methods import METHODS, Observe, run_episode_spec
 from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec, expand_episodes
 from haltnav_agent.bench.workers import orphan_safe_pool
 from haltnav_agent.errors import DependencyMissing, OutputError, UserError
@@ -74,6 +74,9 @@ class BenchConfig:
         profile: The world profile (``ideal``, ``realistic``, ``harsh``).
         noise_scale: Multiplies the profile's noise (the sweep; 1.0: as documented).
         policy: The local policy by registry name or URL.
+        observe: Called with each dispatcher episode's navigator and episode key before it runs
+            (a recorder); it must pickle (a module-level function or a partial of one) to reach
+            the workers. Episodes resumed from the log do not run, so it never sees them.
     """
 
     methods: tuple[str, ...] = ("haltnav",)
@@ -91,6 +94,7 @@ class BenchConfig:
     profile: str = "realistic"
     noise_scale: float = 1.0
     policy: str = "builtin"
+    observe: Observe | None = None
 
 
 @dataclass(frozen=True)
@@ -197,7 +201,8 @@ def load_records(out_dir: Path) -> list[dict[str, Any]]:
 class EpisodeSettings:
     """Everything besides the episode spec that an episode's result depends on.
 
-    Not the workers or the engine: they change how fast, never what.
+    Not the workers or the engine: they change how fast, never what. ``observe`` (a recorder)
+    travels here to the workers but is no part of :func:`resume_key`: it watches, never changes.
     """
 
     llm: str = "route"
@@ -209,6 +214,7 @@ class EpisodeSettings:
     profile: str = "ideal"
     noise_scale: float = 1.0
     policy: str = "builtin"
+    observe: Observe | None = None
 
     @classmethod
     def of(cls, cfg: BenchConfig) -> EpisodeSettings:
@@ -216,6 +222,7 @@ class EpisodeSettings:
         return cls(
             cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps, cfg.snippet_budget,
             cfg.scorer, dict(cfg.scorer_options or {}), cfg.profile, cfg.noise_scale, cfg.policy,
+            cfg.observe,
         )  # fmt: skip
 
 
@@ -250,7 +257,7 @@ def _run(spec_json: str, settings: EpisodeSettings) -> str:
         rec = run_episode_spec(
             spec, llm=st.llm, llm_options=st.llm_options, max_steps=st.max_steps,
             snippet_budget=st.snippet_budget, scorer=st.scorer, scorer_options=st.scorer_options,
-            profile=get_profile(st.profile, st.noise_scale), policy=st.policy,
+            profile=get_profile(st.profile, st.noise_scale), policy=st.policy, observe=st.observe,
         )  # fmt: skip
     except Exception as exc:  # one broken episode is recorded as such, not a lost run
         rec = {
