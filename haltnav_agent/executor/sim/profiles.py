@@ -409,7 +409,7 @@ def noisy_depth(
         band = f32(noise.baseline_m * focal_px) / np.maximum(z, f32(1e-3))
         drop |= np.arange(z.shape[1], dtype=f32)[None, :] < band
     # One uniform draw per pixel against its dropout rate (edge, dark and random, added).
-    rate = None
+    rate = np.zeros(z.shape, f32)
     if noise.edge_dropout_p > 0.0:
         jump = np.zeros(z.shape, bool)
         tol = f32(noise.edge_jump_m) * np.maximum(z, f32(1.0))
@@ -419,14 +419,12 @@ def noisy_depth(
         jump[:, :-1] |= jx
         jump[1:, :] |= jy
         jump[:-1, :] |= jy
-        rate = jump * f32(noise.edge_dropout_p)
+        rate += jump * f32(noise.edge_dropout_p)
     if noise.dark_dropout_p > 0.0 and rgb is not None:
         luma = rgb[..., :3] @ np.array([0.299, 0.587, 0.114], f32)
-        dark = (luma < noise.dark_luma) * f32(noise.dark_dropout_p)
-        rate = dark if rate is None else rate + dark
-    if noise.missing_p > 0.0:
-        rate = f32(noise.missing_p) if rate is None else rate + f32(noise.missing_p)
-    if rate is not None:
+        rate += (luma < noise.dark_luma) * f32(noise.dark_dropout_p)
+    rate += f32(noise.missing_p)
+    if noise.edge_dropout_p > 0.0 or noise.dark_dropout_p > 0.0 or noise.missing_p > 0.0:
         drop |= rng.random(z.shape, dtype=f32) < rate
     out[drop] = 0.0
     np.maximum(out, 0.0, out=out)
