@@ -18,7 +18,8 @@ from haltnav_agent.commands.common import (
     snippet_budget_options,
 )
 from haltnav_agent.errors import HaltnavError
-from haltnav_agent.registry import LLMS
+from haltnav_agent.executor.sim.profiles import PROFILE_NAMES
+from haltnav_agent.registry import LLMS, POLICIES
 
 
 def _csv(value: str) -> tuple[str, ...]:
@@ -41,6 +42,18 @@ def _csv(value: str) -> tuple[str, ...]:
     help="Dispatcher backend.",
 )  # fmt: skip
 @scorer_options(None)
+@click.option(
+    "--profile", type=click.Choice(PROFILE_NAMES), default="realistic", show_default=True,
+    help="World profile: ideal (the reference), realistic (noisy robot, walkers) or harsh.",
+)  # fmt: skip
+@click.option(
+    "--noise-scale", type=click.FloatRange(min=0.0), default=1.0, show_default=True,
+    help="Multiply the profile's noise (0: ideal sensors and motion).",
+)  # fmt: skip
+@click.option(
+    "--policy", type=RegistryChoice(POLICIES, urls=True), default="builtin", show_default=True,
+    help="Local policy: a registered name or a policy server URL.",
+)  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True)
 @snippet_budget_options
 @click.option(
@@ -54,7 +67,8 @@ def _csv(value: str) -> tuple[str, ...]:
 @record_option
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
-    limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...], seed: int,
+    limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...],
+    profile: str, noise_scale: float, policy: str, seed: int,
     snippet_steps: int | None, snippet_factor: float | None, accept_changed_maps: bool,
     out_dir: str, record_dir: str | None,
 ) -> None:  # fmt: skip
@@ -85,6 +99,7 @@ def bench_cmd(
                 settings=_csv(settings), workers=workers, engine=engine, limit=limit, llm=llm,
                 seed=seed, progress=progress, snippet_budget=budget, scorer=scorer,
                 scorer_options=scorer_options, accept_changed_maps=accept_changed_maps,
+                profile=profile, noise_scale=noise_scale, policy=policy,
                 observe=observe,
             )  # fmt: skip
     except HaltnavError as exc:
@@ -104,6 +119,60 @@ def bench_cmd(
             f"nothing; the first: {report.first_error()}", err=True,
         )  # fmt: skip
         raise SystemExit(EXIT_FAILED)
+
+
+@click.command("bench-sweep")
+@click.option("--suite", default="builtin", show_default=True, help="builtin or a JSONL file.")
+@click.option("--methods", default="haltnav,haltnav_no_monitor,haltnav_collision",
+              show_default=True, help="Comma-separated.")  # fmt: skip
+@click.option("--levels", default="L0,L1,L2", show_default=True)
+@click.option("--settings", default="B,O", show_default=True)
+@click.option(
+    "--profile", type=click.Choice(PROFILE_NAMES), default="realistic", show_default=True,
+    help="The profile whose noise is scaled.",
+)  # fmt: skip
+@click.option(
+    "--scales", default="0,0.5,1,1.5,2", show_default=True,
+    help="Comma-separated noise multiples.",
+)  # fmt: skip
+@click.option("--workers", type=int, default=2, show_default=True)
+@click.option("--limit", type=int, default=None, help="Only the first N tasks.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option(
+    "--out", "out_dir", default="bench-sweep", show_default=True,
+    help="Output folder; each scale runs (and resumes) in scale_<k> under it.",
+)  # fmt: skip
+def bench_sweep_cmd(
+    suite: str, methods: str, levels: str, settings: str, profile: str, scales: str,
+    workers: int, limit: int | None, seed: int, out_dir: str,
+) -> None:  # fmt: skip
+    """Run the benchmark at each noise scale and write sweep.csv and sr_vs_noise.png."""
+    from haltnav_agent.bench.sweep import run_sweep
+    from haltnav_agent.errors import UserError
+
+    started = time.perf_counter()
+    try:
+        try:
+            ks = [float(v) for v in _csv(scales)]
+        except ValueError:
+            raise UserError(f"--scales {scales!r}: give numbers, e.g. 0,0.5,1,2") from None
+        res = run_sweep(
+            suite, out_dir, ks, profile=profile, methods=_csv(methods), levels=_csv(levels),
+            settings=_csv(settings), workers=workers, limit=limit, seed=seed,
+        )  # fmt: skip
+    except HaltnavError as exc:
+        fail(exc)
+    click.echo("| scale | method | episodes | SR | SR B | SR O | false halts/ep |")
+    click.echo("|---:|---|---:|---:|---:|---:|---:|")
+    for r in res.rows:
+        click.echo(
+            f"| {r['scale']:g} | {r['method']} | {r['episodes']} | {r['sr']:.1f} | "
+            f"{r['sr_B']:.1f} | {r['sr_O']:.1f} | {r['false_halts_per_ep']:.2f} |"
+        )
+    click.echo(f"wall time {time.perf_counter() - started:.1f} s; wrote {res.csv} and {res.plot}")
+    if res.status != "written":
+        click.echo("error: some scale's report could not be written", err=True)
+        raise SystemExit(EXIT_OUTPUT)
 
 
 def _recorder(record_dir: str | None) -> Any:
@@ -154,3 +223,4 @@ def register(cli: click.Group) -> None:
     """Add this module's commands to the ``haltnav`` group."""
     cli.add_command(bench_cmd)
     cli.add_command(bench_tasks_cmd)
+    cli.add_command(bench_sweep_cmd)

@@ -28,6 +28,7 @@ import numpy as np
 
 from haltnav_agent.executor.policies.localmap import DepthCamera, LocalMap, obstacle_points
 from haltnav_agent.executor.policies.noise import NoiseModel, perturb
+from haltnav_agent.executor.policies.recovery import Recovery
 from haltnav_agent.types import Action, ActionSpace, Observation, Pose, Snippet
 
 __all__ = ["BuiltinPolicy", "NoiseModel"]
@@ -80,6 +81,8 @@ class BuiltinPolicy:
             to the goal, it grows by this much on every side before the policy gives up or
             pushes, because unseen cells are free and the way round (out of a dead-end room,
             round a wing) often leaves the box.
+        rescans: Full-circle re-scans per snippet before it pushes where it sees no free way
+            (see :mod:`~haltnav_agent.executor.policies.recovery`); 0 pushes at once.
     """
 
     name = "builtin"
@@ -102,6 +105,7 @@ class BuiltinPolicy:
         push_when_blocked: bool = True,
         pad_leave_m: float = 0.8,
         detour_margin_m: float = 12.0,
+        rescans: int = 2,
     ) -> None:
         self.noise = noise or NoiseModel()
         self.seed = seed if seed is not None else self.noise.seed
@@ -119,6 +123,10 @@ class BuiltinPolicy:
         self.push_when_blocked = push_when_blocked
         self.pad_leave_m = pad_leave_m
         self.detour_margin_m = detour_margin_m
+        self.recovery = Recovery(
+            max_rescans=rescans,
+            turns_per_circle=max(1, round(2.0 * math.pi / self.action_space.turn_rad)),
+        )
         self.last_reason = ""
         self._snippet: Snippet | None = None
         self.reset("")
@@ -141,6 +149,7 @@ class BuiltinPolicy:
         self._blocked_seen = 0
         self._last_action: int | None = None
         self.last_reason = ""
+        self.recovery.reset()
 
     def act(self, observation: Observation, snippet: Snippet) -> Sequence[int]:
         """The next action (one per call)."""
@@ -231,6 +240,10 @@ class BuiltinPolicy:
         same_level = leg.level is None or pose.level is None or leg.level == pose.level
         if same_level and dist_t <= snippet.arrive_radius * self.stop_fraction:
             return int(Action.STOP), "at the target"
+        if self.recovery.active():
+            # Outside the progress count: turning in place to look is not being stuck.
+            self._path = None
+            return self.recovery.next_action()
         if leg.door is None and not same_level and not leg.stepped_off:
             self._off_the_pad(leg, pose, dist_t)
         if leg.door is not None and not leg.passed:
@@ -274,6 +287,10 @@ class BuiltinPolicy:
                 if self.give_up_when_blocked:
                     self._path = None
                     return int(Action.STOP), "no free way to the goal in what it has seen"
+                if self.recovery.can_rescan():
+                    self.recovery.start_rescan()
+                    self._path = None
+                    return self.recovery.next_action()
                 # Like an off-the-shelf VLN policy it keeps heading for its goal (and bumps):
                 # judging that the way is blocked is the monitor's job, not the executor's.
                 if self.push_when_blocked:
@@ -326,7 +343,7 @@ class BuiltinPolicy:
         # A bump means something is there even if the camera missed it (too low, too close).
         r = self.robot_radius + 0.05
         angs = pose.yaw + np.radians([-30.0, -15.0, 0.0, 15.0, 30.0])
-        self._map.mark(pose.x + r * np.cos(angs), pose.y + r * np.sin(angs))
+        self._map.mark(pose.x + r * np.cos(angs), pose.y + r * np.sin(angs), sticky=True)
         self._path = None
 
     def _off_the_pad(self, leg: _Leg, pose: Pose, dist_t: float) -> None:
