@@ -156,7 +156,7 @@ def test_chat_answers_any_line_from_real_stdin() -> None:
     # A superscript two (a digit to str.isdigit(), not to int()), a number past int()'s 4300
     # digits and bytes that are not UTF-8, under a strict stdin decoder.
     lines = [
-        b"take me to the meeting room",
+        b"take me to an office",  # nine offices, no word to choose by: the chat asks
         "\u00b2".encode(),
         b"9" * 5000,
         b"\xff\xfe",
