@@ -143,7 +143,7 @@ def run_sweep(
         if progress is not None:
 
             def tick(done: int, total: int, _k: float = k) -> None:
-                progress(_k, done, total)  # type: ignore[misc]
+                progress(_k, done, total)
 
         rep = run_and_report(
             suite, out / f"scale_{k:g}", profile=profile, noise_scale=k, progress=tick, **bench
