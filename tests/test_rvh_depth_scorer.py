@@ -231,6 +231,27 @@ def test_unavailable_without_depth_or_when_passage_behind() -> None:
     assert behind.status == "unavailable"
 
 
+@pytest.mark.parametrize("robot_y", [0.0, -1.2])
+def test_no_verdict_from_behind_the_passage_line(robot_y: float) -> None:
+    # A door at x = 0 leads east into a 2 m box whose back wall is at x = 2; the robot stands in
+    # the room east of the box (x = 3.5), facing the box's back wall and the door behind it,
+    # in the door's span or beside it. It cannot see the door from there: no verdict, not
+    # "blocked". From the side the leg enters by, the same scorer still judges a closed door.
+    scorer = DepthGeometryScorer()
+    snip = door_snippet(0.0, 0.5)
+    lift = [(0.0, -1.0, 2.0, -1.0, 0.0, 2.8), (2.0, -1.0, 2.0, 1.0, 0.0, 2.8)]
+    lift += [(2.0, 1.0, 0.0, 1.0, 0.0, 2.8), (0.0, 0.5, 0.0, 1.0, 0.0, 2.8)]
+    lift += [(0.0, -1.0, 0.0, -0.5, 0.0, 2.8)]
+    pose = Pose(3.5, robot_y, yaw=math.pi)
+    res = scorer.score(RGB, render_depth(pose, lift), snip, pose)
+    assert res.status == "unavailable" and res.score == 0.5, res.explanation
+    assert res.evidence["unavailable"] == "behind_passage"
+    closed = [*lift, (0.0, -0.5, 0.0, 0.5, 0.0, 2.0)]
+    front = Pose(-2.0, 0.0)
+    judged = scorer.score(RGB, render_depth(front, closed), snip, front)
+    assert judged.status == "ok" and judged.score < 0.5, judged.explanation
+
+
 def test_nan_and_zero_depth_count_as_free() -> None:
     depth = np.zeros((H, W), np.float32)
     depth[:, ::3] = np.nan

@@ -340,3 +340,52 @@ def test_monitors_on_the_simulator_with_the_builtin_policy() -> None:
     wander = run_with("collision", "box")
     assert wander.halt is None or wander.halt.halt_kind == "collision"
     assert wander.steps > 20
+
+
+def _room_beside_the_target_door() -> tuple[list[Wall], Snippet]:
+    # A south corridor (y 0-2), a west hall (x 0-4) and a room R (x 4-10, y 2-11) whose door
+    # (x 7.8-8.8) opens on the corridor. A small box L (x 4-6, y 7-9) in R's west part opens only
+    # west, on the hall; the leg goes through that door into L. From the start the straight line
+    # to L's door runs through R's door, so the robot walks into R and sees L's back wall.
+    walls = [
+        Wall(0.0, 0.0, 14.0, 0.0),
+        Wall(14.0, 0.0, 14.0, 2.0),
+        Wall(0.0, 0.0, 0.0, 12.0),
+        Wall(0.0, 12.0, 4.0, 12.0),
+        Wall(4.0, 12.0, 4.0, 8.5),
+        Wall(4.0, 7.5, 4.0, 2.0),
+        Wall(4.0, 2.0, 7.8, 2.0),
+        Wall(8.8, 2.0, 14.0, 2.0),
+        Wall(4.0, 11.0, 10.0, 11.0),
+        Wall(10.0, 11.0, 10.0, 2.0),
+        Wall(4.0, 7.0, 6.0, 7.0),
+        Wall(6.0, 7.0, 6.0, 9.0),
+        Wall(6.0, 9.0, 4.0, 9.0),
+    ]
+    snippet = Snippet(
+        "go through the door of the small room on the hall",
+        Target(4.6, 8.0),
+        target_passage="lift-west",
+        passage_segment=((4.0, 7.5), (4.0, 8.5)),
+        max_steps=500,
+    )
+    return walls, snippet
+
+
+def test_open_door_seen_from_behind_through_a_side_room_does_not_halt() -> None:
+    # Real-map pattern (a lift's west door whose straight line crosses the door of the room east
+    # of the lifts): inside R the depth scorer rightly finds no way to L's door, since L's back
+    # wall stands between. Before, that "blocked" verdict halted the leg and invalidated an
+    # open door; from behind the door's line the scorer gives no verdict, and the policy finds
+    # the way round through the hall.
+    from haltnav_agent.executor.executor import Executor
+    from haltnav_agent.executor.policies.builtin import BuiltinPolicy
+
+    walls, snip = _room_beside_the_target_door()
+    be = GridWorldBackend(walls, width=160, height=120)
+    ex = Executor(be, BuiltinPolicy(), monitor=make_monitor("full"))
+    ex.reset(Pose(9.0, 1.0, None, math.pi / 2))
+    res = ex.run(snip)
+    assert res.halt is None, res.halt
+    assert res.status == "arrived", res.message
+    assert any(p.x > 4.5 and 2.5 < p.y < 7.0 for p in res.trajectory)  # it did walk into R

@@ -23,7 +23,8 @@ Score: piecewise linear in the free width, 0 when nothing is free (a closed door
 when the free width equals the needed width (robot width + margin) and 1 when the whole window
 is free. The monitor's default threshold 0.5 therefore halts when less than the needed width is
 free. A snippet that ends at a point rather than a passage is judged along the straight line to
-it.
+it. A robot standing farther than ``passage_wall_m`` beyond the passage line, on the side the leg
+ends on, gets no verdict (``unavailable``): it sees the opening's back, if anything.
 """
 
 from __future__ import annotations
@@ -97,6 +98,26 @@ def _widest_free_run(occupied: npt.NDArray[np.bool_]) -> int:
     idx = np.flatnonzero(occupied)
     edges = np.concatenate(([-1], idx, [occupied.size]))
     return int((np.diff(edges) - 1).max())
+
+
+def _opening_axes(
+    view: PassageView, target: tuple[float, float]
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64], float]:
+    """``(midpoint, unit along the segment, unit normal, width)`` of the passage, robot frame.
+
+    The normal points to the side the snippet ends on (away from the robot when the target lies
+    on the line): on a curved wall the robot may stand on that side of the line's extension,
+    outside the room.
+    """
+    ea, eb = np.asarray(view.end_a, np.float64), np.asarray(view.end_b, np.float64)
+    mid = (ea + eb) / 2.0
+    width = float(np.hypot(*(eb - ea)))
+    u = (eb - ea) / width if width > 1e-6 else np.array([-mid[1], mid[0]]) / view.distance_m
+    n = np.array([-u[1], u[0]])
+    side = float(n @ (np.asarray(target) - mid))
+    if side < 0.0 or (abs(side) < 0.05 and float(n @ mid) < 0.0):
+        n = -n
+    return mid, u, n, width
 
 
 class DepthGeometryScorer:
@@ -242,6 +263,18 @@ class DepthGeometryScorer:
             dx, dy = snippet.target.x - pose.x, snippet.target.y - pose.y
             c, sn = math.cos(pose.yaw), math.sin(pose.yaw)
             target = (c * dx + sn * dy, -sn * dx + c * dy)
+            mid, _, normal, _ = _opening_axes(view, target)
+            behind = -float(normal @ mid)
+            if behind > self.passage_wall_m:
+                # The robot stands on the side the leg ends on, farther from the line than
+                # anything that belongs to the passage: it faces the opening's back (from a room
+                # beside the target area, say, entered on the straight line's way), and what
+                # stops it there says nothing about the passage. No verdict; the policy finds
+                # the way round, and the scorer judges again from the side the leg enters by.
+                return self._neutral(
+                    f"{view.kind} is {behind:.1f} m behind its line: cannot judge it from here",
+                    "behind_passage",
+                )
             way = self._way(fwd, left, keep, z, slope_x, cam, view, half, target)
             free_w, nearest, unseen_w, n_points = (
                 way.free_m,
@@ -309,16 +342,7 @@ class DepthGeometryScorer:
         """Search the robot-frame grid for the widest way through the passage (module doc)."""
         cell = self.cell_m
         ea, eb = np.asarray(view.end_a), np.asarray(view.end_b)
-        mid = (ea + eb) / 2.0
-        width = float(np.hypot(*(eb - ea)))
-        u = (eb - ea) / width if width > 1e-6 else np.array([-mid[1], mid[0]]) / view.distance_m
-        n = np.array([-u[1], u[0]])
-        # The normal points to the side the snippet ends on (away from the robot when the target
-        # lies on the line): on a curved wall the robot may stand on that side of the line's
-        # extension, outside the room.
-        side = float(n @ (np.asarray(target) - mid))
-        if side < 0.0 or (abs(side) < 0.05 and float(n @ mid) < 0.0):
-            n = -n
+        mid, u, n, width = _opening_axes(view, target)
         pad = 1.0 + self.detour_m / 2.0
         lo = np.minimum(np.minimum(ea, eb), 0.0) - pad
         hi = np.maximum(np.maximum(ea, eb), 0.0) + pad
