@@ -90,3 +90,12 @@ def test_missing_pybullet_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> No
     monkeypatch.setattr(builtins, "__import__", fake)
     with pytest.raises(DependencyMissing, match=r"haltnav-agent\[pybullet\]"):
         PybulletRenderer(World(two_rooms()))
+
+
+def test_pybullet_draws_map_objects() -> None:
+    from haltnav_agent.osmag.model import MapObject
+
+    fridge = MapObject("fridge", "A", 2.5, 2.0, None, "fridge")
+    with Simulator(two_rooms(), renderer="pybullet", width=64, height=48, objects=(fridge,)) as sim:
+        depth = sim.reset(Pose(0.8, 2.0, None, 0.0)).depth
+    assert float(depth[24, 32]) == pytest.approx(1.35, abs=0.1)

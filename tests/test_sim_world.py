@@ -239,3 +239,35 @@ def test_a_zero_width_door_builds_a_world_without_frames() -> None:
     g = w.levels[None]
     assert not np.isnan(g.segs).any()
     assert "P" not in g.openings or not g.openings["P"].framed
+
+
+def _objects_world() -> World:
+    from haltnav_agent.osmag.model import MapObject
+
+    objs = (
+        MapObject("fridge", "A", 1.0, 2.0, None, "fridge"),
+        MapObject("rug", "A", 3.0, 3.0, None, "rug"),
+        MapObject("chandelier", "A", 3.0, 1.0, None, "chandelier"),
+    )
+    return World(two_rooms(), objects=objs)
+
+
+def test_objects_stand_in_the_world_solid_unless_hung_high_or_driven_over() -> None:
+    w = _objects_world()
+    assert len(w.object_shapes()) == 3
+    assert w.collides(1.0, 2.0, None, 0.2)  # the fridge
+    assert not w.collides(3.0, 3.0, None, 0.2)  # the rug
+    assert not w.collides(3.0, 1.0, None, 0.2)  # under the chandelier
+    fridge = next(s for k, s in w.object_shapes().items() if k.endswith("fridge"))
+    assert fridge.seg_z[:, 1].max() == pytest.approx(1.8)  # a fridge is tall
+    assert w.obstacles == {}  # objects are not injected obstacles
+
+
+def test_a_map_object_on_a_counter_stands_on_a_counter_height_box() -> None:
+    from haltnav_agent.osmag.model import MapObject
+
+    w = World(two_rooms(), objects=(MapObject("microwave", "A", 1.0, 2.0, None, "microwave"),))
+    (shape,) = w.object_shapes().values()
+    assert len(shape.footprints) == 2
+    assert shape.seg_z[:4, 1].max() == pytest.approx(0.9)  # the counter
+    assert shape.seg_z[4:, 0].min() == pytest.approx(0.9)  # the microwave on it

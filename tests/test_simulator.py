@@ -234,3 +234,25 @@ def test_render_any_pose_without_moving() -> None:
 def test_unknown_renderer_is_a_user_error() -> None:
     with pytest.raises(UserError, match="numpy, pybullet"):
         Simulator(two_rooms(), renderer="vulkan")
+
+
+def test_objects_are_seen_in_the_depth_image_and_hidden_maps_keep_them_in_the_world() -> None:
+    from haltnav_agent.agent.compose import sim_world
+    from haltnav_agent.osmag.model import MapObject
+    from haltnav_agent.types import Pose
+
+    fridge = MapObject("fridge", "A", 2.5, 2.0, None, "fridge")
+    with Simulator(two_rooms(), width=64, height=48, objects=(fridge,)) as sim:
+        with_fridge = sim.reset(Pose(0.8, 2.0, None, 0.0)).depth
+    with Simulator(two_rooms(), width=64, height=48, objects=()) as sim:
+        empty = sim.reset(Pose(0.8, 2.0, None, 0.0)).depth
+    mid = with_fridge.shape[0] // 2
+    # The fridge's face is 1.35 m ahead; without it the view runs through the door to x = 8.
+    assert float(with_fridge[mid, 32]) == pytest.approx(1.35, abs=0.1)
+    assert float(empty[mid, 32]) == pytest.approx(7.2, abs=0.1)
+
+    world = sim_world("home_apartment", hide_objects=True)
+    assert world.map.objects == () and not world.map.object_index
+    assert world.full_map is not None and world.full_map.objects
+    assert len(world.simulator.world.object_shapes()) == len(world.full_map.objects)
+    assert world.map.content_hash == world.full_map.content_hash

@@ -7,7 +7,8 @@ Usage:
 
 Coordinates are metres (x east, y north) about a fixed origin; outlines are counter-clockwise.
 Every plan is checked for physical consistency (tools/mapgen/check.py) before it is written.
-Objects go in ``haltnav:objects`` as a ``;``-separated list (see maps/README.md).
+Objects are listed per room below; each is written as an object node (``haltnav:object``) at the
+spot ``haltnav_agent.osmag.objects.place_objects`` (seed 0) picks for it (see maps/README.md).
 """
 
 from __future__ import annotations
@@ -20,6 +21,9 @@ from pathlib import Path
 from mapgen.check import check, cycle_rank
 from mapgen.geometry import Building, build, poly, rect
 from mapgen.osmxml import to_osm_xml
+
+from haltnav_agent.osmag.objects import place_objects
+from haltnav_agent.osmag.parse import parse_osm
 
 MAPS_DIR = Path(__file__).resolve().parents[1] / "maps"
 
@@ -394,7 +398,9 @@ def render_all() -> dict[str, tuple[str, str]]:
             f"{stem}: {len(m.areas)} areas ({rooms} leaf), {len(m.passages)} passages, "
             f"levels {','.join(levels)}, {cycle_rank(m)} loops"
         )
-        out[stem] = (to_osm_xml(m), summary)
+        text = to_osm_xml(m)
+        placed = place_objects(parse_osm(text)).objects
+        out[stem] = (to_osm_xml(m, placed) if placed else text, summary)
     return out
 
 

@@ -139,11 +139,19 @@ class SimWorld:
         map: The map.
         simulator: The built-in simulator over it (injected obstacles live only here).
         planner: A planner over the map (its belief does not know the injected obstacles).
+        full_map: The map the simulator was built from, objects and all (the same as
+            :attr:`map` unless the objects are hidden).
     """
 
     map: OsmAGMap
     simulator: Simulator
     planner: Planner
+    full_map: OsmAGMap | None = None
+
+    @property
+    def objects_hidden(self) -> bool:
+        """True when the simulator holds objects that :attr:`map` does not show."""
+        return self.full_map is not None and self.full_map is not self.map
 
     def close_passages(self, passages: Sequence[str]) -> None:
         """Close a door at each passage in the simulator.
@@ -178,6 +186,7 @@ def sim_world(
     *,
     planner: Planner | None = None,
     backend: str = "sim",
+    hide_objects: bool = False,
     **options: Any,
 ) -> SimWorld:
     """A world over a map file, a bundled map name or a loaded map.
@@ -186,15 +195,20 @@ def sim_world(
         map_ref: The map.
         planner: A planner to reuse (its cache and belief) instead of a new one.
         backend: The simulator's registry name.
+        hide_objects: The simulator keeps the map's objects but the world's map (what the
+            planner and the dispatcher see) has none (:func:`~haltnav_agent.osmag.objects.
+            without_objects`): objects must be searched for.
         **options: Simulator options (``renderer``, ``width``, ``height`` ...).
     """
+    from haltnav_agent.osmag.objects import without_objects
     from haltnav_agent.osmag.parse import load_map
     from haltnav_agent.planning.planner import Planner
     from haltnav_agent.resources import bundled_map
 
-    m = map_ref if isinstance(map_ref, OsmAGMap) else load_map(bundled_map(map_ref))
-    sim = BACKENDS.build(backend, m, **options)
-    return SimWorld(m, sim, planner or Planner(m))
+    full = map_ref if isinstance(map_ref, OsmAGMap) else load_map(bundled_map(map_ref))
+    sim = BACKENDS.build(backend, full, **options)
+    m = without_objects(full) if hide_objects else full
+    return SimWorld(m, sim, planner or Planner(m), full)
 
 
 @lru_cache(maxsize=8)
@@ -264,6 +278,7 @@ def build_sim_session(
     planner: Planner | None = None,
     scorer: str | Scorer | None = None,
     scorer_options: Mapping[str, Any] | None = None,
+    hide_objects: bool = False,
 ) -> SimSession:
     """A Navigator in the built-in simulator, with closed doors at ``obstacles``.
 
@@ -281,8 +296,9 @@ def build_sim_session(
         planner: A planner to reuse (its cache and belief) instead of a new one.
         scorer: The full monitor's visual scorer (a name or a Scorer); None: the default.
         scorer_options: Constructor options of a named scorer.
+        hide_objects: Keep the objects in the simulator but not in the navigator's map.
     """
-    world = sim_world(map_ref, planner=planner, renderer=renderer)
+    world = sim_world(map_ref, planner=planner, renderer=renderer, hide_objects=hide_objects)
     world.close_passages(obstacles)
     m = world.map
     backend_llm = build_llm(llm, m, llm_options)

@@ -22,6 +22,7 @@ __all__ = [
     "AreaType",
     "Diagnostic",
     "DuplicateArea",
+    "MapObject",
     "Node",
     "OsmAGMap",
     "Passage",
@@ -35,6 +36,8 @@ AREA_TYPES: tuple[AreaType, ...] = ("room", "structure", "stairs", "elevator")
 Point = tuple[float, float]
 
 OBJECTS_TAG = "haltnav:objects"
+OBJECT_TAG = "haltnav:object"
+OBJECT_CLASS_TAG = "haltnav:object_class"
 
 
 def level_sort_key(level: str | None) -> tuple[int, float, str]:
@@ -112,6 +115,7 @@ class Area:
         tags: All tags of the way, unknown ones included.
         attrs: Extra XML attributes of the way.
         line: Source line.
+        located: Names of the object nodes (:class:`MapObject`) inside the area, in file order.
     """
 
     id: str
@@ -124,6 +128,7 @@ class Area:
     tags: Mapping[str, str] = field(default_factory=dict)
     attrs: Mapping[str, str] = field(default_factory=dict)
     line: int | None = None
+    located: tuple[str, ...] = ()
 
     @property
     def label(self) -> str:
@@ -131,10 +136,15 @@ class Area:
         return self.name or self.id
 
     @property
-    def objects(self) -> tuple[str, ...]:
-        """Object names in this area, from the ``haltnav:objects`` tag (``;``-separated)."""
+    def tagged_objects(self) -> tuple[str, ...]:
+        """Object names from the area's ``haltnav:objects`` tag (``;``-separated), no positions."""
         raw = self.tags.get(OBJECTS_TAG, "")
         return tuple(o.strip() for o in raw.split(";") if o.strip())
+
+    @property
+    def objects(self) -> tuple[str, ...]:
+        """Object names in this area: its object nodes, then the tag's names (each once)."""
+        return tuple(dict.fromkeys((*self.located, *self.tagged_objects)))
 
     @property
     def is_vertical(self) -> bool:
@@ -187,6 +197,32 @@ class Area:
                 inside = not inside
             j = i
         return inside
+
+
+@dataclass(frozen=True)
+class MapObject:
+    """An object with a position: a node tagged ``haltnav:object=<name>`` inside an area.
+
+    Attributes:
+        name: The object's name, as the tag writes it ("microwave").
+        area: The id of the smallest leaf area holding the node on its level.
+        x: Metres east of the root node.
+        y: Metres north of the root node.
+        level: The node's ``level`` tag, else its area's level.
+        object_class: ``haltnav:object_class`` if given, else the name (see
+            :mod:`haltnav_agent.osmag.objects` for how a name maps to a class).
+        node_id: The node, or ``None`` for an object placed from a ``haltnav:objects`` tag.
+        yaw: Which way its length runs (radians); 0 where the file does not say.
+    """
+
+    name: str
+    area: str
+    x: float
+    y: float
+    level: str | None
+    object_class: str
+    node_id: str | None = None
+    yaw: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -280,6 +316,7 @@ class OsmAGMap:
             for writing back.
         duplicates: Copies of areas, by the copy's id (see :class:`DuplicateArea`); their ids
             resolve to the kept area in :meth:`area` and :meth:`find_area`.
+        objects: Objects with positions (object nodes), in file order.
     """
 
     areas: Mapping[str, Area]
@@ -293,6 +330,7 @@ class OsmAGMap:
     extra_ways: tuple[tuple[str, tuple[str, ...], Mapping[str, str], Mapping[str, str]], ...] = ()
     extra_xml: tuple[str, ...] = ()
     duplicates: Mapping[str, DuplicateArea] = field(default_factory=dict)
+    objects: tuple[MapObject, ...] = ()
 
     # ---- structure ---------------------------------------------------------------------------
 

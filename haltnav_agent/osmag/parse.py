@@ -19,7 +19,16 @@ from haltnav_agent.osmag.classify import (
     classify_area,
 )
 from haltnav_agent.osmag.diagnostics import Reporter
-from haltnav_agent.osmag.model import Area, DuplicateArea, Node, OsmAGMap, Passage
+from haltnav_agent.osmag.model import (
+    OBJECT_CLASS_TAG,
+    OBJECT_TAG,
+    Area,
+    DuplicateArea,
+    MapObject,
+    Node,
+    OsmAGMap,
+    Passage,
+)
 from haltnav_agent.osmag.passages import build_passages
 from haltnav_agent.osmag.projection import LocalProjection
 from haltnav_agent.osmag.resolve import AreaIndex, Probe
@@ -124,6 +133,8 @@ def parse_osm(
     aliases = {d: areas[dup.kept] for d, dup in duplicates.items()}
     index = AreaIndex(areas.values(), rules, aliases=aliases)
     areas = _resolve_parents(areas, index, report)
+    objects = _build_objects(nodes, areas, report)
+    areas = _locate_objects(areas, objects)
     index = AreaIndex(areas.values(), rules, aliases={d: areas[a.id] for d, a in aliases.items()})
     passages, style = build_passages(passage_ways, nodes, index, report, extra)
     _report_isolated(areas, passages, report)
@@ -141,6 +152,7 @@ def parse_osm(
         extra_ways=tuple(extra),
         extra_xml=tuple(doc.extra_xml),
         duplicates=duplicates,
+        objects=objects,
     )
 
 
@@ -208,6 +220,64 @@ def _build_nodes(
         x, y = proj.to_local(lat, lon)
         nodes[n.id] = Node(n.id, x, y, lat, lon, dict(n.tags), dict(n.attrs), n.line)
     return origin, nodes
+
+
+def _build_objects(
+    nodes: Mapping[str, Node], areas: Mapping[str, Area], report: Reporter
+) -> tuple[MapObject, ...]:
+    parents = {a.parent for a in areas.values() if a.parent is not None}
+    leaves = [a for a in areas.values() if a.id not in parents]
+    out: list[MapObject] = []
+    for n in nodes.values():
+        name = n.tags.get(OBJECT_TAG, "").strip()
+        if not name:
+            if OBJECT_TAG in n.tags:
+                report.add("empty_object", n.id, f"{OBJECT_TAG} is empty; ignored", line=n.line)
+            continue
+        level = n.tags.get("level")
+        holders = [
+            a
+            for a in leaves
+            if (level is None or a.level is None or a.level == level) and a.contains(n.x, n.y)
+        ]
+        if not holders:
+            report.add(
+                "object_outside_areas",
+                n.id,
+                f"object {name!r} is not inside any area"
+                + (f" on level {level}" if level is not None else "")
+                + "; move the node into its room (it is kept but not used)",
+                line=n.line,
+                value=name,
+            )
+            continue
+        area = min(holders, key=lambda a: a.area_m2)
+        # OSM writes direction in degrees clockwise from north; yaw is from east, anticlockwise.
+        yaw = _coord(n.tags.get("direction"), 360.0)
+        out.append(
+            MapObject(
+                name=name,
+                area=area.id,
+                x=n.x,
+                y=n.y,
+                level=level if level is not None else area.level,
+                object_class=n.tags.get(OBJECT_CLASS_TAG, "").strip() or name,
+                node_id=n.id,
+                yaw=math.radians(90.0 - yaw) if yaw is not None else 0.0,
+            )
+        )
+    return tuple(out)
+
+
+def _locate_objects(areas: dict[str, Area], objects: tuple[MapObject, ...]) -> dict[str, Area]:
+    from dataclasses import replace
+
+    held: dict[str, list[str]] = {}
+    for o in objects:
+        held.setdefault(o.area, []).append(o.name)
+    return {
+        aid: replace(a, located=tuple(held[aid])) if aid in held else a for aid, a in areas.items()
+    }
 
 
 def _untyped_door(way: RawWay) -> bool:

@@ -8,6 +8,10 @@ all areas before all passages (the C++ parser looks up areas while reading passa
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
+from haltnav_agent.osmag.model import MapObject
 from haltnav_agent.osmag.projection import LocalProjection
 
 from .geometry import BuiltMap, Point
@@ -43,8 +47,12 @@ def _tags(tags: dict[str, str], indent: str) -> list[str]:
     return [f"{indent}<tag k='{_q(k)}' v='{_q(v)}' />" for k, v in sorted(tags.items())]
 
 
-def to_osm_xml(m: BuiltMap) -> str:
-    """The file text of ``m`` (deterministic: ids follow file order)."""
+def to_osm_xml(m: BuiltMap, objects: Sequence[MapObject] = ()) -> str:
+    """The file text of ``m`` (deterministic: ids follow file order).
+
+    ``objects`` (with ``area`` the way ids this function gives) are written as object nodes after
+    every other node, and their names leave the areas' ``haltnav:objects`` tags.
+    """
     proj = LocalProjection(*ORIGIN)
     lines = ["<?xml version='1.0' encoding='UTF-8'?>", "<osm version='0.6' generator='JOSM'>"]
     node_lines: list[str] = []
@@ -91,8 +99,10 @@ def to_osm_xml(m: BuiltMap) -> str:
             tags["indoor"] = "corridor"
         if a.parent is not None:
             tags["osmAG:parent"] = str(way_ids[a.parent])
-        if s.objects:
-            tags["haltnav:objects"] = ";".join(s.objects)
+        placed = {o.name for o in objects if o.area == str(way_ids[a.key])}
+        listed = [o for o in s.objects if o not in placed]
+        if listed:
+            tags["haltnav:objects"] = ";".join(listed)
         way_lines.append(f"  <way id='{way_ids[a.key]}' {_COMMON}>")
         way_lines += [f"    <nd ref='{r}' />" for r in [*refs, refs[0]]]
         way_lines += [*_tags(tags, "    "), "  </way>"]
@@ -118,4 +128,11 @@ def to_osm_xml(m: BuiltMap) -> str:
         way_lines += [f"    <nd ref='{r}' />" for r in refs]
         way_lines += [*_tags(tags, "    "), "  </way>"]
 
+    for o in objects:
+        # OSM's direction is clockwise from north; the model's yaw is anticlockwise from east.
+        direction = (90.0 - math.degrees(o.yaw)) % 360.0
+        tags = {"haltnav:object": o.name, "direction": _num(direction)}
+        if o.level is not None:
+            tags["level"] = o.level
+        new_node(o.x, o.y, tags)
     return "\n".join([*lines, *node_lines, *way_lines, "</osm>", ""])

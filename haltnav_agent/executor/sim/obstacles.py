@@ -26,6 +26,8 @@ from haltnav_agent.executor.sim.palette import (
     person_material,
     sign_material,
 )
+from haltnav_agent.osmag.model import MapObject
+from haltnav_agent.osmag.objects import COUNTER_HEIGHT_M, ObjectClass, class_of
 
 __all__ = [
     "BoxSpec",
@@ -36,6 +38,7 @@ __all__ = [
     "WetFloorSignSpec",
     "box_shape",
     "door_shape",
+    "object_shape",
     "obstacle_from_dict",
     "people_shape",
     "sign_shape",
@@ -220,6 +223,52 @@ def sign_shape(spec: WetFloorSignSpec, table: MaterialTable) -> ObstacleShape:
     cap = table.add(Material(SIGN_TOP_RGB, edge=0.02))
     rect = _rect(spec.x, spec.y, 0.3, 0.22, spec.yaw)
     return _poly_shape(rect, spec.level, height, mat, cap)
+
+
+COUNTER_RGB = (176, 168, 156)
+
+
+def object_shape(obj: MapObject, level: Level, table: MaterialTable) -> ObstacleShape:
+    """A map object as a box of its class's size and colour (on a counter box where it sits on one).
+
+    Footprints come in the renderer's order, four faces each: the counter (if any), then the
+    object, so a renderer that builds one cuboid per footprint draws both.
+    """
+    cls: ObjectClass = class_of(obj.object_class)
+    length, depth, height = cls.size
+    rect = _rect(obj.x, obj.y, length, depth, obj.yaw)
+    side = table.add(Material(cls.rgb, edge=0.02))
+    top = table.add(Material(_lighter(cls.rgb), edge=0.02))
+    parts = []
+    if cls.mount == "counter":
+        counter = table.add(Material(COUNTER_RGB, edge=0.02))
+        base = _rect(obj.x, obj.y, max(length, 0.6), max(depth, 0.6), obj.yaw)
+        parts.append(_poly_shape(base, level, COUNTER_HEIGHT_M, counter, counter))
+    body = _poly_shape(rect, level, height, side, top)
+    if cls.z > 0.0:
+        body = ObstacleShape(
+            levels=body.levels,
+            segs=body.segs,
+            seg_z=body.seg_z + cls.z,
+            seg_mat=body.seg_mat,
+            seg_cap=body.seg_cap,
+            seg_full=body.seg_full,
+            footprints=body.footprints,
+        )
+    parts.append(body)
+    return ObstacleShape(
+        levels=(level,),
+        segs=np.concatenate([p.segs for p in parts]),
+        seg_z=np.concatenate([p.seg_z for p in parts]),
+        seg_mat=np.concatenate([p.seg_mat for p in parts]),
+        seg_cap=np.concatenate([p.seg_cap for p in parts]),
+        seg_full=np.concatenate([p.seg_full for p in parts]),
+        footprints=tuple(f for p in parts for f in p.footprints),
+    )
+
+
+def _lighter(rgb: tuple[int, int, int]) -> tuple[int, int, int]:
+    return (min(255, rgb[0] + 30), min(255, rgb[1] + 30), min(255, rgb[2] + 30))
 
 
 def people_shape(spec: PeopleSpec, table: MaterialTable) -> ObstacleShape:

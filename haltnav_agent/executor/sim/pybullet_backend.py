@@ -154,7 +154,7 @@ class PybulletRenderer:
         if self._synced == self.world.version:
             return
         p = self._p
-        shapes = self.world.obstacle_shapes()
+        shapes = {**self.world.object_shapes(), **self.world.obstacle_shapes()}
         for oid in [o for o in self._bodies if o not in shapes]:
             for b in self._bodies.pop(oid):
                 p.removeBody(b, physicsClientId=self._cid)

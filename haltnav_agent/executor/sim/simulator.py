@@ -16,7 +16,7 @@ from haltnav_agent.executor.sim.camera import Camera, Frame, Renderer
 from haltnav_agent.executor.sim.geodesic import GeodesicGrid, PointLike
 from haltnav_agent.executor.sim.obstacles import ObstacleSpec
 from haltnav_agent.executor.sim.world import World
-from haltnav_agent.osmag.model import OsmAGMap, level_sort_key
+from haltnav_agent.osmag.model import MapObject, OsmAGMap, level_sort_key
 from haltnav_agent.registry import RENDERERS
 from haltnav_agent.types import Action, ActionSpace, Observation, Pose
 
@@ -46,6 +46,8 @@ class Simulator:
         sliding: Slide along walls on contact instead of stopping.
         max_depth: Depth beyond this reads 0.
         grid_resolution: Cell size of the geodesic grid.
+        objects: The objects in the world (see :class:`World`); ``None``: the map's own.
+        object_seed: Seed for placing objects the map lists without a position.
     """
 
     def __init__(
@@ -62,6 +64,8 @@ class Simulator:
         sliding: bool = False,
         max_depth: float = 10.0,
         grid_resolution: float = 0.1,
+        objects: tuple[MapObject, ...] | None = None,
+        object_seed: int = 0,
     ) -> None:
         space = action_space or ActionSpace()
         unsupported = sorted(set(space.allowed) - {int(a) for a in _SUPPORTED})
@@ -75,7 +79,7 @@ class Simulator:
         self._space = space
         self.robot_radius = robot_radius
         self.sliding = sliding
-        self.world = World(osm_map)
+        self.world = World(osm_map, objects=objects, object_seed=object_seed)
         self.camera = Camera(width, height, hfov_deg, camera_height, max_depth)
         self.renderer: Renderer = _load_renderer(renderer, self.world, self.camera)
         self.geodesic = GeodesicGrid(self.world, resolution=grid_resolution, radius=robot_radius)

@@ -27,12 +27,14 @@ from haltnav_agent.executor.sim.obstacles import (
     PeopleSpec,
     box_shape,
     door_shape,
+    object_shape,
     people_shape,
     sign_shape,
 )
 from haltnav_agent.executor.sim.palette import DOOR, MaterialTable
 from haltnav_agent.executor.sim.walls import LevelGeometry, build_levels, wall_areas
-from haltnav_agent.osmag.model import Area, OsmAGMap
+from haltnav_agent.osmag.model import Area, MapObject, OsmAGMap
+from haltnav_agent.osmag.objects import class_of, place_objects
 from haltnav_agent.types import Pose
 
 __all__ = ["LevelLink", "LevelPrims", "MoveResult", "World"]
@@ -98,6 +100,10 @@ class World:
         door_height: Clear height of framed doors.
         default_height: Ceiling height where no area of a level has a ``height`` tag.
         vertical_radius: Radius of the trigger disc of vertical passages.
+        objects: The objects standing in the world; ``None`` places the map's own
+            (:func:`~haltnav_agent.osmag.objects.place_objects`, seed ``object_seed``), ``()``
+            leaves the world empty.
+        object_seed: The seed for placing objects that the map lists without a position.
     """
 
     def __init__(
@@ -107,6 +113,8 @@ class World:
         door_height: float = 2.1,
         default_height: float = 3.0,
         vertical_radius: float = 0.6,
+        objects: tuple[MapObject, ...] | None = None,
+        object_seed: int = 0,
     ) -> None:
         self.map = osm_map
         self.materials = MaterialTable()
@@ -123,6 +131,18 @@ class World:
         self._prims: dict[Level, tuple[int, LevelPrims]] = {}
         self._areas = {lvl: wall_areas(osm_map, lvl) for lvl in self.levels}
         self.links: tuple[LevelLink, ...] = build_links(osm_map, self.levels)
+        placed = place_objects(osm_map, seed=object_seed).objects if objects is None else objects
+        self.objects: tuple[MapObject, ...] = tuple(placed)
+        self._object_shapes: dict[str, tuple[ObstacleShape, bool]] = {}
+        for i, o in enumerate(self.objects):
+            level = self._object_level(o)
+            if level is None and self.map.levels:
+                continue
+            cls = class_of(o.object_class)
+            # Hung above the robot (a ceiling lamp) or driven over (a rug): seen, not hit.
+            blocks = cls.solid and cls.z < ROBOT_HEIGHT
+            shape = object_shape(o, level, self.materials)
+            self._object_shapes[f"object:{i}:{o.name}"] = (shape, blocks)
 
     # ---- levels and areas ------------------------------------------------------------------
 
@@ -192,6 +212,18 @@ class World:
         del self._obstacles[obstacle_id]
         self.version += 1
 
+    def object_shapes(self) -> Mapping[str, ObstacleShape]:
+        """The objects' geometry by id (``object:<index>:<name>``, index into :attr:`objects`)."""
+        return MappingProxyType({k: v[0] for k, v in self._object_shapes.items()})
+
+    def _object_level(self, o: MapObject) -> Level:
+        if o.level in self.levels:
+            return o.level
+        area = self.map.areas.get(o.area)
+        if area is not None and area.level in self.levels:
+            return area.level
+        return next(iter(self.levels)) if len(self.levels) == 1 else None
+
     def close_passage(self, passage_id: str) -> str:
         """Put a closed door on a passage; returns the obstacle id."""
         return self.add_obstacle(DoorSpec(passage_id))
@@ -232,7 +264,12 @@ class World:
         if hit is not None and hit[0] == self.version:
             return hit[1]
         geo = self.levels[level]
-        shapes = [s for _, s in self._obstacles.values() if level in s.levels]
+        things = [(s, True) for _, s in self._obstacles.values() if level in s.levels]
+        things += [(s, b) for s, b in self._object_shapes.values() if level in s.levels]
+        shapes = [s for s, _ in things]
+        solid = np.concatenate(
+            [np.ones(len(geo.segs), bool), *(np.full(len(s.segs), b) for s, b in things)]
+        )
         segs = np.concatenate([geo.segs, *(s.segs for s in shapes)]).reshape(-1, 4)
         seg_z = np.concatenate([geo.seg_z, *(s.seg_z for s in shapes)]).reshape(-1, 2)
         # Closed footprints are counter-clockwise: their inside (the top) is on the left.
@@ -244,7 +281,8 @@ class World:
         circles = np.concatenate([np.zeros((0, 3)), *(s.circles for s in shapes)])
         circ_z = np.concatenate([np.zeros((0, 2)), *(s.circ_z for s in shapes)])
         circ_mat = np.concatenate([np.zeros(0, np.int32), *(s.circ_mat for s in shapes)])
-        low = seg_z[:, 0] < ROBOT_HEIGHT
+        low = (seg_z[:, 0] < ROBOT_HEIGHT) & solid
+        feet = tuple(f for s, b in things if b for f in s.footprints)
         prims = LevelPrims(
             level=level,
             ceiling=geo.ceiling,
@@ -257,7 +295,7 @@ class World:
             circles=circles,
             circ_z=circ_z,
             circ_mat=circ_mat.astype(np.int32),
-            collision=Prims(segs[low], circles, tuple(f for s in shapes for f in s.footprints)),
+            collision=Prims(segs[low], circles, feet),
         )
         self._prims[level] = (self.version, prims)
         return prims
