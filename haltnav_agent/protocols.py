@@ -18,6 +18,7 @@ if TYPE_CHECKING:
         ActionSpace,
         Decision,
         DepthImage,
+        DetectionResult,
         Observation,
         PerturbResult,
         Pose,
@@ -26,7 +27,15 @@ if TYPE_CHECKING:
         TraversabilityScore,
     )
 
-__all__ = ["Backend", "Inpainter", "LLMBackend", "LocalPolicy", "Monitor", "Scorer"]
+__all__ = [
+    "Backend",
+    "Inpainter",
+    "LLMBackend",
+    "LocalPolicy",
+    "Monitor",
+    "ObjectDetector",
+    "Scorer",
+]
 
 
 @runtime_checkable
@@ -110,4 +119,14 @@ class LLMBackend(Protocol):
         self, messages: Sequence[Message], tools: Sequence[ToolSpec], settings: LLMSettings
     ) -> LLMResponse:
         """One model turn."""
+        ...
+
+
+@runtime_checkable
+class ObjectDetector(Protocol):
+    """Finds named objects in a frame: a bearing, and with depth a map position."""
+
+    def detect(self, observation: Observation, names: Sequence[str]) -> DetectionResult:
+        """The objects among ``names`` that ``observation`` shows (never raises for a failure:
+        a result with ``status="error"``)."""
         ...

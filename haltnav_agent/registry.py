@@ -37,6 +37,7 @@ __all__ = [
     "INPAINTERS",
     "LLMS",
     "MONITORS",
+    "OBJECT_DETECTORS",
     "POLICIES",
     "REGISTRIES",
     "RENDERERS",
@@ -365,6 +366,18 @@ DETECTORS = Registry(
 )
 """Object detectors: ``factory(**options)`` returns ``detect(rgb) -> detections``."""
 
+OBJECT_DETECTORS = Registry(
+    "object detector",
+    "haltnav_agent.object_detectors",
+    {
+        "sim": "haltnav_agent.detect.sim:SimObjectDetector",
+        "openai": "haltnav_agent.detect.openai:OpenAIObjectDetector",
+        "transformers": "haltnav_agent.detect.transformers:TransformersObjectDetector",
+    },
+    requires=("detect",),
+)
+"""Object detectors for search (``--detector``): ``detect(observation, names)``."""
+
 REGISTRIES: Mapping[str, Registry] = {
     "llms": LLMS,
     "scorers": SCORERS,
@@ -374,5 +387,6 @@ REGISTRIES: Mapping[str, Registry] = {
     "backends": BACKENDS,
     "inpainters": INPAINTERS,
     "detectors": DETECTORS,
+    "object_detectors": OBJECT_DETECTORS,
 }
 """Every registry by its entry-point group suffix (group ``haltnav_agent.<key>``)."""

@@ -29,8 +29,10 @@ __all__ = [
     "Continue",
     "Decision",
     "DepthImage",
+    "DetectionResult",
     "Halt",
     "HaltKind",
+    "ObjectDetection",
     "Observation",
     "PerturbResult",
     "Pose",
@@ -318,4 +320,54 @@ class PerturbResult:
     status: Literal["edited", "unchanged"] = "edited"
     distance_m: float | None = None
     depth_source: Literal["depth", "horizon", "none"] = "none"
+    message: str = ""
+
+
+@dataclass(frozen=True)
+class ObjectDetection:
+    """One object an :class:`~haltnav_agent.protocols.ObjectDetector` found in a frame.
+
+    Attributes:
+        name: The object asked for.
+        confidence: 0..1.
+        bearing: Radians from the camera's heading, positive to the left.
+        column: Image column of its centre (pixels, pixel-centre coordinates).
+        box: ``(x0, y0, x1, y1)`` in pixels, where the detector gives one.
+        distance_m: Forward distance from the camera read from the depth image (None without
+            depth there).
+        x: Map position (metres east) from the bearing and the depth, if known.
+        y: Map position (metres north), if known.
+        level: The robot's level.
+    """
+
+    name: str
+    confidence: float
+    bearing: float
+    column: float
+    box: tuple[float, float, float, float] | None = None
+    distance_m: float | None = None
+    x: float | None = None
+    y: float | None = None
+    level: str | None = None
+
+    @property
+    def located(self) -> bool:
+        """True when the detection has a map position."""
+        return self.x is not None and self.y is not None
+
+
+@dataclass(frozen=True)
+class DetectionResult:
+    """What a detector made of one frame.
+
+    Attributes:
+        detections: The objects found (best first).
+        detector: The detector's name.
+        status: ``ok``; ``error`` when it failed (a server down: nothing was judged).
+        message: The cause of an error, or a short account.
+    """
+
+    detections: tuple[ObjectDetection, ...]
+    detector: str = ""
+    status: Literal["ok", "error"] = "ok"
     message: str = ""

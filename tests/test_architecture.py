@@ -49,6 +49,7 @@ LAYERS: tuple[tuple[tuple[str, tuple[str, ...]], ...], ...] = (
     (("planning", ("planning",)),),
     (("sim", ("executor.sim",)), ("policies", ("executor.policies",))),
     (("executor", ("executor",)), ("rvh", ("rvh",))),
+    (("detect", ("detect",)),),
     (("agent", ("agent",)),),
     (
         ("bench", ("bench",)),
