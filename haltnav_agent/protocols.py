@@ -127,6 +127,8 @@ class ObjectDetector(Protocol):
     """Finds named objects in a frame: a bearing, and with depth a map position."""
 
     def detect(self, observation: Observation, names: Sequence[str]) -> DetectionResult:
-        """The objects among ``names`` that ``observation`` shows (never raises for a failure:
-        a result with ``status="error"``)."""
+        """The objects among ``names`` that ``observation`` shows.
+
+        Never raises for a failure (a server down): the result then has ``status="error"``.
+        """
         ...

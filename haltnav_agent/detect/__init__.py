@@ -1,4 +1,4 @@
-"""Object detectors: find a named object in a frame (see :class:`~haltnav_agent.protocols.ObjectDetector`).
+"""Object detectors: find named objects in a frame (``protocols.ObjectDetector``).
 
 One file per detector, each registered in :data:`haltnav_agent.registry.OBJECT_DETECTORS`:
 ``sim`` (:mod:`.sim`), ``openai`` (:mod:`.openai`), ``transformers`` (:mod:`.transformers`).

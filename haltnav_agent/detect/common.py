@@ -36,8 +36,10 @@ def detection_from_box(
     confidence: float,
     box: tuple[float, float, float, float],
 ) -> ObjectDetection:
-    """A detection for ``box`` (pixels): its bearing, and its depth and map point where the
-    depth image has valid pixels in the box (their median: the box's fringe is background)."""
+    """A detection for ``box`` (pixels): its bearing, depth and map point.
+
+    The depth is the median of the valid depth pixels in the box (its fringe is background).
+    """
     h, w = observation.rgb.shape[:2]
     x0, y0, x1, y1 = (float(v) for v in box)
     col = (x0 + x1) / 2.0

@@ -109,7 +109,7 @@ class SimObjectDetector:
         return DetectionResult(tuple(found), self.name)
 
     def visible(self, observation: Observation, o: MapObject) -> ObjectDetection | None:
-        """The noiseless detection of ``o`` in this frame, or None where the camera cannot see it."""
+        """The noiseless detection of ``o`` in this frame; None where the camera cannot see it."""
         pose = observation.pose
         if o.level is not None and pose.level is not None and o.level != pose.level:
             return None
