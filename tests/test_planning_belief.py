@@ -44,7 +44,24 @@ def test_a_saved_history_may_hold_every_event_kind() -> None:
     from haltnav_agent.planning.belief import EventKind
 
     kinds = get_args(EventKind)
-    assert "reset" in kinds and len(kinds) == 7
+    assert "reset" in kinds and len(kinds) == 8
     history = [{"kind": k, "target": "t", "reason": "", "at": i} for i, k in enumerate(kinds)]
     back = BeliefState.from_dict({"version": 1, "history": history})
     assert tuple(e.kind for e in back.history) == kinds
+
+
+def test_a_found_object_is_kept_with_its_evidence_and_survives_saving() -> None:
+    from haltnav_agent.planning.belief import BeliefState
+
+    b = BeliefState()
+    b.see_object("microwave", "-200004", 6.1, 9.4, 1, evidence="sim detector, 2 looks", at=5.0)
+    b.see_object("microwave", "-200004", 6.2, 9.5, 1, confidence=0.9, at=6.0)
+    (o,) = b.objects
+    assert (o.x, o.y, o.confidence, o.at, o.source) == (6.2, 9.5, 0.9, 6.0, "detector")
+    again = BeliefState.from_dict(b.to_dict())
+    assert again.objects == b.objects
+    assert [e.kind for e in again.history] == ["see_object", "see_object"]
+    b.clear()
+    assert b.objects  # a closure reset does not forget what was found
+    with pytest.raises(UserError, match="finite"):
+        b.see_object("tv", "A", float("nan"), 0.0, 1)

@@ -14,7 +14,7 @@ from typing import Any, Literal, get_args
 
 from haltnav_agent.errors import UserError
 
-__all__ = ["BeliefEvent", "BeliefState", "Blocked", "PairKey", "pair_key"]
+__all__ = ["BeliefEvent", "BeliefState", "Blocked", "PairKey", "SeenObject", "pair_key"]
 
 PairKey = tuple[str, str, str]
 """``(area, passage, passage)`` with the two passages in sorted order."""
@@ -26,6 +26,7 @@ EventKind = Literal[
     "unblock_pair",
     "block_area",
     "unblock_area",
+    "see_object",
     "reset",
 ]
 # A loaded log is checked against the type itself, so the two cannot drift apart.
@@ -70,6 +71,33 @@ class BeliefEvent:
     at: float
 
 
+@dataclass(frozen=True)
+class SeenObject:
+    """An object the robot found, where and how.
+
+    Attributes:
+        name: The object.
+        area: The area it is in.
+        x: Metres east.
+        y: Metres north.
+        level: Its floor.
+        source: What saw it (``detector``).
+        evidence: How it was seen, for people.
+        confidence: 0..1.
+        at: Unix time.
+    """
+
+    name: str
+    area: str
+    x: float
+    y: float
+    level: int
+    source: str = "detector"
+    evidence: str = ""
+    confidence: float = 1.0
+    at: float = 0.0
+
+
 @dataclass
 class BeliefState:
     """Closed passages, blocked passage pairs and blocked areas, with a history of updates.
@@ -82,12 +110,15 @@ class BeliefState:
         blocked_pairs: Pair key to why moving between those two doors inside the area is blocked.
         blocked_areas: Area id to why it is impassable.
         history: Every update, oldest first.
+        objects: Objects found, oldest first (a later sighting of the same name in the same area
+            replaces the earlier one).
     """
 
     closed: dict[str, Blocked] = field(default_factory=dict)
     blocked_pairs: dict[PairKey, Blocked] = field(default_factory=dict)
     blocked_areas: dict[str, Blocked] = field(default_factory=dict)
     history: list[BeliefEvent] = field(default_factory=list)
+    objects: list[SeenObject] = field(default_factory=list)
 
     def _log(self, kind: EventKind, target: str, reason: str, at: float | None) -> float:
         ts = time.time() if at is None else at
@@ -126,8 +157,36 @@ class BeliefState:
         self._log("unblock_area", aid, reason, at)
         return self.blocked_areas.pop(aid, None) is not None
 
+    def see_object(
+        self,
+        name: str,
+        area: str,
+        x: float,
+        y: float,
+        level: int,
+        *,
+        source: str = "detector",
+        evidence: str = "",
+        confidence: float = 1.0,
+        at: float | None = None,
+    ) -> SeenObject:
+        """Record that ``name`` was seen at ``(x, y)`` in ``area``; returns the entry.
+
+        Raises:
+            UserError: A position that is not a finite number, or a confidence outside 0..1.
+        """
+        for what, v in (("x", x), ("y", y)):
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise UserError(f"see_object: {what} must be a finite number, not {v!r}")
+        if not 0.0 <= confidence <= 1.0:
+            raise UserError(f"see_object: confidence must be in [0, 1], not {confidence!r}")
+        ts = self._log("see_object", f"{area}|{name}", evidence, at)
+        entry = SeenObject(name, area, float(x), float(y), level, source, evidence, confidence, ts)
+        self.objects = [o for o in self.objects if (o.name, o.area) != (name, area)] + [entry]
+        return entry
+
     def clear(self, reason: str = "", at: float | None = None) -> None:
-        """Forget every closure (the history keeps a ``reset`` event)."""
+        """Forget every closure (the history keeps a ``reset`` event; found objects stay)."""
         self._log("reset", "*", reason, at)
         self.closed.clear()
         self.blocked_pairs.clear()
@@ -152,6 +211,20 @@ class BeliefState:
             "history": [
                 {"kind": e.kind, "target": e.target, "reason": e.reason, "at": e.at}
                 for e in self.history
+            ],
+            "objects": [
+                {
+                    "name": o.name,
+                    "area": o.area,
+                    "x": o.x,
+                    "y": o.y,
+                    "level": o.level,
+                    "source": o.source,
+                    "evidence": o.evidence,
+                    "confidence": o.confidence,
+                    "at": o.at,
+                }
+                for o in self.objects
             ],
         }
 
@@ -185,6 +258,20 @@ class BeliefState:
                 history=[
                     BeliefEvent(e["kind"], _text(e["target"]), _text(e["reason"]), _time(e["at"]))
                     for e in data.get("history", [])
+                ],
+                objects=[
+                    SeenObject(
+                        _text(o["name"]),
+                        _text(o["area"]),
+                        float(o["x"]),
+                        float(o["y"]),
+                        int(o["level"]),
+                        _text(o.get("source", "detector")),
+                        _text(o.get("evidence", "")),
+                        float(o.get("confidence", 1.0)),
+                        _time(o["at"]),
+                    )
+                    for o in data.get("objects", [])
                 ],
             )
         except (
