@@ -1,0 +1,299 @@
+"""Object goals without a model: go straight to a known object, else search room after room.
+
+:func:`find_object` is the reference behaviour for "find the <object>":
+
+- the object is on the dispatcher's map (an object node) or in the belief (found before): plan to
+  its room, drive to it and STOP within ``approach_m`` (no search);
+- otherwise :func:`search_candidates` orders the rooms (the commonsense prior's candidates for the
+  object first, nearest first among equals, then every other room by route cost), and the robot
+  drives to each in turn and searches it (:func:`~haltnav_agent.executor.search.search_area`)
+  until the detector has the object; each "not there" is a line of :attr:`ObjectEpisode.notes`
+  ("not in the kitchen, trying the living_room").
+
+A found object goes into the planner's belief (:meth:`BeliefState.see_object`), so the next
+episode on the same navigator goes straight there.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Literal
+
+from haltnav_agent.agent.tools.find_places import rank_by_cost, route_cost_from
+from haltnav_agent.errors import HaltnavError
+from haltnav_agent.executor.executor import Executor
+from haltnav_agent.executor.search import SearchResult, search_area
+from haltnav_agent.grounding import ground
+from haltnav_agent.osmag.model import Area, MapObject, OsmAGMap
+from haltnav_agent.osmag.objects import class_of
+from haltnav_agent.planning.snippets import snippets_from_route
+from haltnav_agent.protocols import ObjectDetector
+from haltnav_agent.types import Pose, Snippet, Target
+
+if TYPE_CHECKING:
+    from haltnav_agent.planning.planner import Planner
+
+__all__ = ["ObjectEpisode", "find_object", "level_number", "search_candidates"]
+
+_STAND_GAP_M = 0.3
+SUCCESS_RADIUS_M = 3.0
+"""An object goal is reached when the robot STOPs this close to the object (the paper's rule)."""
+
+
+@dataclass(frozen=True)
+class ObjectEpisode:
+    """How an object goal ended.
+
+    Attributes:
+        status: ``found`` (stopped beside it), ``not_found`` (every candidate searched, or the
+            budget spent), ``failed`` (no route, a backend failure).
+        object: The object.
+        mapped: True when the map or the belief said where it was (no search).
+        candidates: The rooms in the order they were to be searched.
+        rooms_searched: The rooms actually searched, in order.
+        object_position: Where the robot found it (map frame, from the detector), if found.
+        final_pose: Where the robot stopped.
+        stop_called: The robot STOPped at the object.
+        steps: All backend steps.
+        search_steps: The steps spent searching inside rooms.
+        detections: Detections of the object, confirmed or not.
+        searches: Each room's search result.
+        notes: What it told the person, one line per room.
+        message: A short account.
+    """
+
+    status: Literal["found", "not_found", "failed"]
+    object: str
+    mapped: bool
+    candidates: tuple[str, ...]
+    rooms_searched: tuple[str, ...]
+    object_position: tuple[float, float, str | None] | None
+    final_pose: Pose
+    stop_called: bool
+    steps: int
+    search_steps: int = 0
+    detections: int = 0
+    searches: tuple[SearchResult, ...] = field(default=(), repr=False)
+    notes: tuple[str, ...] = ()
+    message: str = ""
+
+    @property
+    def object_found(self) -> bool:
+        """True when the robot found the object and stopped beside it."""
+        return self.status == "found"
+
+    def distance_to(self, objects: Sequence[MapObject]) -> float | None:
+        """Distance from the final pose to the nearest of ``objects`` named like the goal."""
+        p = self.final_pose
+        same = [
+            o
+            for o in objects
+            if o.name.casefold() == self.object.casefold()
+            and (o.level is None or p.level is None or o.level == p.level)
+        ]
+        return min((math.hypot(o.x - p.x, o.y - p.y) for o in same), default=None)
+
+
+def level_number(level: str | None) -> int:
+    """A level as the belief stores it: its number, 0 where it has none."""
+    try:
+        return int(float(level)) if level is not None else 0
+    except ValueError:
+        return 0
+
+
+def search_candidates(m: OsmAGMap, planner: Planner, start: Pose, name: str) -> list[str]:
+    """Rooms to search for ``name``: the prior's candidates, then every other room, nearest first.
+
+    Structures (a floor's outline) are never searched; corridors are, last among equals.
+    """
+    cost = route_cost_from(planner, (start.x, start.y, start.level))
+    g = ground(m, name, route_cost=cost)
+    ranked = [c.place.area_id for c in rank_by_cost(g.candidates) if c.cost_m is not None]
+    order = list(dict.fromkeys(a for a in ranked if a in m.areas))
+    rest = [
+        a.id
+        for a in m.leaf_areas()
+        if a.id not in order and a.area_type != "structure" and cost(a.id) is not None
+    ]
+    rest.sort(key=lambda a: (cost(a) or 0.0, a))
+    return order + rest
+
+
+def _known(
+    m: OsmAGMap, planner: Planner, name: str
+) -> list[tuple[str, float, float, float, float]]:
+    """``(area, x, y, stand_x, stand_y)`` of each known ``name``: where it is, where to stand."""
+    key = name.casefold()
+    out = [(o.area, o.x, o.y, *_stand_point(m, o)) for o in m.objects if o.name.casefold() == key]
+    out += [
+        (o.area, o.x, o.y, o.x, o.y) for o in planner.belief.objects if o.name.casefold() == key
+    ]
+    return out
+
+
+def _stand_point(m: OsmAGMap, o: MapObject) -> tuple[float, float]:
+    """Free floor in front of a mapped object: off its face, on the side away from the wall."""
+    depth = class_of(o.object_class).size[1]
+    off = depth / 2.0 + _STAND_GAP_M
+    area = m.areas.get(o.area)
+    best = (o.x, o.y)
+    best_clear = -1.0
+    for sign in (1.0, -1.0):
+        nx, ny = -math.sin(o.yaw) * sign, math.cos(o.yaw) * sign
+        x, y = o.x + nx * off, o.y + ny * off
+        if area is not None and not area.contains(x, y):
+            continue
+        clear = _clearance(area, x, y) if area is not None else 0.0
+        if clear > best_clear:
+            best, best_clear = (x, y), clear
+    return best
+
+
+def _clearance(area: Area, x: float, y: float) -> float:
+    pts = area.polygon
+    best = math.inf
+    for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1], strict=True):
+        dx, dy = x1 - x0, y1 - y0
+        t = max(0.0, min(1.0, ((x - x0) * dx + (y - y0) * dy) / (dx * dx + dy * dy or 1.0)))
+        best = min(best, math.hypot(x - x0 - t * dx, y - y0 - t * dy))
+    return best
+
+
+def find_object(
+    m: OsmAGMap,
+    planner: Planner,
+    executor: Executor,
+    detector: ObjectDetector,
+    name: str,
+    *,
+    max_steps: int = 4000,
+    room_steps: int = 900,
+    approach_m: float = 1.0,
+) -> ObjectEpisode:
+    """Reach ``name``: straight there when known, else search the candidate rooms in turn.
+
+    Args:
+        m: The dispatcher's map (what it knows: with ``--hide-objects`` no objects).
+        planner: Plans the drives; its belief receives the found object.
+        executor: Runs the drives and searches; its last observation is the start.
+        detector: Looks for the object in every frame of a search.
+        name: The object.
+        max_steps: Step budget of the whole episode.
+        room_steps: Step budget of one room's search.
+        approach_m: STOP within this distance of the object.
+    """
+    obs = executor.last_observation
+    if obs is None:
+        raise ValueError("find_object needs an executor with an observation: reset it first")
+    steps = 0
+    searched: list[str] = []
+    results: list[SearchResult] = []
+    notes: list[str] = []
+    forward = executor.backend.action_space.forward_m
+
+    def pose() -> Pose:
+        return (executor.last_observation or obs).pose
+
+    def drive(snippets: Sequence[Snippet]) -> bool:
+        nonlocal steps
+        for sn in snippets:
+            r = executor.run(sn, max_steps=max(min(sn.max_steps, max_steps - steps), 0))
+            steps += r.steps
+            if r.status != "arrived":
+                return False
+        return True
+
+    def episode(
+        status: Literal["found", "not_found", "failed"], message: str, **kw: object
+    ) -> ObjectEpisode:
+        return ObjectEpisode(
+            status=status,
+            object=name,
+            mapped=bool(kw.get("mapped", False)),
+            candidates=tuple(kw.get("candidates", ())),  # type: ignore[arg-type]
+            rooms_searched=tuple(searched),
+            object_position=kw.get("position"),  # type: ignore[arg-type]
+            final_pose=pose(),
+            stop_called=status == "found",
+            steps=steps,
+            search_steps=sum(r.steps for r in results),
+            detections=sum(r.detections for r in results),
+            searches=tuple(results),
+            notes=tuple(notes),
+            message=message,
+        )
+
+    known = _known(m, planner, name)
+    if known:
+        p = pose()
+        area, x, y, sx, sy = min(known, key=lambda k: math.hypot(k[3] - p.x, k[4] - p.y))
+        level = m.areas[area].level if area in m.areas else p.level
+        try:
+            route = planner.route((p.x, p.y, p.level), (sx, sy, level))
+        except HaltnavError as e:
+            return episode("failed", f"no route to the {name}: {e}", mapped=True)
+        legs = snippets_from_route(m, route, forward_m=forward)
+        # The last leg ends in front of the object: within reach of it, not on it.
+        legs[-1] = Snippet(
+            instruction=f"go to the {name}",
+            target=Target(sx, sy, level),
+            from_area=legs[-1].from_area,
+            to_area=area,
+            arrive_radius=0.3,
+            max_steps=legs[-1].max_steps,
+            index=legs[-1].index,
+        )
+        drive(legs)
+        end = pose()
+        if math.hypot(end.x - x, end.y - y) <= approach_m:
+            msg = f"went straight to the {name} (known) and stopped beside it"
+            return episode("found", msg, mapped=True, position=(x, y, level))
+        return episode("not_found", f"could not reach the known {name}", mapped=True)
+
+    order = search_candidates(m, planner, pose(), name)
+    for i, aid in enumerate(order):
+        if steps >= max_steps:
+            break
+        area = m.areas[aid]
+        if not area.contains(pose().x, pose().y):
+            p = pose()
+            try:
+                route = planner.route((p.x, p.y, p.level), aid)
+            except HaltnavError:
+                notes.append(f"cannot get to {area.label}; skipping it")
+                continue
+            if not drive(snippets_from_route(m, route, forward_m=forward)):
+                notes.append(f"could not get into {area.label}; skipping it")
+                continue
+        searched.append(aid)
+        budget = min(room_steps, max_steps - steps)
+        res = search_area(executor, detector, area, name, max_steps=budget, approach_m=approach_m)
+        results.append(res)
+        steps += res.steps
+        if res.status == "found" and res.detection is not None:
+            d = res.detection
+            assert d.x is not None and d.y is not None
+            planner.belief.see_object(
+                name,
+                aid,
+                d.x,
+                d.y,
+                level_number(area.level),
+                evidence=f"seen searching {area.label} ({res.detections} sightings)",
+                confidence=d.confidence,
+            )
+            return episode("found", res.message, candidates=order, position=(d.x, d.y, area.level))
+        if res.status in ("failed", "stopped"):
+            return episode("failed", res.message, candidates=order)
+        nxt = next((m.areas[a].label for a in order[i + 1 :]), None)
+        notes.append(
+            f"not in {area.label}" + (f", trying {nxt}" if nxt else "; no room is left to try")
+        )
+    return episode(
+        "not_found",
+        f"searched {len(searched)} room(s) without finding the {name}",
+        candidates=order,
+    )

@@ -1,0 +1,104 @@
+"""Measure object goals: "find the <object>" with the objects hidden (search) and mapped.
+
+For every bundled map, ``--per-map`` objects are drawn (seeded) with a start room that does not
+hold them. Each is run twice from the same start pose with the ``sim`` detector and its default
+noise: once with ``hide_objects`` (the dispatcher's map knows no objects: the robot searches)
+and once with the objects mapped (it should go straight there). Success is the paper's rule:
+STOP within 3.0 m of the object. The oracle minimum of rooms searched is the position of the
+first candidate room that holds the object.
+
+Usage:
+    PYTHONPATH=. python tools/measure_object_search.py [--per-map 5] [--seed 0] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import random
+import statistics
+import sys
+import time
+
+from haltnav_agent.agent.compose import sim_world
+from haltnav_agent.agent.object_search import SUCCESS_RADIUS_M, find_object, search_candidates
+from haltnav_agent.detect.sim import SimObjectDetector
+from haltnav_agent.executor.executor import Executor
+from haltnav_agent.executor.policies.builtin import BuiltinPolicy
+from haltnav_agent.osmag.placement import start_pose
+from haltnav_agent.resources import bundled_maps
+
+
+def run(map_name: str, per_map: int, seed: int, width: int, height: int) -> list[dict[str, object]]:
+    rng = random.Random(f"{seed}:{map_name}")
+    hidden = sim_world(map_name, hide_objects=True, width=width, height=height)
+    full = hidden.full_map
+    assert full is not None
+    names = sorted({o.name for o in full.objects})
+    rows = []
+    for name in rng.sample(names, min(per_map, len(names))):
+        holders = {o.area for o in full.objects if o.name == name}
+        rooms = [
+            a.id
+            for a in full.leaf_areas()
+            if a.area_type == "room" and a.id not in holders and full.passages_of(a.id)
+        ]
+        start = start_pose(full, rng.choice(rooms))
+        row: dict[str, object] = {"map": map_name, "object": name, "start": start.as_list()}
+        for setting, world in (("hidden", hidden), ("mapped", None)):
+            w = world or sim_world(map_name, width=width, height=height)
+            w.clear()
+            det = SimObjectDetector(w.simulator.world.objects, seed=seed)
+            ex = Executor(w.simulator, BuiltinPolicy(seed=seed))
+            ex.reset(start)
+            order = search_candidates(w.map, w.planner, start, name)
+            t0 = time.perf_counter()
+            ep = find_object(w.map, w.planner, ex, det, name)
+            dist = ep.distance_to(w.simulator.world.objects)
+            oracle = next((i + 1 for i, a in enumerate(order) if a in holders), None)
+            row[setting] = {
+                "status": ep.status,
+                "success": ep.stop_called and dist is not None and dist <= SUCCESS_RADIUS_M,
+                "distance_to_object_m": None if dist is None else round(dist, 3),
+                "rooms_searched": len(ep.rooms_searched),
+                "oracle_rooms": oracle if setting == "hidden" else 0,
+                "steps": ep.steps,
+                "search_steps": ep.search_steps,
+                "detections": ep.detections,
+                "mapped": ep.mapped,
+                "seconds": round(time.perf_counter() - t0, 1),
+            }
+            w.planner.belief.objects.clear()  # each setting starts knowing nothing found
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
+    ap.add_argument("--per-map", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--width", type=int, default=160)
+    ap.add_argument("--height", type=int, default=120)
+    ap.add_argument("--maps", nargs="*", default=None)
+    args = ap.parse_args(argv)
+    maps = args.maps or [p.stem for p in bundled_maps()]
+    rows = [r for m in maps for r in run(m, args.per_map, args.seed, args.width, args.height)]
+    for setting in ("hidden", "mapped"):
+        res = [r[setting] for r in rows]
+        ok = [x for x in res if x["success"]]  # type: ignore[index]
+        print(
+            f"{setting}: success {len(ok)}/{len(res)} = {len(ok) / max(len(res), 1):.1%}; "
+            f"mean rooms searched {statistics.mean(x['rooms_searched'] for x in res):.2f}"  # type: ignore[index]
+            + (
+                f" (oracle {statistics.mean(x['oracle_rooms'] or 0 for x in res):.2f})"  # type: ignore[index]
+                if setting == "hidden"
+                else ""
+            )
+            + f"; mean steps {statistics.mean(x['steps'] for x in res):.0f}"  # type: ignore[index]
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
