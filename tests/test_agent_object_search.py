@@ -1,4 +1,4 @@
-"""Object goals without a model: straight to a known object, else room after room, then remembered."""
+"""Object goals without a model: straight to a known object, else room by room, then remembered."""
 
 from __future__ import annotations
 
