@@ -41,6 +41,13 @@ def test_generator_is_deterministic_and_names_the_goal(tmp_path) -> None:
         # Rooms with placed objects: the goal is one of them, and L2 names it.
         assert t.goal_object in m.areas[t.goal_area].objects
         assert t.goal_object in t.instructions["L2"]
+        # The object's true position: its node in the goal room.
+        assert t.goal_object_point is not None
+        assert any(
+            (round(o.x, 3), round(o.y, 3), o.level) == t.goal_object_point
+            for o in m.objects
+            if o.name == t.goal_object and o.area == t.goal_area
+        )
         assert t.instructions["L0"].count("door") + t.instructions["L0"].count("opening") >= 1
         assert t.map_hash == m.content_hash
     path = save_tasks(a, tmp_path / "t.jsonl")

@@ -24,7 +24,7 @@ from haltnav_agent.bench.tasks import BenchTask, ObstacleSpec, map_reference, sa
 from haltnav_agent.errors import NoRoute
 from haltnav_agent.executor.sim.placing import standing_point, stands_at
 from haltnav_agent.osmag.classify import is_door
-from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.osmag.model import MapObject, OsmAGMap
 from haltnav_agent.osmag.parse import load_map
 from haltnav_agent.osmag.text import area_kind
 from haltnav_agent.planning.route import Route, RoutePlanner, detour_exists
@@ -161,6 +161,20 @@ def _goal_object(m: OsmAGMap, goal: str, rng: random.Random) -> str | None:
     return objects[0] if len(m.object_index[objects[0].casefold()]) == 1 else rng.choice(objects)
 
 
+def _object_point(
+    objects: Sequence[MapObject], goal: str, name: str | None, near: tuple[float, float]
+) -> XYL | None:
+    """Where the goal object stands in the simulated world.
+
+    The one in the goal area nearest the goal point: a room may hold two of a name.
+    """
+    same = [o for o in objects if name is not None and o.area == goal and o.name == name]
+    if not same:
+        return None
+    o = min(same, key=lambda o: math.hypot(o.x - near[0], o.y - near[1]))
+    return (round(o.x, 3), round(o.y, 3), o.level)
+
+
 class _Sampler:
     """Draws (start, goal) samples on one map and turns the good ones into tasks."""
 
@@ -204,6 +218,7 @@ class _Sampler:
         s_xyl: XYL = (s_xy[0], s_xy[1], s_area.level)
         g_xyl: XYL = (g_xy[0], g_xy[1], g_area.level)
         obj = _goal_object(m, goal, rng)
+        obj_at = _object_point(sim.world.objects, goal, obj, g_xy)
         yaw = round(rng.uniform(-math.pi, math.pi), 3)
 
         def check(spec: ObstacleSpec) -> bool:
@@ -227,6 +242,7 @@ class _Sampler:
             start_area=start,
             goal_area=goal,
             goal_object=obj,
+            goal_object_point=obj_at,
             goal_point=(round(g_xy[0], 3), round(g_xy[1], 3), g_area.level),
             instructions=instr,
             obstacle=obstacle,

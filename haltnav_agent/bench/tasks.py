@@ -70,6 +70,8 @@ class BenchTask(BaseModel):
         start_area: The start area id.
         goal_area: The goal area id.
         goal_object: The goal object, if the goal is an object.
+        goal_object_point: ``[x, y, level]`` of that object in the simulated world (its map node,
+            or where the simulator places a tag-only object), if any.
         goal_point: ``[x, y, level]`` the metrics measure distance to.
         instructions: ``L0``, ``L1``, ``L2`` and ``L2p`` texts (``L2p`` may be missing).
         obstacle: The O setting's obstacle (a door on the shortest route whose closing leaves a
@@ -88,6 +90,7 @@ class BenchTask(BaseModel):
     start_area: str
     goal_area: str
     goal_object: str | None = None
+    goal_object_point: tuple[float, float, str | None] | None = None
     goal_point: tuple[float, float, str | None]
     instructions: dict[str, str]
     obstacle: ObstacleSpec | None = None
