@@ -38,7 +38,7 @@ from haltnav_agent.errors import BackendError, UserError
 from haltnav_agent.rvh.prompting import DEFAULT_PROMPT, load_prompt, render_question
 from haltnav_agent.types import DepthImage, Pose, RGBImage, Snippet, TraversabilityScore
 
-__all__ = ["OpenAIVisionScorer", "encode_png_data_url", "parse_verdict"]
+__all__ = ["OpenAIVisionScorer", "encode_png_data_url", "parse_verdict", "post_chat"]
 
 _JSON_INSTRUCTION = (
     'Reply with only a JSON object: {"traversable": true or false, "confidence": a number from '
@@ -103,6 +103,44 @@ def parse_verdict(text: str) -> tuple[bool, float, str]:
     if words and _as_bool(words[0]) is not None:
         return bool(_as_bool(words[0])), 1.0, " ".join(words[1:12])
     raise ValueError(f"cannot read a verdict from {text[:80]!r}")
+
+
+def post_chat(
+    url: str, body: dict[str, Any], *, api_key: str | None = None, timeout_s: float = 30.0
+) -> dict[str, Any]:
+    """POST a chat-completions ``body`` to ``url``; the first choice of the answer.
+
+    Raises:
+        BackendError: The server cannot be reached, answers late or with an HTTP error, or the
+            body is not a chat completion (the message says which).
+    """
+    headers = {"Content-Type": "application/json"}
+    if api_key:
+        headers["Authorization"] = f"Bearer {api_key}"
+    req = urllib.request.Request(
+        url, data=json.dumps(body).encode(), headers=headers, method="POST"
+    )
+    try:
+        with urllib.request.urlopen(req, timeout=timeout_s) as resp:
+            raw = resp.read()
+    except urllib.error.HTTPError as exc:
+        detail = exc.read()[:300].decode("utf-8", "replace")
+        with contextlib.suppress(ValueError, KeyError, TypeError):
+            detail = json.loads(detail)["error"]["message"]
+        raise BackendError(f"HTTP {exc.code}: {detail}") from None
+    except (TimeoutError, urllib.error.URLError, OSError) as exc:
+        reason = getattr(exc, "reason", exc)
+        if isinstance(reason, TimeoutError) or isinstance(exc, TimeoutError):
+            raise BackendError(f"no answer within {timeout_s:g} s") from None
+        raise BackendError(f"cannot reach {url}: {reason}") from None
+    try:
+        data = json.loads(raw)
+        choice = data["choices"][0]
+        if not isinstance(choice, dict):
+            raise TypeError
+    except (ValueError, KeyError, IndexError, TypeError):
+        raise BackendError(f"not a chat completion: {raw[:80]!r}") from None
+    return choice
 
 
 class OpenAIVisionScorer:
@@ -202,33 +240,7 @@ class OpenAIVisionScorer:
     # -- internals --------------------------------------------------------------------------
 
     def _post(self, body: dict[str, Any]) -> dict[str, Any]:
-        headers = {"Content-Type": "application/json"}
-        if self.api_key:
-            headers["Authorization"] = f"Bearer {self.api_key}"
-        req = urllib.request.Request(
-            self.url, data=json.dumps(body).encode(), headers=headers, method="POST"
-        )
-        try:
-            with urllib.request.urlopen(req, timeout=self.timeout_s) as resp:
-                raw = resp.read()
-        except urllib.error.HTTPError as exc:
-            detail = exc.read()[:300].decode("utf-8", "replace")
-            with contextlib.suppress(ValueError, KeyError, TypeError):
-                detail = json.loads(detail)["error"]["message"]
-            raise BackendError(f"HTTP {exc.code}: {detail}") from None
-        except (TimeoutError, urllib.error.URLError, OSError) as exc:
-            reason = getattr(exc, "reason", exc)
-            if isinstance(reason, TimeoutError) or isinstance(exc, TimeoutError):
-                raise BackendError(f"no answer within {self.timeout_s:g} s") from None
-            raise BackendError(f"cannot reach {self.url}: {reason}") from None
-        try:
-            data = json.loads(raw)
-            choice = data["choices"][0]
-            if not isinstance(choice, dict):
-                raise TypeError
-        except (ValueError, KeyError, IndexError, TypeError):
-            raise BackendError(f"not a chat completion: {raw[:80]!r}") from None
-        return choice
+        return post_chat(self.url, body, api_key=self.api_key, timeout_s=self.timeout_s)
 
     def _judge(self, choice: dict[str, Any]) -> TraversabilityScore:
         content = (choice.get("message") or {}).get("content") or ""
