@@ -124,12 +124,21 @@ def search_candidates(m: OsmAGMap, planner: Planner, start: Pose, name: str) -> 
 
 def _known(
     m: OsmAGMap, planner: Planner, name: str
-) -> list[tuple[str, float, float, float, float]]:
-    """``(area, x, y, stand_x, stand_y)`` of each known ``name``: where it is, where to stand."""
+) -> list[tuple[str, float, float, float, float, float]]:
+    """``(area, x, y, stand_x, stand_y, radius)`` of each known ``name``.
+
+    A mapped object's centre is inside it: the robot aims at free floor in front of it (and
+    arrives within 0.3 of the approach distance). A found one was placed on its face, where the
+    depth camera saw it: the robot aims at that point and stops short of it.
+    """
     key = name.casefold()
-    out = [(o.area, o.x, o.y, *_stand_point(m, o)) for o in m.objects if o.name.casefold() == key]
+    out = [
+        (o.area, o.x, o.y, *_stand_point(m, o), 0.3) for o in m.objects if o.name.casefold() == key
+    ]
     out += [
-        (o.area, o.x, o.y, o.x, o.y) for o in planner.belief.objects if o.name.casefold() == key
+        (o.area, o.x, o.y, o.x, o.y, 0.85)
+        for o in planner.belief.objects
+        if o.name.casefold() == key
     ]
     return out
 
@@ -229,7 +238,7 @@ def find_object(
     known = _known(m, planner, name)
     if known:
         p = pose()
-        area, x, y, sx, sy = min(known, key=lambda k: math.hypot(k[3] - p.x, k[4] - p.y))
+        area, x, y, sx, sy, radius = min(known, key=lambda k: math.hypot(k[3] - p.x, k[4] - p.y))
         level = m.areas[area].level if area in m.areas else p.level
         try:
             route = planner.route((p.x, p.y, p.level), (sx, sy, level))
@@ -242,13 +251,14 @@ def find_object(
             target=Target(sx, sy, level),
             from_area=legs[-1].from_area,
             to_area=area,
-            arrive_radius=0.3,
+            arrive_radius=radius * approach_m,
             max_steps=legs[-1].max_steps,
             index=legs[-1].index,
         )
-        drive(legs)
+        arrived = drive(legs)
         end = pose()
-        if math.hypot(end.x - x, end.y - y) <= approach_m:
+        # The stand point is the nearest free floor: arriving there is reaching a big object.
+        if arrived or math.hypot(end.x - x, end.y - y) <= approach_m:
             msg = f"went straight to the {name} (known) and stopped beside it"
             return episode("found", msg, mapped=True, position=(x, y, level))
         return episode("not_found", f"could not reach the known {name}", mapped=True)

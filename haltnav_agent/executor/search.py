@@ -7,11 +7,13 @@ policy for the drives, its monitor and its step callback), with an
 1. turn a full circle where the robot stands;
 2. drive to each viewpoint of :func:`~haltnav_agent.planning.coverage.room_coverage` (the room's
    whole floor is seen from them) and turn a full circle there;
-3. the first detection (confidence at least ``min_confidence``, with a map position) ends the
-   look: the robot drives to within ``approach_m`` of the detected point, faces it and looks
-   again four times (ahead, a turn step either way, ahead); seen twice within 0.6 m of the point,
-   it STOPs (``found``); else the detection was false: the point is remembered (detections near
-   it are ignored from then on) and the search goes on;
+3. the first detection (confidence at least ``min_confidence``, with a map position, inside the
+   room) ends the look: the robot faces the detected point and looks again four times (ahead, a
+   turn step either way, ahead); seen twice within 0.6 m of the point it is confirmed, else the
+   detection was false: the point is remembered (detections near it are ignored from then on)
+   and the search goes on. A confirmed object is approached (to free floor short of its face,
+   the position refined by sightings on the way) and the robot STOPs within ``approach_m``
+   (``found``);
 4. when every viewpoint is done, or the step budget is spent, the search ends ``not_found`` with
    what it did: viewpoints visited, the share of the floor they see, detections, false alarms.
 
@@ -289,37 +291,38 @@ def search_area(
         return None
 
     def pursue() -> SearchResult | None:
-        """Approach and confirm the candidate; the result when found, None to go on."""
+        """Confirm the candidate, then approach it; the result when found, None to go on."""
+        cand = st.candidate
+        assert cand is not None and cand.x is not None and cand.y is not None
+        # Confirm from where it was seen: close up, a tall or high object leaves the view.
+        stop = ended(face(cand.x, cand.y))
+        if stop is not None:
+            return stop
+        target = _confirm(executor, detector, name, min_confidence, st, run)
+        st.candidate = None
+        if target is None:
+            st.false_alarms.append((cand.x, cand.y))
+            return None
         for _ in range(_MAX_APPROACHES):
-            cand = st.candidate
-            assert cand is not None and cand.x is not None and cand.y is not None
+            assert target.x is not None and target.y is not None
             p = (executor.last_observation or obs).pose
-            gap = math.hypot(cand.x - p.x, cand.y - p.y)
-            if gap > approach_m:
-                # Aim short of the detected point (on the object's face) at free floor.
-                k = max(gap - _STAND_OFF_M, 0.0) / gap
-                ax, ay = p.x + (cand.x - p.x) * k, p.y + (cand.y - p.y) * k
-                out = run(snippet_to(ax, ay, 0.3, f"go to the {name}"), watch=False)
-                stop = ended(out)
-                if stop is not None:
-                    return stop
-            outcome = face(cand.x, cand.y)
-            stop = ended(outcome)
+            gap = math.hypot(target.x - p.x, target.y - p.y)
+            if gap <= approach_m:
+                msg = f"found the {name} in {area.label}; stopped beside it"
+                return done("found", msg, target)
+            # Aim short of the detected point (on the object's face) at free floor.
+            k = max(gap - _STAND_OFF_M, 0.0) / gap
+            ax, ay = p.x + (target.x - p.x) * k, p.y + (target.y - p.y) * k
+            stop = ended(run(snippet_to(ax, ay, 0.3, f"go to the {name}"), watch=False))
+            if stop is None:
+                stop = ended(face(target.x, target.y))
             if stop is not None:
                 return stop
-            confirmed = _confirm(executor, detector, name, min_confidence, st, run)
-            if confirmed is None:
-                st.false_alarms.append((cand.x, cand.y))
-                st.candidate = None
-                return None
-            st.candidate = confirmed
-            p = (executor.last_observation or obs).pose
-            assert confirmed.x is not None and confirmed.y is not None
-            if math.hypot(confirmed.x - p.x, confirmed.y - p.y) <= approach_m:
-                return done(
-                    "found", f"found the {name} in {area.label}; stopped beside it", confirmed
-                )
-        st.candidate = None
+            # Nearer sightings place it better; out of view close up, the estimate stands.
+            target = _sighting(executor, detector, name, min_confidence, target) or target
+        # Seen, but no way to it: leave it be rather than trying again and again.
+        assert target.x is not None and target.y is not None
+        st.false_alarms.append((target.x, target.y))
         return None
 
     plan: list[tuple[float, float] | None] = [None, *cov.viewpoints]
@@ -450,6 +453,25 @@ def _confirm(
         if len(hits) >= 2:
             st.detections += len(hits)
             return hits[-1]
+    return None
+
+
+def _sighting(
+    executor: Executor,
+    detector: ObjectDetector,
+    name: str,
+    min_confidence: float,
+    near: ObjectDetection,
+) -> ObjectDetection | None:
+    """A detection of ``name`` in the latest frame that agrees with ``near``, if any."""
+    obs = executor.last_observation
+    if obs is None or near.x is None or near.y is None:
+        return None
+    for d in detector.detect(obs, [name]).detections:
+        if d.confidence < min_confidence or d.x is None or d.y is None:
+            continue
+        if math.hypot(d.x - near.x, d.y - near.y) <= 2 * _AGREE_M:
+            return d
     return None
 
 
