@@ -372,7 +372,6 @@ OBJECT_DETECTORS = Registry(
     {
         "sim": "haltnav_agent.detect.sim:SimObjectDetector",
         "openai": "haltnav_agent.detect.openai:OpenAIObjectDetector",
-        "transformers": "haltnav_agent.detect.transformers:TransformersObjectDetector",
     },
     requires=("detect",),
 )

@@ -122,3 +122,21 @@ def test_the_dispatcher_grounds_the_words_and_nothing_grounds_them_again(
     assert phrases == [words, words]
     # The live account prints the grounding the dispatcher used.
     assert any(line.startswith(f"goal {words!r} -> ") for line in lines), lines
+
+
+def test_hide_objects_keeps_them_in_the_simulator_and_found_ones_are_written_back(
+    tmp_path,
+) -> None:
+    from haltnav_agent.agent.compose import build_sim_session
+    from haltnav_agent.agent.runner import with_found_objects
+    from haltnav_agent.osmag.parse import load_map
+    from haltnav_agent.osmag.write import write_osm
+
+    s = build_sim_session("home_studio_loft", hide_objects=True)
+    assert s.map.objects == () and not s.map.object_index
+    assert s.simulator.world.objects  # still there to be found
+    kitchen = next(a.id for a in s.map.areas.values() if a.name == "kitchen_area")
+    s.planner.belief.see_object("stove", kitchen, 6.0, 3.0, 1, at=1.0)
+    write_osm(with_found_objects(s.map, s.planner.belief.objects), tmp_path / "m.osm")
+    back = load_map(tmp_path / "m.osm")
+    assert [(o.name, o.area) for o in back.objects] == [("stove", kitchen)]

@@ -341,7 +341,7 @@ def test_checker_names_an_upward_import_of_every_kind(tmp_path: Path) -> None:
         "haltnav_agent/executor/executor.py:1 imports haltnav_agent.rvh.monitor: "
         "executor (layer 5) may not import rvh (layer 5)",
         "haltnav_agent/planning/snippets.py:4 imports haltnav_agent.agent.loop (TYPE_CHECKING): "
-        "planning (layer 3) may not import agent (layer 6)",
+        "planning (layer 3) may not import agent (layer 7)",
         "haltnav_agent/planning/snippets.py:6 imports haltnav_agent.executor.executor: "
         "planning (layer 3) may not import executor (layer 5)",
     ]

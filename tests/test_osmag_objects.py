@@ -109,3 +109,19 @@ def test_bundled_maps_carry_object_nodes_for_every_listed_object():
         assert not any(a.tagged_objects for a in m.areas.values()), path
         for o in m.objects:
             assert m.areas[o.area].contains(o.x, o.y)
+
+
+def test_found_objects_are_written_back_as_object_nodes_and_read_again():
+    from haltnav_agent.osmag.model import MapObject
+    from haltnav_agent.osmag.objects import with_objects, without_objects
+
+    m = without_objects(parse_osm(_two_rooms("fridge;stove")))
+    found = MapObject("fridge", "-1", 1.2, 3.1, "1", "fridge")
+    out = with_objects(m, [found])
+    again = parse_osm(to_xml_bytes(out))
+    (o,) = again.objects
+    assert (o.name, o.area, o.level) == ("fridge", "-1", "1")
+    assert abs(o.x - 1.2) < 1e-6 and abs(o.y - 3.1) < 1e-6
+    assert again.areas["-1"].objects == ("fridge",)  # the hidden tag stays hidden
+    moved = with_objects(again, [MapObject("fridge", "-1", 2.0, 3.0, "1", "fridge")])
+    assert [(round(k.x, 3), k.node_id) for k in moved.objects] == [(2.0, o.node_id)]

@@ -232,12 +232,14 @@ def open_chat(
     max_tokens: int | None = None,
     scorer: str | None = None,
     scorer_options: Mapping[str, Any] | None = None,
+    hide_objects: bool = False,
 ) -> ChatSession:
     """A chat over a simulator session, with the robot placed at ``start`` (or the first room).
 
     ``guided``, ``enums``, ``timeout_s`` and ``max_tokens`` choose the dispatcher as in
     :func:`~haltnav_agent.agent.runner.make_dispatcher`; ``scorer`` (a registry name, with
-    ``scorer_options``) is the full monitor's visual scorer.
+    ``scorer_options``) is the full monitor's visual scorer; ``hide_objects`` keeps the objects
+    in the simulator but not in the dispatcher's map.
     """
     from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.runner import make_dispatcher, resolve_start
@@ -248,7 +250,7 @@ def open_chat(
     )  # fmt: skip
     session = build_sim_session(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
-        config=d.config, scorer=scorer, scorer_options=scorer_options,
+        config=d.config, scorer=scorer, scorer_options=scorer_options, hide_objects=hide_objects,
     )  # fmt: skip
     m = session.map
     if start is None:

@@ -23,6 +23,7 @@ from haltnav_agent.planning.constraints import RobotProfile, RouteConstraints, p
 from haltnav_agent.protocols import LLMBackend
 
 if TYPE_CHECKING:
+    from haltnav_agent.planning.belief import SeenObject
     from haltnav_agent.planning.planner import Planner
 
 __all__ = [
@@ -227,6 +228,19 @@ def start_for(m: OsmAGMap, planner: Planner, goal: str) -> str:
     return rooms[0] if rooms else m.leaf_ids[0]
 
 
+def with_found_objects(m: OsmAGMap, found: Sequence[SeenObject]) -> OsmAGMap:
+    """``m`` with an object node for every object the belief has found (for ``--write-map``)."""
+    from haltnav_agent.osmag.model import MapObject
+    from haltnav_agent.osmag.objects import with_objects
+
+    objs = [
+        MapObject(o.name, o.area, o.x, o.y, m.areas[o.area].level, o.name)
+        for o in found
+        if o.area in m.areas
+    ]
+    return with_objects(m, objs) if objs else m
+
+
 def run_episode(
     map_ref: str | Path,
     goal: str,
@@ -251,6 +265,7 @@ def run_episode(
     via: Sequence[str] = (),
     avoid: Sequence[str] = (),
     profile: str | RobotProfile = "default",
+    hide_objects: bool = False,
 ) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
 
@@ -278,6 +293,8 @@ def run_episode(
         via: Places the routes pass, in order.
         avoid: Areas or area kinds the routes never enter.
         profile: The robot profile (a :class:`RobotProfile` or text for :func:`parse_profile`).
+        hide_objects: Keep the objects in the simulator but not in the dispatcher's map; the
+            written map then holds only the objects the robot found.
 
     Raises:
         UserError: An unknown profile, or a place to pass or area to avoid not in the map.
@@ -290,7 +307,7 @@ def run_episode(
     session = build_sim_session(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
         policy=policy, seed=seed, config=_with_budget(d.config, snippet_budget), scorer=scorer,
-        scorer_options=scorer_options,
+        scorer_options=scorer_options, hide_objects=hide_objects,
     )  # fmt: skip
     session.planner.profile = robot
     if echo is not None:
@@ -307,7 +324,6 @@ def run_episode(
     from haltnav_agent.osmag.write import write_osm
 
     closed = {pid: b.reason for pid, b in session.planner.belief.closed.items()}
-    output = write_each(
-        [(Path(write_map), lambda p: write_osm(session.map, p, closed_passages=closed))]
-    )
+    known = with_found_objects(session.map, session.planner.belief.objects)
+    output = write_each([(Path(write_map), lambda p: write_osm(known, p, closed_passages=closed))])
     return EpisodeRun(episode, output)

@@ -43,6 +43,7 @@ class EpisodeOptions:
     enums: Switch
     timeout_s: float | None
     max_tokens: int | None
+    hide_objects: bool
 
     def kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :func:`run_episode` and :func:`open_chat`.
@@ -108,6 +109,10 @@ def _episode_options(fn: F) -> F:
         click.option(
             "--max-tokens", type=click.IntRange(min=1), envvar="HALTNAV_LLM_MAX_TOKENS",
             default=None, show_envvar=True, help="Completion token cap per turn (default 512).",
+        ),
+        click.option(
+            "--hide-objects", is_flag=True,
+            help="Keep the objects in the simulator but not in the dispatcher's map.",
         ),
     ]  # fmt: skip
     out: Any = command

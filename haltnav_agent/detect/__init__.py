@@ -1,5 +1,5 @@
 """Object detectors: find named objects in a frame (``protocols.ObjectDetector``).
 
 One file per detector, each registered in :data:`haltnav_agent.registry.OBJECT_DETECTORS`:
-``sim`` (:mod:`.sim`), ``openai`` (:mod:`.openai`), ``transformers`` (:mod:`.transformers`).
+``sim`` (:mod:`.sim`) and ``openai`` (:mod:`.openai`).
 """

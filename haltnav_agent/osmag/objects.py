@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from typing import Literal
@@ -31,8 +31,9 @@ from shapely.geometry import Point as ShapelyPoint
 from shapely.geometry.base import BaseGeometry
 
 from haltnav_agent.errors import UserError
-from haltnav_agent.osmag.model import OBJECT_TAG, OBJECTS_TAG, Area, MapObject, OsmAGMap
+from haltnav_agent.osmag.model import OBJECT_TAG, OBJECTS_TAG, Area, MapObject, Node, OsmAGMap
 from haltnav_agent.osmag.placement import free_point
+from haltnav_agent.osmag.projection import LocalProjection
 from haltnav_agent.resources import packaged_toml
 
 __all__ = [
@@ -46,6 +47,7 @@ __all__ = [
     "footprint",
     "object_classes",
     "place_objects",
+    "with_objects",
     "without_objects",
 ]
 
@@ -193,6 +195,34 @@ def without_objects(m: OsmAGMap) -> OsmAGMap:
     }
     nodes = {nid: n for nid, n in m.nodes.items() if OBJECT_TAG not in n.tags}
     return replace(m, areas=areas, nodes=nodes, objects=())
+
+
+def with_objects(m: OsmAGMap, found: Sequence[MapObject]) -> OsmAGMap:
+    """``m`` with an object node for each of ``found`` (new negative ids), to be written back.
+
+    An object already in ``m`` under the same name in the same area is moved to the new spot.
+    """
+    proj = LocalProjection(*m.origin)
+    nodes = dict(m.nodes)
+    objects = list(m.objects)
+    ids = [int(n) for n in nodes if n.lstrip("-").isdigit()]
+    next_id = min([*ids, 0]) - 1
+    for o in found:
+        old = next((k for k in objects if (k.name, k.area) == (o.name, o.area)), None)
+        if old is not None and old.node_id is not None:
+            nid = old.node_id
+            objects.remove(old)
+        else:
+            nid, next_id = str(next_id), next_id - 1
+        lat, lon = proj.to_wgs84(o.x, o.y)
+        tags = {OBJECT_TAG: o.name} | ({"level": o.level} if o.level is not None else {})
+        nodes[nid] = Node(nid, o.x, o.y, lat, lon, tags, {"action": "modify", "visible": "true"})
+        objects.append(replace(o, node_id=nid))
+    held: dict[str, list[str]] = {}
+    for o in objects:
+        held.setdefault(o.area, []).append(o.name)
+    areas = {aid: replace(a, located=tuple(held.get(aid, ()))) for aid, a in m.areas.items()}
+    return replace(m, nodes=nodes, areas=areas, objects=tuple(objects))
 
 
 def _place(m: OsmAGMap, seed: int) -> Placement:
