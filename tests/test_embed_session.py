@@ -434,3 +434,11 @@ def test_go_and_navigate_pass_via_and_honour_the_profile() -> None:
     )
     ep = townhouse.go("bedroom_2")
     assert ep.status == "no_route" and "never takes stairs" in ep.message
+
+
+def test_a_simulated_session_can_hide_the_objects_from_its_navigator() -> None:
+    from haltnav_agent.embed.session import NavSession
+
+    s = NavSession.simulated("home_studio_loft", hide_objects=True)
+    assert s.navigator.map.objects == () and not s.navigator.map.object_index
+    assert s.simulator is not None and s.simulator.world.objects

@@ -238,8 +238,8 @@ def find_object(
     known = _known(m, planner, name)
     if known:
         p = pose()
-        area, x, y, sx, sy, radius = min(known, key=lambda k: math.hypot(k[3] - p.x, k[4] - p.y))
-        level = m.areas[area].level if area in m.areas else p.level
+        aid, x, y, sx, sy, radius = min(known, key=lambda k: math.hypot(k[3] - p.x, k[4] - p.y))
+        level = m.areas[aid].level if aid in m.areas else p.level
         try:
             route = planner.route((p.x, p.y, p.level), (sx, sy, level))
         except HaltnavError as e:
@@ -250,7 +250,7 @@ def find_object(
             instruction=f"go to the {name}",
             target=Target(sx, sy, level),
             from_area=legs[-1].from_area,
-            to_area=area,
+            to_area=aid,
             arrive_radius=radius * approach_m,
             max_steps=legs[-1].max_steps,
             index=legs[-1].index,

@@ -111,6 +111,7 @@ class NavSession:
         config: NavigatorConfig | None = None,
         seed: int | None = 0,
         profile: RobotProfile | str = "default",
+        hide_objects: bool = False,
     ) -> NavSession:
         """A session in the built-in simulator.
 
@@ -125,12 +126,13 @@ class NavSession:
             config: Episode settings.
             seed: Seed of the built-in policy's noise.
             profile: What the robot can pass (see :attr:`profile`).
+            hide_objects: Keep the objects in the simulator but not in the navigator's map.
         """
         from haltnav_agent.agent.compose import build_sim_session
 
         sim = build_sim_session(
             map_ref, llm=llm, llm_options=llm_options, monitor=monitor, obstacles=obstacles,
-            policy=policy, config=config, seed=seed,
+            policy=policy, config=config, seed=seed, hide_objects=hide_objects,
         )  # fmt: skip
         session = cls.from_sim(sim)
         session.profile = profile

@@ -105,8 +105,7 @@ def room_coverage(
     grid = np.array([(x, y) for y in ys for x in xs], float).reshape(-1, 2)
     cells = grid[shapely.contains_xy(poly, grid[:, 0], grid[:, 1])] if len(grid) else grid
     if not len(cells):
-        c = area.centroid
-        return RoomCoverage(area.id, (c,), (), 0)
+        return RoomCoverage(area.id, (area.centroid,), (), 0)
     c = clearance_m
     inner = poly.buffer(-c)
     while inner.is_empty and c > 0.05:
