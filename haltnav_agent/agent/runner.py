@@ -23,6 +23,7 @@ from haltnav_agent.planning.constraints import RobotProfile, RouteConstraints, p
 from haltnav_agent.protocols import LLMBackend
 
 if TYPE_CHECKING:
+    from haltnav_agent.agent.navigator import Navigator
     from haltnav_agent.planning.belief import SeenObject
     from haltnav_agent.planning.planner import Planner
 
@@ -266,6 +267,7 @@ def run_episode(
     avoid: Sequence[str] = (),
     profile: str | RobotProfile = "default",
     hide_objects: bool = False,
+    observers: Sequence[Callable[[Navigator], object]] = (),
 ) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
 
@@ -295,6 +297,8 @@ def run_episode(
         profile: The robot profile (a :class:`RobotProfile` or text for :func:`parse_profile`).
         hide_objects: Keep the objects in the simulator but not in the dispatcher's map; the
             written map then holds only the objects the robot found.
+        observers: Each is called with the navigator before the episode (to subscribe a
+            recorder or a viewer to its events).
 
     Raises:
         UserError: An unknown profile, or a place to pass or area to avoid not in the map.
@@ -312,6 +316,8 @@ def run_episode(
     session.planner.profile = robot
     if echo is not None:
         session.navigator.subscribe(LiveReporter(session.map, echo))
+    for observe in observers:
+        observe(session.navigator)
     where: Place | str = (
         resolve_start(session.map, start)
         if start
