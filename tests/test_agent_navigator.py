@@ -85,10 +85,17 @@ def test_ablation_over_bundled_maps() -> None:
     # gets through where its own wandering happens to end nearer another way.
     assert sum(ep.steps for ep in none) > sum(ep.steps for ep in full)
     assert sum(ep.success for ep in none) < len(none)
-    # Collision-only halting recovers sometimes: where the robot pushes into the obstacle.
+    # Collision-only halting recovers sometimes: where the robot pushes into the obstacle. Where
+    # it never touches it (objects in the rooms can stop it short of the door) the collision
+    # monitor has nothing to fire on and the run is the no-monitor one.
     collision = runs["collision"]
+    assert any(ep.collisions for ep in none), "no run pushed at the obstacle: nothing to compare"
+    for n, c in zip(none, collision, strict=True):
+        if not n.collisions:
+            assert (c.success, c.steps, c.halts) == (n.success, n.steps, 0)
+        elif not n.success:
+            assert c.success and c.halts and c.collisions
     assert sum(ep.success for ep in none) < sum(ep.success for ep in collision) <= len(full)
-    assert any(ep.halts and ep.collisions for ep in collision)
 
 
 def test_no_route_is_reported_cleanly() -> None:

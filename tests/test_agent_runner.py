@@ -156,3 +156,22 @@ def test_a_shared_store_carries_a_halt_and_an_expired_one_is_re_probed(tmp_path:
     assert door not in _through(b) and door in _through(c)
     after = belief_of(open_store(store))
     assert door not in after.closed and door in after.seen_open
+
+
+def test_hide_objects_keeps_them_in_the_simulator_and_found_ones_are_written_back(
+    tmp_path,
+) -> None:
+    from haltnav_agent.agent.compose import build_sim_session
+    from haltnav_agent.osmag.parse import load_map
+    from haltnav_agent.planning.belief_tags import belief_from_map, write_belief_map
+
+    s = build_sim_session("home_studio_loft", hide_objects=True)
+    assert s.map.objects == () and not s.map.object_index
+    assert s.simulator.world.objects  # still there to be found
+    kitchen = next(a.id for a in s.map.areas.values() if a.name == "kitchen_area")
+    s.planner.belief.see_object("stove", kitchen, 6.0, 3.0, 1, at=1.0)
+    write_belief_map(s.map, s.planner.belief, tmp_path / "m.osm")
+    back = load_map(tmp_path / "m.osm")
+    # One node: a map object for the next dispatcher, and the belief entry it was found by.
+    assert [(o.name, o.area) for o in back.objects] == [("stove", kitchen)]
+    assert belief_from_map(back).entries() == s.planner.belief.entries()

@@ -223,3 +223,16 @@ def test_probing_a_detour_leaves_no_entry_behind(strip: Planner, tmp_path: Path)
     strip.pull()
     assert list(strip.belief.blocked_areas) == ["C"]
     assert [e.kind for e in strip.belief.history] == ["merge"]
+
+
+def test_a_found_object_is_kept_with_its_evidence_and_survives_saving() -> None:
+    b = BeliefState()
+    b.see_object("microwave", "-200004", 6.1, 9.4, 1, evidence="sim detector, 2 looks", at=5.0)
+    b.see_object("microwave", "-200004", 6.2, 9.5, 1, confidence=0.9, at=6.0)
+    (o,) = b.objects.values()  # a later sighting of the same name in the same area replaces it
+    assert (o.where, o.confidence, o.at, o.source) == ((6.2, 9.5, 1), 0.9, 6.0, "detector")
+    again = BeliefState.from_dict(b.to_dict())
+    assert again.objects == b.objects
+    assert [e.kind for e in again.history] == ["see_object", "see_object"]
+    with pytest.raises(UserError, match="finite"):
+        b.see_object("tv", "A", float("nan"), 0.0, 1)

@@ -139,11 +139,19 @@ class SimWorld:
         map: The map.
         simulator: The built-in simulator over it (injected obstacles live only here).
         planner: A planner over the map (its belief does not know the injected obstacles).
+        full_map: The map the simulator was built from, objects and all (the same as
+            :attr:`map` unless the objects are hidden).
     """
 
     map: OsmAGMap
     simulator: Simulator
     planner: Planner
+    full_map: OsmAGMap | None = None
+
+    @property
+    def objects_hidden(self) -> bool:
+        """True when the simulator holds objects that :attr:`map` does not show."""
+        return self.full_map is not None and self.full_map is not self.map
 
     def close_passages(self, passages: Sequence[str]) -> None:
         """Close a door at each passage in the simulator.
@@ -178,6 +186,7 @@ def sim_world(
     *,
     planner: Planner | None = None,
     backend: str = "sim",
+    hide_objects: bool = False,
     **options: Any,
 ) -> SimWorld:
     """A world over a map file, a bundled map name or a loaded map.
@@ -186,15 +195,20 @@ def sim_world(
         map_ref: The map.
         planner: A planner to reuse (its cache and belief) instead of a new one.
         backend: The simulator's registry name.
+        hide_objects: The simulator keeps the map's objects but the world's map (what the
+            planner and the dispatcher see) has none (:func:`~haltnav_agent.osmag.objects.
+            without_objects`): objects must be searched for.
         **options: Simulator options (``renderer``, ``width``, ``height`` ...).
     """
+    from haltnav_agent.osmag.objects import without_objects
     from haltnav_agent.osmag.parse import load_map
     from haltnav_agent.planning.planner import Planner
     from haltnav_agent.resources import bundled_map
 
-    m = map_ref if isinstance(map_ref, OsmAGMap) else load_map(bundled_map(map_ref))
-    sim = BACKENDS.build(backend, m, **options)
-    return SimWorld(m, sim, planner or Planner(m))
+    full = map_ref if isinstance(map_ref, OsmAGMap) else load_map(bundled_map(map_ref))
+    sim = BACKENDS.build(backend, full, **options)
+    m = without_objects(full) if hide_objects else full
+    return SimWorld(m, sim, planner or Planner(m), full)
 
 
 @lru_cache(maxsize=8)
@@ -266,6 +280,7 @@ def build_sim_session(
     scorer_options: Mapping[str, Any] | None = None,
     belief: str | Path | BeliefStore | None = None,
     belief_policy: str | Path | None = None,
+    hide_objects: bool = False,
 ) -> SimSession:
     """A Navigator in the built-in simulator, with closed doors at ``obstacles``.
 
@@ -287,11 +302,12 @@ def build_sim_session(
             URL or a BeliefStore): the planner folds in its entries and writes its updates.
         belief_policy: A TOML file over the packaged ``belief.toml`` (times-to-live, the
             uncertain penalty).
+        hide_objects: Keep the objects in the simulator but not in the navigator's map.
 
     Raises:
         BeliefStoreError: The store cannot be opened.
     """
-    world = sim_world(map_ref, planner=planner, renderer=renderer)
+    world = sim_world(map_ref, planner=planner, renderer=renderer, hide_objects=hide_objects)
     world.close_passages(obstacles)
     if belief_policy is not None:
         from haltnav_agent.planning.belief import BeliefPolicy

@@ -48,6 +48,7 @@ class EpisodeOptions:
     max_tokens: int | None
     belief: str | None
     belief_policy: str | None
+    hide_objects: bool
 
     def kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :func:`run_episode` and :func:`open_chat`.
@@ -119,6 +120,10 @@ def _episode_options(fn: F) -> F:
             "--belief-policy", default=None, metavar="TOML", envvar="HALTNAV_BELIEF_POLICY",
             show_envvar=True,
             help="Belief times-to-live and the uncertain penalty, over the packaged belief.toml.",
+        ),
+        click.option(
+            "--hide-objects", is_flag=True,
+            help="Keep the objects in the simulator but not in the dispatcher's map.",
         ),
     ]  # fmt: skip
     out: Any = command

@@ -8,8 +8,10 @@ confidence, expiry, text), so loading the written map restores the belief exactl
   know only those;
 * areas: ``haltnav:belief:area_blocked`` / ``area_open``, and one
   ``haltnav:belief:pair_blocked:P1:P2`` / ``pair_open:P1:P2`` per passage pair;
-* objects seen: a new node at the object (``haltnav:object`` = its name) with
-  ``haltnav:belief:object_seen`` (the exact position is in the JSON too).
+* objects seen: a node at the object (``haltnav:object`` = its name, ``level``, ``haltnav:area``)
+  with ``haltnav:belief:object_seen`` (the exact position is in the JSON too). The parser reads
+  it back as a map object (:attr:`OsmAGMap.objects`) as well, so a later episode on the written
+  map goes straight to it; a mapped object of the same name in the same area is that node, moved.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from haltnav_agent.errors import MapError
-from haltnav_agent.osmag.model import Node, OsmAGMap
+from haltnav_agent.osmag.model import OBJECT_TAG, Node, OsmAGMap
 from haltnav_agent.osmag.passages import STATUS_KEY
 from haltnav_agent.osmag.projection import LocalProjection
 from haltnav_agent.osmag.write import CLOSED_REASON_KEY
@@ -30,7 +32,6 @@ from haltnav_agent.planning.belief import BeliefState, Entry
 __all__ = ["BELIEF_PREFIX", "OBJECT_TAG", "belief_from_map", "map_with_belief", "write_belief_map"]
 
 BELIEF_PREFIX = "haltnav:belief:"
-OBJECT_TAG = "haltnav:object"
 
 
 def _value(e: Entry) -> str:
@@ -47,14 +48,26 @@ def map_with_belief(m: OsmAGMap, belief: BeliefState) -> tuple[OsmAGMap, dict[st
     """A copy of ``m`` whose tags carry ``belief``, and the closed passages with their reasons.
 
     Tags of an earlier write-back are replaced, so writing a re-loaded map again does not pile
-    them up; the object nodes of an earlier write are dropped and written anew.
+    them up. Object nodes are kept with their ids: a found object moves the node of the same
+    name in the same area (mapped, or written before), and a node the belief no longer holds
+    stays a map object without belief tags.
     """
     passages = {pid: replace(p, tags=_strip(p.tags)) for pid, p in m.passages.items()}
     areas = {aid: replace(a, tags=_strip(a.tags)) for aid, a in m.areas.items()}
-    nodes = {nid: n for nid, n in m.nodes.items() if OBJECT_TAG not in n.tags}
+    area_of = {o.node_id: o.area for o in m.objects if o.node_id is not None}
+    object_nodes: dict[tuple[str, str], Node] = {}
+    nodes: dict[str, Node] = {}
+    for nid, n in m.nodes.items():
+        if OBJECT_TAG not in n.tags:
+            nodes[nid] = n
+            continue
+        where = (n.tags.get("haltnav:area") or area_of.get(nid, ""), n.tags[OBJECT_TAG])
+        object_nodes.setdefault(where, n)
+        # A map object either way: one the belief no longer holds keeps its last position.
+        nodes[nid] = replace(n, tags=_strip(n.tags))
     closed: dict[str, str] = {}
     proj = LocalProjection(*m.origin)
-    numeric = [int(n) for n in nodes if n.lstrip("-").isdigit()]
+    numeric = [int(n) for n in m.nodes if n.lstrip("-").isdigit()]
     next_id = min([0, *numeric]) - 1
     for e in belief.entries():
         subject = e.kind.split("_")[0]
@@ -77,10 +90,20 @@ def map_with_belief(m: OsmAGMap, belief: BeliefState) -> tuple[OsmAGMap, dict[st
             aid, name = e.target.split("|", 1)
             x, y, _lv = e.evidence.where or (0.0, 0.0, 0)
             lat, lon = proj.to_wgs84(x, y)
-            nid = str(next_id)
-            next_id -= 1
-            tags = {OBJECT_TAG: name, "haltnav:area": aid, BELIEF_PREFIX + e.kind: _value(e)}
-            nodes[nid] = Node(nid, x, y, lat, lon, tags)
+            old = object_nodes.get((aid, name))
+            attrs: Mapping[str, str] = {} if old is None else old.attrs
+            kept = {} if old is None else _strip(old.tags)
+            if old is None:
+                nid, next_id = str(next_id), next_id - 1
+            else:
+                nid = old.id
+            level = m.areas[aid].level
+            tags = {**kept, OBJECT_TAG: name, "haltnav:area": aid}
+            if level is not None:
+                tags["level"] = level  # without it a node on a stacked floor finds no one room
+            nodes[nid] = Node(
+                nid, x, y, lat, lon, {**tags, BELIEF_PREFIX + e.kind: _value(e)}, attrs
+            )
     return replace(m, passages=passages, areas=areas, nodes=nodes), closed
 
 
