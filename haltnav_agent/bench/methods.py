@@ -204,13 +204,13 @@ def run_episode_spec(
         if late_door is not None:
             sim.remove_obstacle(late_door)
             backend.close_passage_when_near(t.obstacle.passage if t.obstacle else "")
-    policy = build_policy(policy, seed=spec.seed)
+    local = build_policy(policy, seed=spec.seed)
     began = time.perf_counter()
     counters: dict[str, Any]
     grounded_area: str | None = None
     if method.map_free:
         obs0 = backend.reset(start)
-        ex = Executor(backend, policy, monitor=None)
+        ex = Executor(backend, local, monitor=None)
         snippet = Snippet(
             instruction=spec.instruction,
             target=Target(*goal_xyl),
@@ -236,7 +236,7 @@ def run_episode_spec(
         with_scorer = scorer if method.monitor == "full" else None
         monitor = build_monitor(method.monitor, scorer=with_scorer, scorer_options=scorer_options)
         nav = Navigator(
-            m, backend, policy, build_llm(llm, m, llm_options), monitor, planner=planner,
+            m, backend, local, build_llm(llm, m, llm_options), monitor, planner=planner,
             config=cfg,
         )  # fmt: skip
         if observe is not None:
@@ -282,7 +282,7 @@ def run_episode_spec(
         "profile": prof.label, "clutter": len(clutter),
         "halt_kinds": [h.halt_kind for h in halts],
         "false_halts": _false_halts(halts, spec, t),
-        **_recovery_cost(policy),
+        **_recovery_cost(local),
         **noisy,
     }  # fmt: skip
     if keep_trajectory:
