@@ -18,6 +18,7 @@ if TYPE_CHECKING:
         ActionSpace,
         Decision,
         DepthImage,
+        DetectionResult,
         Entry,
         Observation,
         PerturbResult,
@@ -35,6 +36,7 @@ __all__ = [
     "LLMBackend",
     "LocalPolicy",
     "Monitor",
+    "ObjectDetector",
     "Scorer",
 ]
 
@@ -146,4 +148,16 @@ class BeliefStore(Protocol):
 
     def close(self) -> None:
         """Release connections (the data stays)."""
+        ...
+
+
+@runtime_checkable
+class ObjectDetector(Protocol):
+    """Finds named objects in a frame: a bearing, and with depth a map position."""
+
+    def detect(self, observation: Observation, names: Sequence[str]) -> DetectionResult:
+        """The objects among ``names`` that ``observation`` shows.
+
+        Never raises for a failure (a server down): the result then has ``status="error"``.
+        """
         ...

@@ -232,13 +232,15 @@ def open_chat(
     scorer_options: Mapping[str, Any] | None = None,
     belief: str | None = None,
     belief_policy: str | None = None,
+    hide_objects: bool = False,
 ) -> ChatSession:
     """A chat over a simulator session, with the robot placed at ``start`` (or the first room).
 
     ``guided``, ``enums``, ``timeout_s`` and ``max_tokens`` choose the dispatcher as in
     :func:`~haltnav_agent.agent.runner.make_dispatcher`; ``scorer`` (a registry name, with
     ``scorer_options``) is the full monitor's visual scorer; ``belief`` a shared belief store
-    and ``belief_policy`` its TOML policy.
+    and ``belief_policy`` its TOML policy; ``hide_objects`` keeps the objects in the simulator
+    but not in the dispatcher's map.
     """
     from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.runner import make_dispatcher, resolve_start
@@ -250,7 +252,7 @@ def open_chat(
     session = build_sim_session(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
         config=d.config, scorer=scorer, scorer_options=scorer_options, belief=belief,
-        belief_policy=belief_policy,
+        belief_policy=belief_policy, hide_objects=hide_objects,
     )  # fmt: skip
     m = session.map
     if start is None:

@@ -254,6 +254,7 @@ def run_episode(
     profile: str | RobotProfile = "default",
     belief: str | None = None,
     belief_policy: str | None = None,
+    hide_objects: bool = False,
     observers: Sequence[Callable[[Navigator], object]] = (),
 ) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
@@ -284,6 +285,8 @@ def run_episode(
         profile: The robot profile (a :class:`RobotProfile` or text for :func:`parse_profile`).
         belief: A belief store shared with other robots (``sqlite:PATH``, ``postgresql://``).
         belief_policy: A TOML file of belief times-to-live and the uncertain penalty.
+        hide_objects: Keep the objects in the simulator but not in the dispatcher's map; the
+            written map then holds only the objects the robot found.
         observers: Each is called with the navigator before the episode (to subscribe a
             recorder or a viewer to its events).
 
@@ -299,6 +302,7 @@ def run_episode(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
         policy=policy, seed=seed, config=_with_budget(d.config, snippet_budget), scorer=scorer,
         scorer_options=scorer_options, belief=belief, belief_policy=belief_policy,
+        hide_objects=hide_objects,
     )  # fmt: skip
     session.planner.profile = robot
     if echo is not None:

@@ -131,6 +131,7 @@ class NavSession:
         seed: int | None = 0,
         profile: RobotProfile | str = "default",
         belief: str | Path | BeliefStore | None = None,
+        hide_objects: bool = False,
     ) -> NavSession:
         """A session in the built-in simulator.
 
@@ -146,12 +147,13 @@ class NavSession:
             seed: Seed of the built-in policy's noise.
             profile: What the robot can pass (see :attr:`profile`).
             belief: A shared belief store (see the class).
+            hide_objects: Keep the objects in the simulator but not in the navigator's map.
         """
         from haltnav_agent.agent.compose import build_sim_session
 
         sim = build_sim_session(
             map_ref, llm=llm, llm_options=llm_options, monitor=monitor, obstacles=obstacles,
-            policy=policy, config=config, seed=seed,
+            policy=policy, config=config, seed=seed, hide_objects=hide_objects,
         )  # fmt: skip
         session = cls.from_sim(sim, belief=belief)
         session.profile = profile
