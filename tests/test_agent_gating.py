@@ -75,12 +75,14 @@ def test_after_a_route_the_next_passage_comes_first(ctx: NavContext) -> None:
     doors = [p.id for p in ctx.map.passages_of(ctx.robot_area() or "")]
     nxt = doors[-1]
     g = guide_turn(ctx, [result(RouteOutput(status="ok", next_passage=nxt))])
-    assert g.tools == ("dispatch_snippet",) and g.drop == {"dispatch_snippet": ("goal",)}
+    # A drive: the search-mode arguments are not offered either.
+    drive = ("goal", "mode", "object")
+    assert g.tools == ("dispatch_snippet",) and g.drop == {"dispatch_snippet": drive}
     assert g.allowed_values["target_passage"][0] == nxt
     assert set(g.allowed_values["target_passage"]) == set(doors)
     last_leg = guide_turn(ctx, [result(RouteOutput(status="ok"))])
     assert last_leg.allowed_values == {"goal": ("goal",)}
-    assert last_leg.drop == {"dispatch_snippet": ("target_passage",)}
+    assert last_leg.drop == {"dispatch_snippet": ("target_passage", "mode", "object")}
     assert guide_turn(ctx, [result(RouteOutput(status="no_route"))]).tools == ("finish",)
 
 

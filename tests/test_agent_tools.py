@@ -113,7 +113,10 @@ def test_id_arguments_are_declared_by_type() -> None:
     assert tools["dispatch_snippet"].id_args == {
         "target_passage": IdOf("passage"),
         "goal": IdOf("place", ("goal",)),
+        "object": IdOf("object"),
     }
+    # A list of refs declared as ids as a whole.
+    assert tools["set_goal"].id_args["candidates"] == IdOf("candidate")
     assert set(tools["block_passage_pair"].id_args) == {"area_id", "from_passage", "to_passage"}
     assert tools["finish"].id_args == {}
 
@@ -136,6 +139,9 @@ def test_allowed_values_from_signatures_match_the_old_table(session) -> None:
         "goal": ("goal", *dict.fromkeys(goals)),
         # set_goal's place: the refs find_places listed (none yet), then areas and objects.
         "place": (*areas, *sorted(m.object_index)),
+        "candidates": (*areas, *sorted(m.object_index)),
+        # dispatch_snippet's object in a search: the map's objects (no search goal yet).
+        "object": tuple(sorted(m.object_index)),
     }
 
 

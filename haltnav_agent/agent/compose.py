@@ -22,8 +22,16 @@ from haltnav_agent.errors import UserError
 from haltnav_agent.executor.drive import DriveRun, drive_snippets, route_start_pose
 from haltnav_agent.grounding import Grounding, ground
 from haltnav_agent.osmag.model import OsmAGMap
-from haltnav_agent.protocols import Backend, BeliefStore, LLMBackend, LocalPolicy, Monitor, Scorer
-from haltnav_agent.registry import BACKENDS, LLMS, POLICIES, SCORERS
+from haltnav_agent.protocols import (
+    Backend,
+    BeliefStore,
+    LLMBackend,
+    LocalPolicy,
+    Monitor,
+    ObjectDetector,
+    Scorer,
+)
+from haltnav_agent.registry import BACKENDS, LLMS, OBJECT_DETECTORS, POLICIES, SCORERS
 from haltnav_agent.types import Pose, StepEvent
 
 if TYPE_CHECKING:
@@ -281,6 +289,7 @@ def build_sim_session(
     belief: str | Path | BeliefStore | None = None,
     belief_policy: str | Path | None = None,
     hide_objects: bool = False,
+    detector: str | ObjectDetector | None = "sim",
 ) -> SimSession:
     """A Navigator in the built-in simulator, with closed doors at ``obstacles``.
 
@@ -303,6 +312,8 @@ def build_sim_session(
         belief_policy: A TOML file over the packaged ``belief.toml`` (times-to-live, the
             uncertain penalty).
         hide_objects: Keep the objects in the simulator but not in the navigator's map.
+        detector: The object detector of room searches: a registry name (built over the
+            simulator's objects and ``seed`` where it takes them), a detector, or None.
 
     Raises:
         BeliefStoreError: The store cannot be opened.
@@ -321,7 +332,23 @@ def build_sim_session(
     backend_llm = build_llm(llm, m, llm_options)
     mon = build_monitor(monitor, scorer=scorer, scorer_options=scorer_options)
     pol = build_policy(policy, seed=seed)
-    nav = Navigator(m, world.simulator, pol, backend_llm, mon, planner=world.planner, config=config)
+    det = (
+        OBJECT_DETECTORS.build(
+            detector, optional={"objects": world.simulator.world.objects, "seed": seed or 0}
+        )
+        if isinstance(detector, str)
+        else detector
+    )
+    nav = Navigator(
+        m,
+        world.simulator,
+        pol,
+        backend_llm,
+        mon,
+        planner=world.planner,
+        config=config,
+        detector=det,
+    )
     return SimSession(m, world.simulator, world.planner, nav, tuple(obstacles))
 
 

@@ -17,10 +17,12 @@ from haltnav_agent.agent.events import EventBus
 from haltnav_agent.grounding import Place
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.budget import StepBudget, polyline_length
+from haltnav_agent.protocols import ObjectDetector
 from haltnav_agent.types import Observation, Pose, SnippetResult
 
 if TYPE_CHECKING:
     from haltnav_agent.executor.executor import Executor
+    from haltnav_agent.executor.search import SearchResult
     from haltnav_agent.planning.planner import Planner
     from haltnav_agent.planning.route import Route
     from haltnav_agent.types import Halt
@@ -53,12 +55,15 @@ class EpisodeGoal:
         point: The goal point ``(x, y, level)`` (an object's or the area's free point).
         alternatives: Candidates to try in turn after this one (``set_goal(candidates=...)``),
             best first; a route that finds none of the goal moves on to the next.
+        search_object: The object to search the goal room for, when the map does not say
+            where it is (``find_places`` listed rooms to search); ``None`` for a place goal.
     """
 
     query: str
     place: Place
     point: tuple[float, float, str | None]
     alternatives: tuple[Place, ...] = ()
+    search_object: str | None = None
 
     @property
     def area_id(self) -> str:
@@ -141,6 +146,10 @@ class NavContext:
         route_request: The constraints routes follow (the episode's, then the last
             ``get_route`` call's).
         clock: The time belief ages in the model's text are counted to (fixed in snapshots).
+        detector: Looks for objects in a search (``dispatch_snippet(mode="search")``).
+        search_object: The object the last ``find_places`` listed rooms to search for.
+        searches: Each room search of the episode, in order.
+        object_position: Where the goal object was found ``(x, y, level)``, once found.
     """
 
     map: OsmAGMap
@@ -161,6 +170,10 @@ class NavContext:
     cancel: threading.Event = field(default_factory=threading.Event)
     route_request: RouteRequest = field(default_factory=RouteRequest)
     clock: Callable[[], float] = time.time
+    detector: ObjectDetector | None = None
+    search_object: str | None = None
+    searches: list[SearchResult] = field(default_factory=list)
+    object_position: tuple[float, float, str | None] | None = None
     history: list[HistoryEntry] = field(default_factory=list)
     snippet_results: list[SnippetResult] = field(default_factory=list)
     halts: list[Halt] = field(default_factory=list)

@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal, get_args
+from typing import TYPE_CHECKING, Any, Literal, get_args
 
 from haltnav_agent.agent.events import Event
 from haltnav_agent.messages import Message
 from haltnav_agent.types import Pose, SnippetResult
 
-__all__ = ["EPISODE_STATUSES", "Episode", "EpisodeStatus"]
+if TYPE_CHECKING:
+    from haltnav_agent.agent.context import NavContext
+
+__all__ = ["EPISODE_STATUSES", "Episode", "EpisodeStatus", "object_outcome"]
 
 EpisodeStatus = Literal[
     "succeeded",
@@ -63,7 +67,16 @@ class Episode:
         events: The event log.
         belief: The map belief at the end (closed passages, blocked areas and pairs, history).
         goal_name: The goal area's name, if a goal was set.
-        goal_object: The object the goal is, if any.
+        goal_object: The object the goal is, if any (mapped, or searched for).
+        rooms_searched: Rooms searched for the goal object, in order (``None``: not an object
+            goal; empty: it was mapped, no search).
+        object_found: The robot found the object and stopped beside it (``None``: not an
+            object goal).
+        object_position: Where the robot knows the object is ``(x, y, level)``: the map's node,
+            or where the detector placed it.
+        distance_to_object_m: From the final pose to ``object_position``.
+        search_steps: Steps spent searching rooms.
+        detections: Detections of the object during the searches, confirmed or not.
     """
 
     status: EpisodeStatus
@@ -91,6 +104,12 @@ class Episode:
     belief: Mapping[str, Any] = field(default_factory=dict)
     goal_name: str | None = None
     goal_object: str | None = None
+    rooms_searched: tuple[str, ...] | None = None
+    object_found: bool | None = None
+    object_position: tuple[float, float, str | None] | None = None
+    distance_to_object_m: float | None = None
+    search_steps: int = 0
+    detections: int = 0
 
     @property
     def tokens(self) -> int:
@@ -120,4 +139,38 @@ class Episode:
             "path_length_m": round(self.path_length_m, 3),
             "start_pose": self.start_pose.as_list(),
             "final_pose": self.final_pose.as_list(),
+            "rooms_searched": None if self.rooms_searched is None else list(self.rooms_searched),
+            "object_found": self.object_found,
+            "object_position": None if self.object_position is None else list(self.object_position),
+            "distance_to_object_m": self.distance_to_object_m,
         }
+
+
+def object_outcome(ctx: NavContext) -> dict[str, Any]:
+    """The object fields of an episode's record (all ``None`` for a place goal).
+
+    A searched object is where the detector placed it; a mapped one where its node stands.
+    """
+    g = ctx.goal
+    if g is None or not (g.search_object or g.object_name):
+        return {}
+    p = ctx.pose
+    pos = ctx.object_position
+    if g.search_object is None:
+        name = (g.object_name or "").casefold()
+        nodes = [o for o in ctx.map.objects if o.area == g.area_id and o.name.casefold() == name]
+        near = min(nodes, key=lambda o: math.hypot(o.x - p.x, o.y - p.y), default=None)
+        pos = (near.x, near.y, near.level or g.place.level) if near is not None else None
+    stopped = bool(ctx.snippet_results and ctx.snippet_results[-1].stop_called)
+    found = ctx.finished == "succeeded" and stopped and pos is not None
+    return {
+        "goal_object": g.object_name or g.search_object,
+        "rooms_searched": tuple(s.area for s in ctx.searches),
+        "object_found": found,
+        "object_position": pos,
+        "distance_to_object_m": (
+            None if pos is None else round(math.hypot(pos[0] - p.x, pos[1] - p.y), 3)
+        ),
+        "search_steps": sum(s.steps for s in ctx.searches),
+        "detections": sum(s.detections for s in ctx.searches),
+    }

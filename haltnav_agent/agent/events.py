@@ -21,6 +21,7 @@ __all__ = [
     "MapUpdated",
     "PROGRESS_EVENTS",
     "Replanned",
+    "RoomSearched",
     "RoutePlanned",
     "SnippetDispatched",
     "SnippetEnded",
@@ -170,6 +171,37 @@ class GoalSet:
 
 
 @dataclass(frozen=True)
+class RoomSearched:
+    """A room was searched for the goal object.
+
+    Attributes:
+        area: The room's id.
+        name: The room's name.
+        object: The object searched for.
+        status: ``found``, ``not_found``, ``stopped`` or ``failed``.
+        message: What the search did (viewpoints, floor seen, false alarms).
+        next_name: The next room to try after a ``not_found``, if one is left.
+    """
+
+    area: str
+    name: str
+    object: str
+    status: str
+    message: str = ""
+    next_name: str | None = None
+    kind: Literal["room_searched"] = "room_searched"
+
+    def describe(self) -> str:
+        """One line for people: "not in the kitchen, trying the living room"."""
+        if self.status == "found":
+            return f"found the {self.object} in {self.name}"
+        if self.status != "not_found":
+            return f"the search of {self.name} {self.status}: {self.message}"
+        then = f", trying {self.next_name}" if self.next_name else "; no room is left to try"
+        return f"not in {self.name}{then}"
+
+
+@dataclass(frozen=True)
 class EpisodeFinished:
     """The episode ended."""
 
@@ -188,12 +220,20 @@ Event = (
     | MapUpdated
     | Replanned
     | RoutePlanned
+    | RoomSearched
     | ToolExecuted
     | LLMCalled
     | EpisodeFinished
 )
 
-PROGRESS_EVENTS = (SnippetDispatched, SnippetEnded, Replanned, MapUpdated, EpisodeFinished)
+PROGRESS_EVENTS = (
+    SnippetDispatched,
+    SnippetEnded,
+    Replanned,
+    MapUpdated,
+    RoomSearched,
+    EpisodeFinished,
+)
 """The events that mark an episode's progress: not steps, tool or model calls, nor halts."""
 
 

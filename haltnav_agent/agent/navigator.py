@@ -19,7 +19,7 @@ from haltnav_agent.agent.context import (
     NavContext,
     RouteRequest,
 )
-from haltnav_agent.agent.episode import Episode, EpisodeStatus
+from haltnav_agent.agent.episode import Episode, EpisodeStatus, object_outcome
 from haltnav_agent.agent.events import EpisodeFinished, Event, EventBus, StepTaken
 from haltnav_agent.agent.loop import LoopConfig, LoopResult, run_loop
 from haltnav_agent.agent.prompts import PromptSet
@@ -32,7 +32,7 @@ from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.placement import start_pose
 from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.planning.constraints import RouteConstraints, area_kind
-from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor
+from haltnav_agent.protocols import Backend, LLMBackend, LocalPolicy, Monitor, ObjectDetector
 from haltnav_agent.types import Observation, Pose
 
 if TYPE_CHECKING:
@@ -82,6 +82,8 @@ class Navigator:
         monitor: The RVH monitor (``None`` disables halting).
         planner: A planner over ``map``; built (with its disk cache) when not given.
         config: Episode settings.
+        detector: Looks for objects when the dispatcher searches a room for one the map does
+            not place (``None``: no searches).
     """
 
     def __init__(
@@ -94,6 +96,7 @@ class Navigator:
         *,
         planner: Planner | None = None,
         config: NavigatorConfig | None = None,
+        detector: ObjectDetector | None = None,
     ) -> None:
         from haltnav_agent.executor.executor import Executor
         from haltnav_agent.planning.planner import Planner
@@ -103,6 +106,7 @@ class Navigator:
         self.policy = policy
         self.llm = llm
         self.monitor = monitor
+        self.detector = detector
         self.config = config or NavigatorConfig()
         self.planner = planner or Planner(map)
         self.prompts = PromptSet(self.config.prompts_dir)
@@ -242,6 +246,7 @@ class Navigator:
             max_total_steps=self.config.max_total_steps,
             cancel=self.cancel_event,
             route_request=request,
+            detector=self.detector,
         )
 
     def route_request(self, route: RouteConstraints) -> RouteRequest:
@@ -277,7 +282,6 @@ class Navigator:
             goal=goal,
             goal_area=ctx.goal.area_id if ctx.goal else None,
             goal_name=ctx.goal.place.name if ctx.goal else None,
-            goal_object=ctx.goal.object_name if ctx.goal else None,
             message=message,
             steps=ctx.total_steps,
             snippets=len(ctx.snippet_results),
@@ -297,6 +301,7 @@ class Navigator:
             transcript=lr.transcript if lr else (),
             events=tuple(ctx.events.log),
             belief=self.planner.belief.to_dict(),
+            **object_outcome(ctx),
         )
         ctx.events.emit(EpisodeFinished(ep.status, ep.success, ep.message))
         return ep

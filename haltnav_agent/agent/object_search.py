@@ -21,14 +21,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
-from haltnav_agent.agent.tools.find_places import rank_by_cost
+from haltnav_agent.agent.object_goal import level_number, record_found, search_candidates
 from haltnav_agent.errors import HaltnavError
 from haltnav_agent.executor.executor import Executor
 from haltnav_agent.executor.search import SearchResult, search_area
-from haltnav_agent.grounding import ground
 from haltnav_agent.osmag.model import Area, MapObject, OsmAGMap
 from haltnav_agent.osmag.objects import class_of
-from haltnav_agent.planning.route_cost import route_cost_from
 from haltnav_agent.planning.snippets import snippets_from_route
 from haltnav_agent.protocols import ObjectDetector
 from haltnav_agent.types import Pose, Snippet, Target
@@ -36,7 +34,12 @@ from haltnav_agent.types import Pose, Snippet, Target
 if TYPE_CHECKING:
     from haltnav_agent.planning.planner import Planner
 
-__all__ = ["ObjectEpisode", "find_object", "level_number", "search_candidates"]
+__all__ = [
+    "ObjectEpisode",
+    "find_object",
+    "level_number",
+    "search_candidates",
+]
 
 _STAND_GAP_M = 0.3
 SUCCESS_RADIUS_M = 3.0
@@ -95,32 +98,6 @@ class ObjectEpisode:
             and (o.level is None or p.level is None or o.level == p.level)
         ]
         return min((math.hypot(o.x - p.x, o.y - p.y) for o in same), default=None)
-
-
-def level_number(level: str | None) -> int:
-    """A level as the belief stores it: its number, 0 where it has none."""
-    try:
-        return int(float(level)) if level is not None else 0
-    except ValueError:
-        return 0
-
-
-def search_candidates(m: OsmAGMap, planner: Planner, start: Pose, name: str) -> list[str]:
-    """Rooms to search for ``name``: the prior's candidates, then every other room, nearest first.
-
-    Structures (a floor's outline) are never searched; corridors are, last among equals.
-    """
-    cost = route_cost_from(planner, (start.x, start.y, start.level))
-    g = ground(m, name, route_cost=cost)
-    ranked = [c.place.area_id for c in rank_by_cost(g.candidates) if c.cost_m is not None]
-    order = list(dict.fromkeys(a for a in ranked if a in m.areas))
-    rest = [
-        a.id
-        for a in m.leaf_areas()
-        if a.id not in order and a.area_type != "structure" and cost(a.id) is not None
-    ]
-    rest.sort(key=lambda a: (cost(a) or 0.0, a))
-    return order + rest
 
 
 def _known(
@@ -284,19 +261,9 @@ def find_object(
         res = search_area(executor, detector, area, name, max_steps=budget, approach_m=approach_m)
         results.append(res)
         steps += res.steps
-        if res.status == "found" and res.detection is not None:
-            d = res.detection
-            assert d.x is not None and d.y is not None
-            planner.belief.see_object(
-                name,
-                aid,
-                d.x,
-                d.y,
-                level_number(area.level),
-                evidence=f"seen searching {area.label} ({res.detections} sightings)",
-                confidence=d.confidence,
-            )
-            return episode("found", res.message, candidates=order, position=(d.x, d.y, area.level))
+        found = record_found(planner, name, area, res)
+        if found is not None:
+            return episode("found", res.message, candidates=order, position=found)
         if res.status in ("failed", "stopped"):
             return episode("failed", res.message, candidates=order)
         nxt = next((m.areas[a].label for a in order[i + 1 :]), None)

@@ -12,6 +12,7 @@ from haltnav_agent.agent.events import (
     HaltRaised,
     MapUpdated,
     Replanned,
+    RoomSearched,
     SnippetDispatched,
     SnippetEnded,
     StepTaken,
@@ -69,6 +70,8 @@ class LiveReporter:
                 self.echo(f"  new route ({event.cost_m:.1f} m): {route}")
             else:
                 self.echo("  no route left to the goal")
+        elif isinstance(event, RoomSearched):
+            self.echo(f"  {event.describe()}")
         elif isinstance(event, GoalSet):
             self.echo(event.describe())
         elif isinstance(event, EpisodeFinished):

@@ -148,6 +148,7 @@ def search_area(
     min_confidence: float = 0.5,
     sight_m: float = 4.0,
     index: int = 0,
+    start_observation: Observation | None = None,
 ) -> SearchResult:
     """Search ``area`` for ``name`` from where the robot stands (see the module docstring).
 
@@ -161,8 +162,10 @@ def search_area(
         min_confidence: Weaker detections are ignored.
         sight_m: How far the coverage plan counts on the detector seeing.
         index: The snippet index the runs carry.
+        start_observation: Where the search starts, when the executor has not run or been
+            reset since the robot was placed (a dispatcher that reset the backend itself).
     """
-    obs = executor.last_observation
+    obs = start_observation or executor.last_observation
     if obs is None:
         raise ValueError("search_area needs an executor with an observation: reset it first")
     st = _State(trajectory=[obs.pose])
@@ -223,7 +226,9 @@ def search_area(
             # Turning on the spot cannot run into anything: a view of a wall is no halt.
             executor.monitor = None
         try:
-            res = executor.run(snippet, max_steps=budget)
+            res = executor.run(
+                snippet, max_steps=budget, start_observation=executor.last_observation or obs
+            )
         finally:
             executor.cancel, executor.on_step, executor.policy = (
                 outer_cancel,

@@ -167,6 +167,12 @@ def _narrow(schema: Any, allowed: Mapping[str, Sequence[str]], defs: Mapping[str
             prop["type"] = "string"
             prop["enum"] = list(allowed[key])
             changed = True
+        elif key in allowed and (items := _string_items(prop)) is not None:
+            # A list of ids (set_goal's candidates): each item is one of the allowed values.
+            items.pop("anyOf", None)
+            items["type"] = "string"
+            items["enum"] = list(allowed[key])
+            changed = True
         elif key in allowed and prop.get("type") == "boolean" and _booleans(allowed[key]):
             prop["enum"] = [v == "true" for v in allowed[key]]
             changed = True
@@ -184,6 +190,16 @@ def _narrow(schema: Any, allowed: Mapping[str, Sequence[str]], defs: Mapping[str
 def _booleans(values: Sequence[str]) -> bool:
     """Allowed values of a boolean argument, written as JSON text (``"true"``, ``"false"``)."""
     return bool(values) and all(v in ("true", "false") for v in values)
+
+
+def _string_items(prop: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The item schema of an array of strings (or of an array-or-null), else None."""
+    for branch in (prop, *(prop.get("anyOf") or [])):
+        if isinstance(branch, dict) and branch.get("type") == "array":
+            items = branch.get("items")
+            if isinstance(items, dict) and _is_string_schema(items):
+                return items
+    return None
 
 
 def _is_string_schema(prop: Mapping[str, Any]) -> bool:

@@ -3,9 +3,12 @@
 It produces the tool calls a good dispatcher would: ground the user's words (``find_places``,
 then ``set_goal`` with the top candidate, which among equally good ones is the nearest), get a
 route, dispatch the next snippet, and on a halt invalidate the passage (or the blocked stretch
-inside an area) and replan. When no place fits the words it finishes with ``success=false`` and a
-question for the user as the message (the episode ends ``unresolved_goal``: the model's answer,
-not the loop's); it does not guess. It reads only the messages it is sent, like a real model, so
+inside an area) and replan. For an object the map does not place, ``find_places`` lists rooms
+to search: it sets them all as candidates, routes into each in turn and searches it
+(``dispatch_snippet(mode="search")``) until the object is found or no room is left. When no
+place fits the words it finishes with ``success=false`` and a question for the user as the
+message (the episode ends ``unresolved_goal``: the model's answer, not the loop's); it does not
+guess. It reads only the messages it is sent, like a real model, so
 it is the offline default and a reference for what a model should do.
 """
 
@@ -188,6 +191,15 @@ class RouteFollowingLLM:
             why = route.message[:300]
             return "finish", {"success": False, "message": f"no route: {why}"}
         names = route.area_names
+        if route.search_object and not route.next_passage:
+            room = (names[0] if names else "room").replace("_", " ")
+            sought = route.search_object
+            return "dispatch_snippet", {
+                "instruction": f"Search the {room} for the {sought} and stop beside it.",
+                "goal": "goal",
+                "mode": "search",
+                "object": sought,
+            }
         if route.next_passage:
             return "dispatch_snippet", {
                 "instruction": self._phrase(route),
@@ -212,6 +224,15 @@ class RouteFollowingLLM:
     ) -> tuple[str, dict[str, Any]]:
         args = (call.arguments or {}) if call else {}
         passage = out.passage or args.get("target_passage")
+        if out.search == "found":
+            where = out.area_name or "the room"
+            msg = f"found the {out.object} in {where}, {out.distance_m} m away"
+            return "finish", {"success": True, "message": msg}
+        if out.search == "not_found":
+            if out.next_candidate:
+                return nxt
+            msg = f"searched every candidate room without finding the {out.object}"
+            return "finish", {"success": False, "message": msg}
         if out.status == "arrived" and out.at_goal and args.get("goal") is not None:
             where = out.area_name or "the goal"
             return "finish", {"success": True, "message": f"arrived in {where}"}
@@ -289,6 +310,8 @@ def _query(words: str) -> str:
 
 def _choose(found: FindPlacesOutput) -> tuple[str, dict[str, Any]]:
     """Take the top candidate (the tool ranks ties nearest first); with none, ask back."""
+    if found.candidates and found.search_object:
+        return "set_goal", {"candidates": [c.ref for c in found.candidates]}
     if found.candidates:
         return "set_goal", {"place": found.candidates[0].ref}
     words = found.query if len(found.query) <= _WORDS_CHARS else found.query[:_WORDS_CHARS] + "..."

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from typing import Literal
 
 from pydantic import ConfigDict, Field
 
@@ -12,8 +13,9 @@ from haltnav_agent.agent.placement import snippet_through, snippet_to_point
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
 from haltnav_agent.agent.tools.goal import GOAL_KEYWORD, place_point
 from haltnav_agent.agent.tools.halt_rule import HALT_RULE
-from haltnav_agent.agent.tools.ids import GoalRef, PassageId
+from haltnav_agent.agent.tools.ids import GoalRef, ObjectRef, PassageId
 from haltnav_agent.agent.tools.results import DispatchOutput, RouteOutput
+from haltnav_agent.agent.tools.room_search import search_room
 from haltnav_agent.errors import ToolRetry
 from haltnav_agent.grounding import ground
 
@@ -37,6 +39,11 @@ class DispatchArgs(ToolArgs):
     goal: GoalRef | None = Field(
         None, description='"goal" (the episode goal) or a place in the current area.'
     )
+    mode: Literal["drive", "search"] = Field(
+        "drive",
+        description='"search": look for object in the robot\'s room (with goal), and stop at it.',
+    )
+    object: ObjectRef | None = Field(None, description="The object to search for (mode=search).")
 
 
 def _scalar_evidence(ev: object) -> dict[str, float | str | bool | None]:
@@ -96,12 +103,21 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
     """Hand one door-to-door snippet to the executor and wait until it ends.
 
     Give target_passage (a passage of the robot's current area) or goal; the result says
-    arrived, halted (with the reason and the passage concerned), stopped or failed.
+    arrived, halted (with the reason and the passage concerned), stopped or failed. With
+    mode="search", goal and object, the robot searches its room for the object: found (where,
+    how far) or not found (what it saw; the goal moves on to the next candidate room).
     """
     if (args.target_passage is None) == (args.goal is None):
         raise ToolRetry("give exactly one of target_passage or goal")
     if ctx.total_steps >= ctx.max_total_steps:
         raise ToolRetry(f"the episode's step budget ({ctx.max_total_steps}) is spent; call finish")
+    if args.mode == "search":
+        sought = ctx.goal.search_object if ctx.goal is not None else None
+        obj = (args.object or sought or "").strip()
+        if args.goal is None or not obj:
+            raise ToolRetry("mode='search' needs goal='goal' and the object to search for")
+        is_goal = sought is not None and obj.casefold() == sought.casefold()
+        return search_room(ctx, obj, args.instruction, is_goal)
     area = ctx.robot_area()
     index = len(ctx.snippet_results)
     if args.target_passage is not None:
@@ -187,9 +203,15 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
 def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
     """Offered after a route, and after a halt at P (the halt rule's retry).
 
-    After a route it goes through the route's next passage, or to the goal in the goal area;
-    after a halt at P, through P again.
+    After a route it goes through the route's next passage, or to the goal in the goal area
+    (a search of it when the goal is a room to search); after a halt at P, through P again.
     """
+    searching = isinstance(last, RouteOutput) and last.status == "ok" and last.search_object
+    if searching and isinstance(last, RouteOutput) and not last.next_passage:
+        # In the room to search: search it for the goal's object.
+        obj = (last.search_object or "",)
+        values = {"goal": (GOAL_KEYWORD,), "mode": ("search",), "object": obj}
+        return Offer(values, drop=("target_passage",))
     if isinstance(last, RouteOutput) and last.status == "ok":
         if last.next_passage:
             closed = {p for p in ctx.planner.belief.closed if _trusted_closed(ctx, p)}
@@ -199,12 +221,14 @@ def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
                 last.next_passage,
                 *(p for p in doors if p not in closed and p != last.next_passage),
             )
-            return Offer({"target_passage": ordered}, drop=("goal",))
-        return Offer({"goal": (GOAL_KEYWORD,)}, drop=("target_passage",))
+            return Offer({"target_passage": ordered}, drop=("goal", "mode", "object"))
+        return Offer({"goal": (GOAL_KEYWORD,)}, drop=("target_passage", "mode", "object"))
     if isinstance(last, DispatchOutput) and last.halted_at is not None:
         rank = HALT_RULE.rank("dispatch_snippet", last)
         if rank is not None:
-            return Offer({"target_passage": (last.halted_at,)}, drop=("goal",), rank=rank)
+            return Offer(
+                {"target_passage": (last.halted_at,)}, drop=("goal", "mode", "object"), rank=rank
+            )
     return None
 
 

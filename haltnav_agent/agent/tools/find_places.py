@@ -3,6 +3,13 @@
 It never decides: it lists candidates (areas, and objects where the map tags them) with the
 grounder's evidence and the route cost from the robot, and the dispatcher chooses with
 ``set_goal``. The offline dispatcher takes the first; a model may use what it knows.
+
+When the words ask for an object the map does not place (``object_asked``: hidden, or never
+mapped), it lists the rooms to search for it instead, in the order
+:func:`~haltnav_agent.agent.object_search.search_candidates` gives (the commonsense prior's
+rooms, nearest first among equals, then the others by route cost; rooms where the belief saw it
+before go first). A search lists up to :data:`MAX_CANDIDATES` rooms whatever ``k`` says: ``k``
+trims alternatives to choose among, a search needs the rooms to try in turn.
 """
 
 from __future__ import annotations
@@ -12,9 +19,10 @@ from collections.abc import Sequence
 from pydantic import Field
 
 from haltnav_agent.agent.context import NavContext
+from haltnav_agent.agent.object_goal import object_asked, rank_by_cost, search_candidates
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
 from haltnav_agent.agent.tools.results import FindPlacesOutput, PlaceOption
-from haltnav_agent.grounding import Candidate
+from haltnav_agent.grounding import Candidate, Place
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.route_cost import ground_from_pose
 
@@ -43,18 +51,6 @@ class FindPlacesArgs(ToolArgs):
     k: int = Field(5, ge=1, le=MAX_CANDIDATES, description="How many candidates to list.")
 
 
-def rank_by_cost(candidates: Sequence[Candidate]) -> list[Candidate]:
-    """Best score first; among equal scores the nearest by route (unreachable ones last).
-
-    Equal scores are the grounder's way of saying "any of these": a generic facility in
-    several rooms. A person means the nearest one.
-    """
-    return sorted(
-        candidates,
-        key=lambda c: (-c.score, c.cost_m is None, c.cost_m if c.cost_m is not None else 0.0),
-    )
-
-
 def _refs(m: OsmAGMap, cands: Sequence[Candidate], query: str) -> list[str]:
     """A short reference per candidate that ``set_goal`` reads back; unique among them."""
     base = []
@@ -76,17 +72,66 @@ def _refs(m: OsmAGMap, cands: Sequence[Candidate], query: str) -> list[str]:
     return refs
 
 
+def _search_rooms(ctx: NavContext, query: str, obj: str) -> FindPlacesOutput:
+    """The rooms to search for ``obj``, in order, each a candidate for ``set_goal``."""
+    m, p = ctx.map, ctx.pose
+    key = obj.casefold()
+    seen_in = [
+        t.split("|", 1)[0]
+        for t in ctx.planner.belief.objects
+        if t.split("|", 1)[1].casefold() == key and t.split("|", 1)[0] in m.areas
+    ]
+    order = list(dict.fromkeys([*seen_in, *search_candidates(m, ctx.planner, p, obj)]))
+    order = order[:MAX_CANDIDATES]
+    g = ground_from_pose(ctx.planner, obj, (p.x, p.y, p.level))
+    why = {c.place.area_id: [f"{e.source}: {e.detail}" for e in c.evidence] for c in g.candidates}
+    cost = {c.place.area_id: c.cost_m for c in g.candidates}
+    places = [
+        Place("area", query, (aid,), level=m.areas[aid].level, name=m.areas[aid].label)
+        for aid in order
+    ]
+    cands = [Candidate(pl, 0.0, ()) for pl in places]
+    refs = _refs(m, cands, query)
+    ctx.candidates = dict(zip(refs, places, strict=True))
+    ctx.search_object = obj
+    options = [
+        PlaceOption(
+            ref=ref,
+            area=pl.area_id,
+            name=pl.name,
+            level=pl.level,
+            object=obj,
+            cost_m=None if cost.get(pl.area_id) is None else round(cost[pl.area_id] or 0.0, 2),
+            why=(["belief: seen here before"] if pl.area_id in seen_in else [])
+            + why.get(pl.area_id, ["route: a room not yet searched"]),
+        )
+        for ref, pl in zip(refs, places, strict=True)
+    ]
+    return FindPlacesOutput(
+        status="resolved" if options else "unknown",
+        query=query,
+        candidates=options,
+        message=f"search for the {obj}: the map does not place it",
+        search_object=obj,
+    )
+
+
 def find_places(ctx: NavContext, args: FindPlacesArgs) -> FindPlacesOutput:
     """Find the places on the map that the user's words may mean, best first.
 
     Each candidate has a ref for set_goal, its area, level, the evidence (name, room kind,
-    object...) and the route cost from the robot. It ranks; you choose with set_goal.
+    object...) and the route cost from the robot. It ranks; you choose with set_goal. For an
+    object the map does not place, it lists the rooms to search for it, in order.
     """
     ctx.searched += 1
+    ctx.search_object = None
     p = ctx.pose
     # Costs to each area's nearest door from where the robot stands, in one search; the
     # robot's own area also answers "this floor" and "the other ...".
     g = ground_from_pose(ctx.planner, args.query, (p.x, p.y, p.level))
+    obj = object_asked(ctx.map, args.query, g)
+    if obj is not None:
+        return _search_rooms(ctx, args.query, obj)
     ranked = rank_by_cost(g.candidates)[: args.k]
     refs = _refs(ctx.map, ranked, g.query)
     ctx.candidates = {ref: c.place for ref, c in zip(refs, ranked, strict=True)}

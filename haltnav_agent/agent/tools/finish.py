@@ -28,6 +28,12 @@ class FinishArgs(ToolArgs):
 
 def finish(ctx: NavContext, args: FinishArgs) -> FinishOutput:
     """End the episode, saying whether the goal was reached."""
+    g = ctx.goal
+    if args.success and g is not None and g.search_object and ctx.object_position is None:
+        raise ToolRetry(
+            f"the {g.search_object} has not been found yet: search {g.place.name} "
+            "(dispatch_snippet with mode='search'), or finish with success=false"
+        )
     if args.success and not ctx.at_goal():
         raise ToolRetry(
             f"the robot is not at the goal yet ({ctx.distance_to_goal():.1f} m away, in "
@@ -39,7 +45,12 @@ def finish(ctx: NavContext, args: FinishArgs) -> FinishOutput:
 
 
 def reached_goal(ctx: NavContext, last: DispatchOutput) -> bool:
-    """Whether the last leg (a snippet to the goal, not through a passage) arrived there."""
+    """Whether the last leg (a snippet to the goal, not through a passage) arrived there.
+
+    For a search, only a find is reaching it.
+    """
+    if last.search is not None:
+        return last.search == "found"
     return ctx.at_goal() and last.status == "arrived" and last.passage is None
 
 
@@ -55,6 +66,8 @@ def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
         return Offer({"success": ("false",)})
     if isinstance(last, DispatchOutput) and reached_goal(ctx, last):
         return Offer({"success": ("true",)})
+    if isinstance(last, DispatchOutput) and last.search == "not_found" and not last.next_candidate:
+        return Offer({"success": ("false",)})  # every candidate room searched
     return None
 
 

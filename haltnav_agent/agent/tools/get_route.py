@@ -147,6 +147,7 @@ def route_to(ctx: NavContext, goal: EpisodeGoal) -> RouteOutput:
         next_passage=route.passages[0] if route.passages else None,
         next_area=names[1] if len(names) > 1 else None,
         goal_object=goal.object_name,
+        search_object=goal.search_object,
         via=via_names,
         avoid=avoid,
     )

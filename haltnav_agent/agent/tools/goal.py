@@ -48,15 +48,25 @@ def _resolved(grounding: Grounding) -> Place:
 
 
 def commit_places(
-    ctx: NavContext, query: str, places: Sequence[Place], *, cost_m: float | None = None
+    ctx: NavContext,
+    query: str,
+    places: Sequence[Place],
+    *,
+    cost_m: float | None = None,
+    search_object: str | None = None,
 ) -> EpisodeGoal:
     """Make the first of ``places`` the episode goal, the others the ones to try after it.
 
-    Emits :class:`GoalSet`, so a host prints the grounding the dispatcher chose.
+    With ``search_object`` the places are rooms to search for that object, in turn. Emits
+    :class:`GoalSet`, so a host prints the grounding the dispatcher chose.
     """
     first, *rest = places
     goal = EpisodeGoal(
-        query=query, place=first, point=place_point(ctx, first), alternatives=tuple(rest)
+        query=query,
+        place=first,
+        point=place_point(ctx, first),
+        alternatives=tuple(rest),
+        search_object=search_object,
     )
     ctx.goal = goal
     ctx.events.emit(
@@ -66,7 +76,7 @@ def commit_places(
             area=first.area_id,
             name=first.name,
             level=first.level,
-            object=first.object_name,
+            object=first.object_name or search_object,
             cost_m=cost_m,
             alternatives=tuple(p.name for p in rest),
         )
@@ -99,7 +109,9 @@ def next_alternative(ctx: NavContext) -> EpisodeGoal | None:
     if current is None or not current.alternatives:
         return None
     nxt = current.alternatives
-    return commit_places(ctx, nxt[0].name or current.query, nxt)
+    return commit_places(
+        ctx, nxt[0].name or current.query, nxt, search_object=current.search_object
+    )
 
 
 def tool_goal(ctx: NavContext, text: str) -> EpisodeGoal:

@@ -2,7 +2,8 @@
 
 An argument typed :data:`PassageId` takes a passage id; :data:`AreaRef` an area name or id;
 :data:`CenterRef` an area or ``robot``; :data:`GoalRef` ``goal`` (the episode goal) or a place;
-:data:`CandidateRef` a reference ``find_places`` listed, or a place.
+:data:`CandidateRef` a reference ``find_places`` listed, or a place; :data:`ObjectRef` an object
+to search for (the goal's, then the map's).
 Constrained decoders and guided turns read the allowed values from here, so they follow the
 signatures instead of a list of argument names.
 """
@@ -22,6 +23,7 @@ __all__ = [
     "CandidateRef",
     "CenterRef",
     "GoalRef",
+    "ObjectRef",
     "PassageId",
     "PlaceRef",
     "allowed_values",
@@ -35,6 +37,7 @@ GoalRef = Annotated[str, IdOf("place", keywords=("goal",))]
 PlaceRef = Annotated[str, IdOf("place")]
 AvoidRef = Annotated[str, IdOf("area", keywords=AREA_KINDS)]
 CandidateRef = Annotated[str, IdOf("candidate")]
+ObjectRef = Annotated[str, IdOf("object")]
 
 
 def id_values(ctx: NavContext, of: IdOf) -> tuple[str, ...]:
@@ -54,8 +57,14 @@ def id_values(ctx: NavContext, of: IdOf) -> tuple[str, ...]:
         values = tuple(dict.fromkeys((*goal, *areas, *sorted(m.object_index))))
     elif of.kind == "candidate":
         values = tuple(dict.fromkeys((*ctx.candidates, *areas, *sorted(m.object_index))))
+    elif of.kind == "object":
+        sought = (ctx.goal.search_object,) if ctx.goal and ctx.goal.search_object else ()
+        listed = (ctx.search_object,) if ctx.search_object else ()
+        values = tuple(dict.fromkeys((*sought, *listed, *sorted(m.object_index))))
     else:
-        raise ValueError(f"unknown id kind {of.kind!r}: use passage, area, place or candidate")
+        raise ValueError(
+            f"unknown id kind {of.kind!r}: use passage, area, place, candidate or object"
+        )
     return (*of.keywords, *values)
 
 

@@ -71,9 +71,22 @@ class FindPlacesOutput(ToolOutput):
     query: str = ""
     candidates: list[PlaceOption] = Field(default_factory=list)
     message: str = ""
+    search_object: str | None = None
 
     def to_text(self) -> str:
         """The ranked candidates, one per line, and what to do next."""
+        if self.search_object and self.candidates:
+            lines = [
+                f"the map does not say where a {self.search_object} is: "
+                f"{len(self.candidates)} room(s) to search, likeliest and nearest first:"
+            ]
+            lines += [f"{i}. {c.to_text()}" for i, c in enumerate(self.candidates, 1)]
+            lines.append(
+                "next: set_goal with candidates=[refs] in the order to search them, then in "
+                f"each room dispatch_snippet(goal='goal', mode='search', object="
+                f"{self.search_object!r})"
+            )
+            return "\n".join(lines)
         if not self.candidates:
             return (
                 f"NO PLACE matches {self.query!r}: {self.message}. Ask the user what they mean "
@@ -98,10 +111,13 @@ class SetGoalOutput(ToolOutput):
     level: str | None = None
     object: str | None = None
     alternatives: list[str] = Field(default_factory=list)
+    search_object: str | None = None
 
     def to_text(self) -> str:
         """One line for the model."""
         what = f"the {self.object} in {self.name}" if self.object else self.name
+        if self.search_object:
+            what = f"search {self.name} for the {self.search_object}"
         also = f"; after it: {', '.join(self.alternatives)}" if self.alternatives else ""
         return (
             f"goal set: {what} (area {self.area}, level {self.level}){also}; next: get_route "
@@ -145,6 +161,7 @@ class RouteOutput(ToolOutput):
     next_passage: str | None = None
     next_area: str | None = None
     goal_object: str | None = None
+    search_object: str | None = None
     message: str = ""
     via: list[str] = Field(default_factory=list)
     avoid: list[str] = Field(default_factory=list)
@@ -188,6 +205,11 @@ class DispatchOutput(ToolOutput):
     reason: str = ""
     evidence: dict[str, float | str | bool | None] = Field(default_factory=dict)
     at_goal: bool = False
+    search: Literal["found", "not_found"] | None = None
+    object: str | None = None
+    object_position: list[float | str | None] | None = None
+    distance_m: float | None = None
+    next_candidate: str | None = None
 
     @property
     def halted_at(self) -> str | None:
@@ -202,6 +224,19 @@ class DispatchOutput(ToolOutput):
                 f"HALTED ({self.halt_kind}) before passage {self.passage}: {self.reason}; {where}"
                 f"; {HALT_RULE.hint}"
             )
+        if self.search == "found":
+            return (
+                f"FOUND the {self.object} at {self.object_position}, {self.distance_m} m away "
+                f"after {self.steps} steps; {where}; stopped beside it: finish with success=true"
+            )
+        if self.search == "not_found":
+            then = (
+                f"the goal is now the next candidate, {self.next_candidate}: get_route with "
+                "goal='goal'"
+                if self.next_candidate
+                else "no candidate is left: finish with success=false"
+            )
+            return f"NOT FOUND, saw: {self.reason}; {where}; {then}"
         goal = "; AT GOAL" if self.at_goal else ""
         why = f": {self.reason}" if self.reason else ""
         return f"{self.status.upper()} after {self.steps} steps{why}; {where}{goal}"

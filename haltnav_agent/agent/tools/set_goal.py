@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 from pydantic import ConfigDict, Field
 
 from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
+from haltnav_agent.agent.toolkit import IdOf, Offer, Tool, ToolArgs, ToolOutput
 from haltnav_agent.agent.tools.find_places import MAX_CANDIDATES
 from haltnav_agent.agent.tools.goal import commit_places
 from haltnav_agent.agent.tools.ids import CandidateRef
@@ -28,7 +30,8 @@ class SetGoalArgs(ToolArgs):
     place: CandidateRef | None = Field(
         None, description="A ref from find_places, an area name or id, an object, or 'x,y'."
     )
-    candidates: list[CandidateRef] | None = Field(
+    # Declared an id as a whole (its items are refs), so guided turns narrow each item.
+    candidates: Annotated[list[CandidateRef] | None, IdOf("candidate")] = Field(
         None,
         min_length=1,
         max_length=MAX_CANDIDATES,
@@ -67,7 +70,9 @@ def set_goal(ctx: NavContext, args: SetGoalArgs) -> SetGoalOutput:
         cost = round(ctx.planner.route((p.x, p.y, p.level), places[0]).cost_m, 2)
     except HaltnavError:  # the cost is for people; an unreachable goal shows up in get_route
         cost = None
-    goal = commit_places(ctx, refs[0], places, cost_m=cost)
+    # Rooms find_places listed to search for an object stay a search, whichever of them is set.
+    search = ctx.search_object if all(r in ctx.candidates for r in refs) else None
+    goal = commit_places(ctx, refs[0], places, cost_m=cost, search_object=search)
     return SetGoalOutput(
         goal=goal.query,
         area=goal.area_id,
@@ -75,13 +80,20 @@ def set_goal(ctx: NavContext, args: SetGoalArgs) -> SetGoalOutput:
         level=goal.place.level,
         object=goal.object_name,
         alternatives=[q.name for q in goal.alternatives],
+        search_object=goal.search_object,
     )
 
 
 def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
-    """Offered after find_places listed candidates, the first one expected."""
+    """Offered after find_places listed candidates, the first one expected.
+
+    Rooms to search for an object are offered as the candidate list, in the listed order.
+    """
     if isinstance(last, FindPlacesOutput) and last.candidates and ctx.goal is None:
-        return Offer({"place": tuple(c.ref for c in last.candidates)}, drop=("candidates",))
+        refs = tuple(c.ref for c in last.candidates)
+        if last.search_object:
+            return Offer({"candidates": refs}, drop=("place",))
+        return Offer({"place": refs}, drop=("candidates",))
     return None
 
 
