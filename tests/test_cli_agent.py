@@ -36,6 +36,28 @@ def test_run_json_summary() -> None:
     assert data["success"] and data["status"] == "succeeded" and data["snippets"] >= 3
 
 
+def test_run_json_finds_a_hidden_object_and_the_written_map_goes_straight_to_it(
+    tmp_path,
+) -> None:
+    from haltnav_agent.osmag.parse import load_map
+
+    written = tmp_path / "found.osm"
+    args = ["run", "home_studio_loft", "--goal", "find the fridge", "--from", "bathroom", "--json"]
+    out = CliRunner().invoke(cli, [*args, "--hide-objects", "--write-map", str(written)])
+    assert out.exit_code == 0, out.output
+    data = json.loads(out.output)
+    assert data["success"] and data["object_found"] and data["goal_object"] == "fridge"
+    # The prior's kitchen first, though the robot stands in the bathroom: found there.
+    assert data["rooms_searched"] == ["-200003"]
+    assert data["distance_to_object_m"] <= 1.5 and len(data["object_position"]) == 3
+    fridge = [o for o in load_map(written).objects if o.name == "fridge"]
+    assert [o.area for o in fridge] == ["-200003"]
+    again = json.loads(CliRunner().invoke(cli, ["run", str(written), *args[2:]]).output)
+    assert again["success"] and again["object_found"] and again["rooms_searched"] == []
+    place = json.loads(CliRunner().invoke(cli, [*args[:3], "kitchen_area", *args[4:]]).output)
+    assert place["rooms_searched"] is None and place["object_found"] is None
+
+
 def test_run_with_obstacle_detours_and_monitor_off_does_not(tmp_path) -> None:
     from haltnav_agent.agent.demo import choose_blocked_door
     from haltnav_agent.osmag.parse import load_map

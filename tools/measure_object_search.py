@@ -7,8 +7,18 @@ and once with the objects mapped (it should go straight there). Success is the p
 STOP within 3.0 m of the object. The oracle minimum of rooms searched is the position of the
 first candidate room that holds the object.
 
+``--via library`` (default) runs the model-free reference episode
+(:func:`~haltnav_agent.agent.object_search.find_object`); ``--via dispatcher`` runs the same
+tasks through the dispatcher (a Navigator with the route-following LLM, the full monitor and
+the ``sim`` detector): the words "find the <object>" go to ``find_places``, ``set_goal`` takes
+the rooms to search and each is searched with ``dispatch_snippet(mode="search")``. Success there
+also needs the dispatcher's ``finish(success=true)``; its rooms searched are the rooms the
+episode searched, and SPL uses the planner's route cost from the start to the object's room
+(plus the last stretch) as the shortest path.
+
 Usage:
-    PYTHONPATH=. python tools/measure_object_search.py [--per-map 5] [--seed 0] [--out FILE]
+    PYTHONPATH=. python tools/measure_object_search.py [--per-map 5] [--seed 0]
+        [--via library|dispatcher] [--maps NAME ...]
 """
 
 from __future__ import annotations
@@ -19,14 +29,84 @@ import random
 import statistics
 import sys
 import time
+from typing import Any
 
-from haltnav_agent.agent.compose import sim_world
+from haltnav_agent.agent.compose import SimSession, build_sim_session, sim_world
+from haltnav_agent.agent.object_goal import distance_to_object
 from haltnav_agent.agent.object_search import SUCCESS_RADIUS_M, find_object, search_candidates
 from haltnav_agent.detect.sim import SimObjectDetector
 from haltnav_agent.executor.executor import Executor
 from haltnav_agent.executor.policies.builtin import BuiltinPolicy
 from haltnav_agent.osmag.placement import start_pose
 from haltnav_agent.resources import bundled_maps
+
+
+def _dispatcher(
+    session: SimSession, name: str, start: Any, holders: set[str], order: list[str]
+) -> dict[str, object]:
+    """One "find the <name>" episode through the dispatcher."""
+    session.planner.reset_belief()  # each setting starts knowing nothing found
+    t0 = time.perf_counter()
+    ep = session.navigator.run(f"find the {name}", start=start)
+    objects = session.simulator.world.objects
+    dist = distance_to_object(objects, name, ep.final_pose)
+    searched = list(ep.rooms_searched or ())
+    hit = next((i + 1 for i, a in enumerate(order) if a in holders), None)
+    best = min(
+        (session.planner.route((start.x, start.y, start.level), a).cost_m for a in holders),
+        default=0.0,
+    )
+    # The dispatcher's STOP is finish(success=true), as the benchmark counts it.
+    ok = ep.success and dist is not None and dist <= SUCCESS_RADIUS_M
+    lstar = best + (dist or 0.0)
+    return {
+        "status": ep.status,
+        "success": ok,
+        "spl": (lstar / max(lstar, ep.path_length_m)) if ok and lstar > 0 else 0.0,
+        "distance_to_object_m": None if dist is None else round(dist, 3),
+        "rooms_searched": len(searched),
+        "oracle_rooms": hit,
+        "steps": ep.steps,
+        "search_steps": ep.search_steps,
+        "detections": ep.detections,
+        "mapped": not searched,
+        "llm_calls": ep.llm_calls,
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
+
+
+def run_dispatcher(
+    map_name: str, per_map: int, seed: int, width: int, height: int
+) -> list[dict[str, object]]:
+    """The same draw of tasks as :func:`run`, through the dispatcher."""
+    rng = random.Random(f"{seed}:{map_name}")
+    opts = {"width": width, "height": height}
+    sessions = {
+        setting: build_sim_session(
+            map_name, hide_objects=setting == "hidden", seed=seed, sim_options=opts
+        )
+        for setting in ("hidden", "mapped")
+    }
+    full = sessions["mapped"].map
+    names = sorted({o.name for o in full.objects})
+    rows = []
+    for name in rng.sample(names, min(per_map, len(names))):
+        holders = {o.area for o in full.objects if o.name == name}
+        rooms = [
+            a.id
+            for a in full.leaf_areas()
+            if a.area_type == "room" and a.id not in holders and full.passages_of(a.id)
+        ]
+        start = start_pose(full, rng.choice(rooms))
+        row: dict[str, object] = {"map": map_name, "object": name, "start": start.as_list()}
+        for setting, session in sessions.items():
+            order = search_candidates(session.map, session.planner, start, name)
+            row[setting] = _dispatcher(session, name, start, holders, order)
+            if setting == "mapped":
+                row[setting]["oracle_rooms"] = 0  # type: ignore[index]
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    return rows
 
 
 def run(map_name: str, per_map: int, seed: int, width: int, height: int) -> list[dict[str, object]]:
@@ -81,9 +161,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--width", type=int, default=160)
     ap.add_argument("--height", type=int, default=120)
     ap.add_argument("--maps", nargs="*", default=None)
+    ap.add_argument("--via", choices=("library", "dispatcher"), default="library")
     args = ap.parse_args(argv)
     maps = args.maps or [p.stem for p in bundled_maps()]
-    rows = [r for m in maps for r in run(m, args.per_map, args.seed, args.width, args.height)]
+    each = run_dispatcher if args.via == "dispatcher" else run
+    rows = [r for m in maps for r in each(m, args.per_map, args.seed, args.width, args.height)]
     for setting in ("hidden", "mapped"):
         res = [r[setting] for r in rows]
         ok = [x for x in res if x["success"]]  # type: ignore[index]
@@ -96,6 +178,11 @@ def main(argv: list[str] | None = None) -> int:
                 else ""
             )
             + f"; mean steps {statistics.mean(x['steps'] for x in res):.0f}"  # type: ignore[index]
+            + (
+                f"; SPL {statistics.mean(x['spl'] for x in res):.3f}"  # type: ignore[index]
+                if args.via == "dispatcher"
+                else ""
+            )
         )
     return 0
 

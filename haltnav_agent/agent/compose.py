@@ -290,6 +290,7 @@ def build_sim_session(
     belief_policy: str | Path | None = None,
     hide_objects: bool = False,
     detector: str | ObjectDetector | None = "sim",
+    sim_options: Mapping[str, Any] | None = None,
 ) -> SimSession:
     """A Navigator in the built-in simulator, with closed doors at ``obstacles``.
 
@@ -314,11 +315,18 @@ def build_sim_session(
         hide_objects: Keep the objects in the simulator but not in the navigator's map.
         detector: The object detector of room searches: a registry name (built over the
             simulator's objects and ``seed`` where it takes them), a detector, or None.
+        sim_options: More simulator options (``width``, ``height`` ...).
 
     Raises:
         BeliefStoreError: The store cannot be opened.
     """
-    world = sim_world(map_ref, planner=planner, renderer=renderer, hide_objects=hide_objects)
+    world = sim_world(
+        map_ref,
+        planner=planner,
+        renderer=renderer,
+        hide_objects=hide_objects,
+        **dict(sim_options or {}),
+    )
     world.close_passages(obstacles)
     if belief_policy is not None:
         from haltnav_agent.planning.belief import BeliefPolicy

@@ -161,8 +161,8 @@ def object_outcome(ctx: NavContext) -> dict[str, Any]:
         nodes = [o for o in ctx.map.objects if o.area == g.area_id and o.name.casefold() == name]
         near = min(nodes, key=lambda o: math.hypot(o.x - p.x, o.y - p.y), default=None)
         pos = (near.x, near.y, near.level or g.place.level) if near is not None else None
-    stopped = bool(ctx.snippet_results and ctx.snippet_results[-1].stop_called)
-    found = ctx.finished == "succeeded" and stopped and pos is not None
+    # finish(success=true) is the dispatcher's STOP; a search goal's needs the find.
+    found = ctx.finished == "succeeded" and pos is not None
     return {
         "goal_object": g.object_name or g.search_object,
         "rooms_searched": tuple(s.area for s in ctx.searches),

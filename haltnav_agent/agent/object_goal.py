@@ -7,6 +7,7 @@ search mode records what it found) and by the model-free reference episode
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Sequence
 from functools import lru_cache
@@ -14,7 +15,7 @@ from typing import TYPE_CHECKING
 
 from haltnav_agent.grounding import Candidate, Grounding, default_prior, ground
 from haltnav_agent.grounding.prior import query_stems
-from haltnav_agent.osmag.model import Area, OsmAGMap
+from haltnav_agent.osmag.model import Area, MapObject, OsmAGMap
 from haltnav_agent.osmag.objects import object_classes
 from haltnav_agent.planning.route_cost import route_cost_from
 from haltnav_agent.types import Pose
@@ -24,6 +25,7 @@ if TYPE_CHECKING:
     from haltnav_agent.planning.planner import Planner
 
 __all__ = [
+    "distance_to_object",
     "level_number",
     "object_asked",
     "rank_by_cost",
@@ -42,6 +44,18 @@ def rank_by_cost(candidates: Sequence[Candidate]) -> list[Candidate]:
         candidates,
         key=lambda c: (-c.score, c.cost_m is None, c.cost_m if c.cost_m is not None else 0.0),
     )
+
+
+def distance_to_object(objects: Sequence[MapObject], name: str, pose: Pose) -> float | None:
+    """Planar distance from ``pose`` to the nearest of ``objects`` called ``name`` on its level."""
+    key = name.casefold()
+    same = [
+        o
+        for o in objects
+        if o.name.casefold() == key
+        and (o.level is None or pose.level is None or o.level == pose.level)
+    ]
+    return min((math.hypot(o.x - pose.x, o.y - pose.y) for o in same), default=None)
 
 
 def level_number(level: str | None) -> int:

@@ -21,12 +21,17 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal
 
-from haltnav_agent.agent.object_goal import level_number, record_found, search_candidates
+from haltnav_agent.agent.object_goal import (
+    distance_to_object,
+    level_number,
+    record_found,
+    search_candidates,
+)
+from haltnav_agent.agent.placement import object_stand_point
 from haltnav_agent.errors import HaltnavError
 from haltnav_agent.executor.executor import Executor
 from haltnav_agent.executor.search import SearchResult, search_area
-from haltnav_agent.osmag.model import Area, MapObject, OsmAGMap
-from haltnav_agent.osmag.objects import class_of
+from haltnav_agent.osmag.model import MapObject, OsmAGMap
 from haltnav_agent.planning.snippets import snippets_from_route
 from haltnav_agent.protocols import ObjectDetector
 from haltnav_agent.types import Pose, Snippet, Target
@@ -41,7 +46,6 @@ __all__ = [
     "search_candidates",
 ]
 
-_STAND_GAP_M = 0.3
 SUCCESS_RADIUS_M = 3.0
 """An object goal is reached when the robot STOPs this close to the object (the paper's rule)."""
 
@@ -90,14 +94,7 @@ class ObjectEpisode:
 
     def distance_to(self, objects: Sequence[MapObject]) -> float | None:
         """Distance from the final pose to the nearest of ``objects`` named like the goal."""
-        p = self.final_pose
-        same = [
-            o
-            for o in objects
-            if o.name.casefold() == self.object.casefold()
-            and (o.level is None or p.level is None or o.level == p.level)
-        ]
-        return min((math.hypot(o.x - p.x, o.y - p.y) for o in same), default=None)
+        return distance_to_object(objects, self.object, self.final_pose)
 
 
 def _known(
@@ -111,7 +108,9 @@ def _known(
     """
     key = name.casefold()
     out = [
-        (o.area, o.x, o.y, *_stand_point(m, o), 0.3) for o in m.objects if o.name.casefold() == key
+        (o.area, o.x, o.y, *object_stand_point(m, o), 0.3)
+        for o in m.objects
+        if o.name.casefold() == key
     ]
     for target, ev in planner.belief.objects.items():
         area, seen = target.split("|", 1)
@@ -119,34 +118,6 @@ def _known(
             x, y, _level = ev.where
             out.append((area, x, y, x, y, 0.85))
     return out
-
-
-def _stand_point(m: OsmAGMap, o: MapObject) -> tuple[float, float]:
-    """Free floor in front of a mapped object: off its face, on the side away from the wall."""
-    depth = class_of(o.object_class).size[1]
-    off = depth / 2.0 + _STAND_GAP_M
-    area = m.areas.get(o.area)
-    best = (o.x, o.y)
-    best_clear = -1.0
-    for sign in (1.0, -1.0):
-        nx, ny = -math.sin(o.yaw) * sign, math.cos(o.yaw) * sign
-        x, y = o.x + nx * off, o.y + ny * off
-        if area is not None and not area.contains(x, y):
-            continue
-        clear = _clearance(area, x, y) if area is not None else 0.0
-        if clear > best_clear:
-            best, best_clear = (x, y), clear
-    return best
-
-
-def _clearance(area: Area, x: float, y: float) -> float:
-    pts = area.polygon
-    best = math.inf
-    for (x0, y0), (x1, y1) in zip(pts, pts[1:] + pts[:1], strict=True):
-        dx, dy = x1 - x0, y1 - y0
-        t = max(0.0, min(1.0, ((x - x0) * dx + (y - y0) * dy) / (dx * dx + dy * dy or 1.0)))
-        best = min(best, math.hypot(x - x0 - t * dx, y - y0 - t * dy))
-    return best
 
 
 def find_object(

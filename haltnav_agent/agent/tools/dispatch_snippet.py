@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import time
-from typing import Literal
 
 from pydantic import ConfigDict, Field
 
@@ -39,9 +38,11 @@ class DispatchArgs(ToolArgs):
     goal: GoalRef | None = Field(
         None, description='"goal" (the episode goal) or a place in the current area.'
     )
-    mode: Literal["drive", "search"] = Field(
+    # A pattern, not an enum: unguided schemas carry no enums (guided turns narrow it).
+    mode: str = Field(
         "drive",
-        description='"search": look for object in the robot\'s room (with goal), and stop at it.',
+        pattern="^(drive|search)$",
+        description='"drive" or "search": look for object in the robot\'s room, stop at it.',
     )
     object: ObjectRef | None = Field(None, description="The object to search for (mode=search).")
 
