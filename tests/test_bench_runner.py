@@ -123,6 +123,7 @@ def test_resume_runs_again_what_other_settings_recorded(tmp_path, tasks) -> None
         {"snippet_budget": StepBudget(fixed=50)},
         {"scorer": "people"},
         {"scorer_options": {"threshold": 0.4}},
+        {"hide_objects": True},
     ],
 )
 def test_resume_key_changes_with_every_option_that_changes_a_result(tasks, change) -> None:
@@ -219,6 +220,28 @@ def test_a_dispatcher_that_gives_up_near_the_goal_is_not_a_success(tmp_path) -> 
     assert rec["status"] == "no_route" and rec["ne"] < 3.0
     assert rec["stop_called"] is False and rec["sr"] == 0.0 and rec["spl"] == 0.0
     assert rec["os"] == 1.0  # it was within the radius: OS needs no STOP
+
+
+def test_object_goals_are_measured_to_the_object_mapped_or_searched_for(tasks) -> None:
+    import math
+
+    from haltnav_agent.bench.methods import run_episode_spec
+    from haltnav_agent.bench.tasks import EpisodeSpec
+
+    task = tasks[1]  # the desk in the study, where the robot starts: found in its first room
+    assert task.goal_object is not None and task.goal_object_point is not None
+    spec = EpisodeSpec(task=task, level="L2", setting="B", method="haltnav")
+    mapped = run_episode_spec(spec, profile="ideal")
+    hidden = run_episode_spec(spec, profile="ideal", hide_objects=True)
+    ox, oy, _ = task.goal_object_point
+    for rec in (mapped, hidden):
+        assert rec["goal_object"] == task.goal_object and rec["sr"] == 1.0, rec
+        x, y, _ = rec["trajectory"][-1]
+        # NE is to the object (at least the straight line to it), not to the room's point.
+        assert math.hypot(ox - x, oy - y) - 0.05 <= rec["ne"] < 3.0
+    assert mapped["rooms_searched"] == 0 and mapped["search_steps"] == 0
+    assert hidden["hide_objects"] and hidden["rooms_searched"] >= 1 and hidden["object_found"]
+    assert hidden["detections"] >= 1 and hidden["search_steps"] > 0
 
 
 def test_report_gives_grounding_accuracy_per_level() -> None:

@@ -220,12 +220,12 @@ def sim_world(
 
 
 @lru_cache(maxsize=8)
-def shared_world(map_name: str) -> SimWorld:
-    """One world per bundled map and process, reused across episodes (building is slow).
+def shared_world(map_name: str, hide_objects: bool = False) -> SimWorld:
+    """One world per bundled map (and object setting) and process, reused across episodes.
 
-    Callers :meth:`SimWorld.clear` it before each episode.
+    Building is slow. Callers :meth:`SimWorld.clear` it before each episode.
     """
-    return sim_world(map_name)
+    return sim_world(map_name, hide_objects=hide_objects)
 
 
 # ---- sessions ------------------------------------------------------------------------------

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 __all__ = [
     "distance_to_object",
     "level_number",
+    "named_areas",
     "object_asked",
     "rank_by_cost",
     "record_found",
@@ -89,17 +90,15 @@ def _object_words() -> dict[tuple[str, ...], str]:
 def object_asked(m: OsmAGMap, query: str, grounding: Grounding | None = None) -> str | None:
     """The object ``query`` asks for when the dispatcher's map does not place it, else None.
 
-    None when the words ground to a mapped object (the route goes straight to it) or name an
-    area ("the kitchen"). Otherwise the longest known object name in the words ("microwave"
-    in "heat my lunch in the microwave"), else what follows "find the", "where is my", "look
-    for a" (up to four words): "find the umbrella stand" asks for an ``umbrella stand``.
+    None when the words ground to a mapped object (the route goes straight to it). Otherwise
+    the longest known object name in the words ("microwave" in "heat my lunch in the
+    microwave"); else, unless the words name an area ("find the kitchen"), what follows "find
+    the", "where is my", "look for a" (up to four words): "find the umbrella stand" asks for an
+    ``umbrella stand``.
     ``grounding``: the words grounded on ``m`` already (grounded here when not given).
     """
     g = grounding if grounding is not None else ground(m, query)
     if g.place is not None and g.place.kind == "object":
-        return None
-    top = g.candidates[0] if g.candidates else None
-    if top is not None and any(e.source in _AREA_NAMED for e in top.evidence):
         return None
     stems = query_stems(query)
     best: tuple[int, str] | None = None
@@ -110,9 +109,18 @@ def object_asked(m: OsmAGMap, query: str, grounding: Grounding | None = None) ->
             best = (n, name)
     if best is not None:
         return best[1]
+    if named_areas(g):
+        return None
     mt = _FIND.search(query)
     what = mt.group("what").strip().casefold() if mt else ""
     return what if what and len(what.split()) <= _FIND_WORDS else None
+
+
+def named_areas(g: Grounding) -> list[str]:
+    """The areas the words name themselves ("the kitchen"), best first."""
+    return [
+        c.place.area_id for c in g.candidates if any(e.source in _AREA_NAMED for e in c.evidence)
+    ]
 
 
 def record_found(

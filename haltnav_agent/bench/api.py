@@ -81,6 +81,7 @@ def run_and_report(
     noise_scale: float = 1.0,
     policy: str = "builtin",
     observe: Observe | None = None,
+    hide_objects: bool = False,
 ) -> BenchReport:
     """Run ``suite`` (``builtin`` or a JSONL file) and write the report into ``out_dir``.
 
@@ -90,6 +91,7 @@ def run_and_report(
     (``realistic`` by default; ``ideal`` is the reference world), its noise times
     ``noise_scale``; ``policy`` the local policy by registry name or URL. ``observe`` watches
     each dispatcher episode that runs (see :class:`~haltnav_agent.bench.runner.BenchConfig`).
+    ``hide_objects`` keeps the objects in the world but not in the dispatcher's map.
 
     Raises:
         UserError: A bad suite, method, engine or scorer; a task map that cannot be found or
@@ -105,7 +107,7 @@ def run_and_report(
         workers=workers, engine=engine, llm=llm, seed=seed, snippet_budget=snippet_budget,
         scorer=scorer, scorer_options=scorer_options, profile=profile,
         noise_scale=noise_scale, policy=policy,
-        observe=observe,
+        observe=observe, hide_objects=hide_objects,
     )  # fmt: skip
     total = sum(1 for _ in expand_episodes(tasks, cfg.methods, cfg.levels, cfg.settings))
     count = {"n": 0}

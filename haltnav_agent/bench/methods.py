@@ -16,8 +16,9 @@ so they see the estimate and noisy images while the metrics measure the true tra
 from __future__ import annotations
 
 import hashlib
+import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -28,7 +29,7 @@ from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec, ObstacleSpec
 from haltnav_agent.errors import UserError
 from haltnav_agent.executor.sim.placing import beside_passage, block_passage
 from haltnav_agent.executor.sim.profiles import Profile, get_profile
-from haltnav_agent.osmag.model import OsmAGMap
+from haltnav_agent.osmag.model import MapObject, OsmAGMap
 from haltnav_agent.planning.budget import StepBudget
 from haltnav_agent.protocols import LLMBackend
 from haltnav_agent.types import Halt, Pose, Snippet, Target
@@ -146,6 +147,31 @@ def _false_halts(halts: list[Halt], spec: EpisodeSpec, t: BenchTask) -> int:
     return sum(1 for h in halts if blocked is None or (h.passage not in (None, blocked)))
 
 
+def _object_target(
+    m: OsmAGMap, objects: Sequence[MapObject], t: BenchTask
+) -> tuple[tuple[float, float, str | None] | None, float, tuple[float, float] | None]:
+    """Where an object goal is reached: ``(stand point, gap to the object, object xy)``.
+
+    The object's own point lies inside its footprint, off the free grid, so distances are
+    measured to the free floor in front of it (where the dispatcher drives to a mapped object)
+    plus the gap from there to the object. ``(None, 0.0, None)`` for a room goal, or an object
+    the world does not hold.
+    """
+    from haltnav_agent.agent.placement import object_stand_point
+
+    if t.goal_object is None or t.goal_object_point is None:
+        return None, 0.0, None
+    ox, oy, _ = t.goal_object_point
+    key = t.goal_object.casefold()
+    same = [o for o in objects if o.name.casefold() == key]
+    if not same:
+        return None, 0.0, None
+    o = min(same, key=lambda o: math.hypot(o.x - ox, o.y - oy))
+    sx, sy = object_stand_point(m, o)
+    level = m.areas[o.area].level if o.area in m.areas else t.goal_object_point[2]
+    return (sx, sy, level), math.hypot(o.x - sx, o.y - sy), (o.x, o.y)
+
+
 def run_episode_spec(
     spec: EpisodeSpec,
     *,
@@ -159,6 +185,7 @@ def run_episode_spec(
     profile: str | Profile = "ideal",
     policy: str = "builtin",
     observe: Observe | None = None,
+    hide_objects: bool = False,
 ) -> dict[str, Any]:
     """Run one episode and score it; returns the episode record (JSON-ready).
 
@@ -166,21 +193,27 @@ def run_episode_spec(
     visual scorer; methods whose monitor uses none ignore it. ``profile`` is the world profile
     (a name or a :class:`Profile`); ``policy`` the local policy by registry name or URL.
     ``observe`` is called with the navigator and the episode key before a dispatcher episode
-    runs (map-free methods have no navigator and are not observed).
+    runs (map-free methods have no navigator and are not observed). ``hide_objects`` keeps the
+    objects in the world but not in the dispatcher's map (it searches with the ``sim``
+    detector). An object goal's SR, SPL, OS and NE are measured to the object
+    (:func:`_object_target`), a room goal's to the task's goal point.
     """
     from haltnav_agent.agent.compose import build_llm, build_monitor, build_policy, shared_world
     from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
+    from haltnav_agent.detect.sim import SimObjectDetector
     from haltnav_agent.executor.executor import Executor
 
     if spec.method not in METHODS:
         raise UserError(f"unknown method {spec.method!r}; choose from {', '.join(METHODS)}")
     method = METHODS[spec.method]
-    world = shared_world(spec.task.map)
+    world = shared_world(spec.task.map, hide_objects)
     m, sim, planner = world.map, world.simulator, world.planner
     world.clear()
     t = spec.task
     start = Pose(t.start[0], t.start[1], t.start[2], t.start[3])
     goal_xyl = (t.goal_point[0], t.goal_point[1], t.goal_point[2])
+    # An object goal is reached at the floor in front of it, ``gap`` short of the object.
+    reach_xyl, gap, object_xy = _object_target(world.full_map or m, sim.world.objects, t)
     prof = get_profile(profile)
     rng = np.random.default_rng(_episode_seed(spec))
     late_door: str | None = None
@@ -192,7 +225,7 @@ def run_episode_spec(
             world.place_obstacle(obs.kind, obs.passage, area=obs.area)
     clutter = _place_clutter(sim, m, t, rng, prof, start, goal_xyl)
     # L* is measured on the setting's own map: a door that closes later counts as closed.
-    lstar = sim.geodesic_distance((start.x, start.y, start.level), goal_xyl)
+    lstar = sim.geodesic_distance((start.x, start.y, start.level), reach_xyl or goal_xyl) + gap
     backend: Any = sim
     if not prof.is_ideal:
         from haltnav_agent.executor.sim.noisy import NoisyBackend, route_passages
@@ -235,9 +268,10 @@ def run_episode_spec(
             cfg = replace(cfg, snippet_budget=snippet_budget)
         with_scorer = scorer if method.monitor == "full" else None
         monitor = build_monitor(method.monitor, scorer=with_scorer, scorer_options=scorer_options)
+        detector = SimObjectDetector(sim.world.objects, seed=_episode_seed(spec))
         nav = Navigator(
             m, backend, local_policy, build_llm(llm, m, llm_options), monitor, planner=planner,
-            config=cfg,
+            config=cfg, detector=detector,
         )  # fmt: skip
         if observe is not None:
             observe(nav, spec.key)
@@ -249,6 +283,9 @@ def run_episode_spec(
             "status": ep.status, "steps": ep.steps, "collisions": ep.collisions,
             "halts": ep.halts, "replans": ep.replans, "invalidated": len(ep.invalidated),
             "llm_calls": ep.llm_calls, "tokens": ep.tokens,
+            "rooms_searched": None if ep.rooms_searched is None else len(ep.rooms_searched),
+            "object_found": ep.object_found, "detections": ep.detections,
+            "search_steps": ep.search_steps,
         }  # fmt: skip
         halts = [r.halt for r in ep.snippet_results if r.halt is not None]
     seconds = time.perf_counter() - began
@@ -260,13 +297,14 @@ def run_episode_spec(
         noisy = {"relocalisations": backend.fixes, "late_door_closed": bool(backend.closed_late)}
         if late_door is not None and not backend.closed_late and t.obstacle is not None:
             sim.close_passage(t.obstacle.passage)
-    dist = [sim.geodesic_distance((p.x, p.y, p.level), goal_xyl) for p in poses]
+    target = reach_xyl or goal_xyl
+    dist = [sim.geodesic_distance((p.x, p.y, p.level), target) + gap for p in poses]
     trace = EpisodeTrace(
         positions=[(p.x, p.y) for p in poses],
         distances=dist,
         stop_called=stop,
         shortest_path_m=lstar,
-        goal_xy=(goal_xyl[0], goal_xyl[1]),
+        goal_xy=object_xy or (goal_xyl[0], goal_xyl[1]),
         counters=counters,
     )
     record: dict[str, Any] = {
@@ -275,6 +313,8 @@ def run_episode_spec(
         "obstacle": t.obstacle.kind if (t.obstacle and spec.setting == "O") else None,
         "obstacle_passage": t.obstacle.passage if (t.obstacle and spec.setting == "O") else None,
         "goal_point": list(goal_xyl),
+        "goal_object": t.goal_object if reach_xyl is not None else None,
+        "hide_objects": hide_objects,
         "stop_called": stop, "seconds": round(seconds, 3), **score_episode(trace),
         # Whether the dispatcher's goal was the task's (None: a method that grounds nothing).
         "grounded_area": grounded_area,

@@ -74,6 +74,8 @@ class BenchConfig:
         profile: The world profile (``ideal``, ``realistic``, ``harsh``).
         noise_scale: Multiplies the profile's noise (the sweep; 1.0: as documented).
         policy: The local policy by registry name or URL.
+        hide_objects: Keep the objects in the world but not in the dispatcher's map: object
+            goals are searched for (a suite dimension: records carry it, resume tells it apart).
         observe: Called with each dispatcher episode's navigator and episode key before it runs
             (a recorder); it must pickle (a module-level function or a partial of one) to reach
             the workers. Episodes resumed from the log do not run, so it never sees them.
@@ -95,6 +97,7 @@ class BenchConfig:
     noise_scale: float = 1.0
     policy: str = "builtin"
     observe: Observe | None = None
+    hide_objects: bool = False
 
 
 @dataclass(frozen=True)
@@ -215,6 +218,7 @@ class EpisodeSettings:
     noise_scale: float = 1.0
     policy: str = "builtin"
     observe: Observe | None = None
+    hide_objects: bool = False
 
     @classmethod
     def of(cls, cfg: BenchConfig) -> EpisodeSettings:
@@ -222,7 +226,7 @@ class EpisodeSettings:
         return cls(
             cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps, cfg.snippet_budget,
             cfg.scorer, dict(cfg.scorer_options or {}), cfg.profile, cfg.noise_scale, cfg.policy,
-            cfg.observe,
+            cfg.observe, cfg.hide_objects,
         )  # fmt: skip
 
 
@@ -245,6 +249,8 @@ def resume_key(spec: EpisodeSpec, settings: EpisodeSettings) -> str:
         what["profile"] = [st.profile, st.noise_scale]
     if st.policy != "builtin":
         what["policy"] = st.policy
+    if st.hide_objects:
+        what["hide_objects"] = True
     # default=str: an option that is no JSON value (a path) still counts by its text.
     text = json.dumps(what, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -258,6 +264,7 @@ def _run(spec_json: str, settings: EpisodeSettings) -> str:
             spec, llm=st.llm, llm_options=st.llm_options, max_steps=st.max_steps,
             snippet_budget=st.snippet_budget, scorer=st.scorer, scorer_options=st.scorer_options,
             profile=get_profile(st.profile, st.noise_scale), policy=st.policy, observe=st.observe,
+            hide_objects=st.hide_objects,
         )  # fmt: skip
     except Exception as exc:  # one broken episode is recorded as such, not a lost run
         rec = {

@@ -55,6 +55,10 @@ def _csv(value: str) -> tuple[str, ...]:
     help="Local policy: a registered name or a policy server URL.",
 )  # fmt: skip
 @click.option("--seed", type=int, default=0, show_default=True)
+@click.option(
+    "--hide-objects", is_flag=True,
+    help="Keep the objects in the world but not in the dispatcher's map (search for them).",
+)  # fmt: skip
 @snippet_budget_options
 @click.option(
     "--accept-changed-maps", is_flag=True,
@@ -68,7 +72,7 @@ def _csv(value: str) -> tuple[str, ...]:
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
     limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...],
-    profile: str, noise_scale: float, policy: str, seed: int,
+    profile: str, noise_scale: float, policy: str, seed: int, hide_objects: bool,
     snippet_steps: int | None, snippet_factor: float | None, accept_changed_maps: bool,
     out_dir: str, record_dir: str | None,
 ) -> None:  # fmt: skip
@@ -100,7 +104,7 @@ def bench_cmd(
                 seed=seed, progress=progress, snippet_budget=budget, scorer=scorer,
                 scorer_options=scorer_options, accept_changed_maps=accept_changed_maps,
                 profile=profile, noise_scale=noise_scale, policy=policy,
-                observe=observe,
+                observe=observe, hide_objects=hide_objects,
             )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)

@@ -19,10 +19,15 @@ from collections.abc import Sequence
 from pydantic import Field
 
 from haltnav_agent.agent.context import NavContext
-from haltnav_agent.agent.object_goal import object_asked, rank_by_cost, search_candidates
+from haltnav_agent.agent.object_goal import (
+    named_areas,
+    object_asked,
+    rank_by_cost,
+    search_candidates,
+)
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
 from haltnav_agent.agent.tools.results import FindPlacesOutput, PlaceOption
-from haltnav_agent.grounding import Candidate, Place
+from haltnav_agent.grounding import Candidate, Grounding, Place
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.route_cost import ground_from_pose
 
@@ -72,8 +77,13 @@ def _refs(m: OsmAGMap, cands: Sequence[Candidate], query: str) -> list[str]:
     return refs
 
 
-def _search_rooms(ctx: NavContext, query: str, obj: str) -> FindPlacesOutput:
-    """The rooms to search for ``obj``, in order, each a candidate for ``set_goal``."""
+def _search_rooms(ctx: NavContext, words: Grounding, obj: str) -> FindPlacesOutput:
+    """The rooms to search for ``obj``, in order, each a candidate for ``set_goal``.
+
+    Rooms where the belief saw it go first, then rooms the words name ("the fridge in the
+    kitchen"), then the prior's and the rest by route cost.
+    """
+    query = words.query
     m, p = ctx.map, ctx.pose
     key = obj.casefold()
     seen_in = [
@@ -81,7 +91,9 @@ def _search_rooms(ctx: NavContext, query: str, obj: str) -> FindPlacesOutput:
         for t in ctx.planner.belief.objects
         if t.split("|", 1)[1].casefold() == key and t.split("|", 1)[0] in m.areas
     ]
-    order = list(dict.fromkeys([*seen_in, *search_candidates(m, ctx.planner, p, obj)]))
+    named = [a for a in named_areas(words) if a in m.areas]
+    ranked = search_candidates(m, ctx.planner, p, obj)
+    order = list(dict.fromkeys([*seen_in, *named, *ranked]))
     order = order[:MAX_CANDIDATES]
     g = ground_from_pose(ctx.planner, obj, (p.x, p.y, p.level))
     why = {c.place.area_id: [f"{e.source}: {e.detail}" for e in c.evidence] for c in g.candidates}
@@ -131,7 +143,7 @@ def find_places(ctx: NavContext, args: FindPlacesArgs) -> FindPlacesOutput:
     g = ground_from_pose(ctx.planner, args.query, (p.x, p.y, p.level))
     obj = object_asked(ctx.map, args.query, g)
     if obj is not None:
-        return _search_rooms(ctx, args.query, obj)
+        return _search_rooms(ctx, g, obj)
     ranked = rank_by_cost(g.candidates)[: args.k]
     refs = _refs(ctx.map, ranked, g.query)
     ctx.candidates = {ref: c.place for ref, c in zip(refs, ranked, strict=True)}
