@@ -127,3 +127,28 @@ def test_search_mode_needs_a_detector(hidden) -> None:
     ctx.detector = None
     res = call(ctx, "dispatch_snippet", instruction="x", goal="goal", mode="search", object="tv")
     assert res.is_error and "detector" in res.content
+
+
+def test_guided_turns_offer_the_room_list_then_the_search(hidden) -> None:
+    from haltnav_agent.agent.gating import guide_turn
+
+    ctx = context(hidden, "kitchen_area")
+    listed = call(ctx, "find_places", query="find the fridge")
+    refs = tuple(c.ref for c in out(listed).candidates)
+    g = guide_turn(ctx, [listed], BOX)
+    assert "set_goal" in g.tools and g.allowed_values["candidates"] == refs
+    assert g.drop["set_goal"] == ("place",)
+    # The list's items take the refs as their enum.
+    spec = next(t for t in BOX.tools if t.name == "set_goal").render(
+        {"candidates": refs}, drop=("place",), enums=True
+    )
+    assert spec.parameters["properties"]["candidates"]["anyOf"][0]["items"]["enum"] == list(refs)
+    call(ctx, "set_goal", candidates=list(refs))
+    route = call(ctx, "get_route", goal="goal")
+    g = guide_turn(ctx, [route], BOX)
+    assert g.tools[0] == "dispatch_snippet"
+    assert {k: g.allowed_values[k] for k in ("goal", "mode", "object")} == {
+        "goal": ("goal",),
+        "mode": ("search",),
+        "object": ("fridge",),
+    }

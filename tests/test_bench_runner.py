@@ -187,6 +187,9 @@ def test_report_files(tmp_path, tasks) -> None:
     assert float(hn["sr_drop"]) == pytest.approx(float(hn["sr_B"]) - float(hn["sr_O"]))
     md = files.markdown.read_text()
     assert "| haltnav | L2 |" in md and "SR Drop" in md
+    # Object goals get their own table; the map-free method grounds and searches nothing.
+    assert "| haltnav | B | mapped | 2 | 100.0 | 100.0 | 0.00 |" in md
+    assert "| map_free_oracle |" not in md.split("Object goals")[1].split("\n\n")[1]
     assert len(json.loads(files.episodes_json.read_text())) == 8
     assert all(p.is_file() and p.stat().st_size > 1000 for p in files.plots)
 

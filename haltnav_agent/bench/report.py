@@ -132,7 +132,7 @@ def _markdown(
                   "| method | obstacle | failed | episodes |", "|---|---|---:|---:|"]  # fmt: skip
         for (meth, kind), n in sorted(totals.items()):
             lines.append(f"| {meth} | {kind} | {fails[(meth, kind)]} | {n} |")
-    lines += _halt_lines(records) + _map_lines(records)
+    lines += _halt_lines(records) + _object_lines(records) + _map_lines(records)
     status: dict[tuple[str, str, str], int] = defaultdict(int)
     for r in records:
         status[(r["method"], r["setting"], str(r.get("status")))] += 1
@@ -166,6 +166,38 @@ def _halt_lines(records: list[dict[str, Any]]) -> list[str]:
             f"| {meth} | {st} | {int(a['episodes'])} | {a['collision'] / n:.2f} | "
             f"{a['visual'] / n:.2f} | {a['false'] / n:.2f} | {a['recovery'] / n:.1f} | "
             f"{a['fixes'] / n:.1f} |"
+        )
+    return out
+
+
+def _object_lines(records: list[dict[str, Any]]) -> list[str]:
+    """Object goals: found, rooms searched, detections and search steps per episode.
+
+    Only records a dispatcher ran with an object goal count (``rooms_searched`` is set).
+    """
+    acc: dict[tuple[str, str, bool], dict[str, float]] = defaultdict(lambda: defaultdict(float))
+    for r in records:
+        if r.get("goal_object") is None or r.get("rooms_searched") is None:
+            continue
+        a = acc[(str(r["method"]), str(r["setting"]), bool(r.get("hide_objects")))]
+        a["episodes"] += 1
+        a["found"] += float(bool(r.get("object_found")))
+        a["sr"] += float(r.get("sr") or 0.0)
+        for k in ("rooms_searched", "detections", "search_steps"):
+            a[k] += float(r.get(k) or 0)
+    if not acc:
+        return []
+    out = ["", "Object goals (per episode; hidden: objects not on the dispatcher's map):", "",
+           "| method | setting | objects | episodes | found % | SR % | rooms searched | "
+           "detections | search steps |",
+           "|---|---|---|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+    for (meth, st, hidden), a in sorted(acc.items()):
+        n = max(a["episodes"], 1.0)
+        out.append(
+            f"| {meth} | {st} | {'hidden' if hidden else 'mapped'} | {int(a['episodes'])} | "
+            f"{100 * a['found'] / n:.1f} | {100 * a['sr'] / n:.1f} | "
+            f"{a['rooms_searched'] / n:.2f} | {a['detections'] / n:.1f} | "
+            f"{a['search_steps'] / n:.0f} |"
         )
     return out
 
