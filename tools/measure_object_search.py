@@ -13,8 +13,8 @@ tasks through the dispatcher (a Navigator with the route-following LLM, the full
 the ``sim`` detector): the words "find the <object>" go to ``find_places``, ``set_goal`` takes
 the rooms to search and each is searched with ``dispatch_snippet(mode="search")``. Success there
 also needs the dispatcher's ``finish(success=true)``; its rooms searched are the rooms the
-episode searched, and SPL uses the planner's route cost from the start to the object's room
-(plus the last stretch) as the shortest path.
+episode searched, and SPL's shortest path is the geodesic from the start to the nearest of the
+object's reach points (the floor in front of it, plus the gap to it), as the benchmark measures.
 
 Usage:
     PYTHONPATH=. python tools/measure_object_search.py [--per-map 5] [--seed 0]
@@ -32,7 +32,7 @@ import time
 from typing import Any
 
 from haltnav_agent.agent.compose import SimSession, build_sim_session, sim_world
-from haltnav_agent.agent.object_goal import distance_to_object
+from haltnav_agent.agent.object_goal import distance_to_object, object_reach
 from haltnav_agent.agent.object_search import SUCCESS_RADIUS_M, find_object, search_candidates
 from haltnav_agent.detect.sim import SimObjectDetector
 from haltnav_agent.executor.executor import Executor
@@ -52,13 +52,18 @@ def _dispatcher(
     dist = distance_to_object(objects, name, ep.final_pose)
     searched = list(ep.rooms_searched or ())
     hit = next((i + 1 for i, a in enumerate(order) if a in holders), None)
-    best = min(
-        (session.planner.route((start.x, start.y, start.level), a).cost_m for a in holders),
+    sim = session.simulator
+    # The nearest of the object's copies (a map may hold several).
+    reaches = [
+        object_reach(session.map, objects, name, (o.x, o.y)) for o in objects if o.name == name
+    ]
+    here = (start.x, start.y, start.level)
+    lstar = min(
+        (sim.geodesic_distance(here, r[0]) + r[1] for r in reaches if r and r[2].name == name),
         default=0.0,
     )
     # The dispatcher's STOP is finish(success=true), as the benchmark counts it.
     ok = ep.success and dist is not None and dist <= SUCCESS_RADIUS_M
-    lstar = best + (dist or 0.0)
     return {
         "status": ep.status,
         "success": ok,

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 __all__ = [
     "distance_to_object",
     "level_number",
+    "object_reach",
     "named_areas",
     "object_asked",
     "rank_by_cost",
@@ -57,6 +58,27 @@ def distance_to_object(objects: Sequence[MapObject], name: str, pose: Pose) -> f
         and (o.level is None or pose.level is None or o.level == pose.level)
     ]
     return min((math.hypot(o.x - pose.x, o.y - pose.y) for o in same), default=None)
+
+
+def object_reach(
+    m: OsmAGMap, objects: Sequence[MapObject], name: str, near: tuple[float, float]
+) -> tuple[tuple[float, float, str | None], float, MapObject] | None:
+    """Where the object ``name`` nearest ``near`` is reached: ``(stand point, gap, object)``.
+
+    An object's own point lies inside its footprint, off the free floor, so distances to it
+    are measured to the free floor in front of it (where the dispatcher drives to a mapped
+    object) plus the ``gap`` from there to the object. None when ``objects`` hold no ``name``.
+    """
+    from haltnav_agent.agent.placement import object_stand_point
+
+    key = name.casefold()
+    same = [o for o in objects if o.name.casefold() == key]
+    if not same:
+        return None
+    o = min(same, key=lambda o: math.hypot(o.x - near[0], o.y - near[1]))
+    sx, sy = object_stand_point(m, o)
+    level = m.areas[o.area].level if o.area in m.areas else o.level
+    return (sx, sy, level), math.hypot(o.x - sx, o.y - sy), o
 
 
 def level_number(level: str | None) -> int:

@@ -16,7 +16,6 @@ so they see the estimate and noisy images while the metrics measure the true tra
 from __future__ import annotations
 
 import hashlib
-import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -152,24 +151,18 @@ def _object_target(
 ) -> tuple[tuple[float, float, str | None] | None, float, tuple[float, float] | None]:
     """Where an object goal is reached: ``(stand point, gap to the object, object xy)``.
 
-    The object's own point lies inside its footprint, off the free grid, so distances are
-    measured to the free floor in front of it (where the dispatcher drives to a mapped object)
-    plus the gap from there to the object. ``(None, 0.0, None)`` for a room goal, or an object
-    the world does not hold.
+    See :func:`~haltnav_agent.agent.object_goal.object_reach`. ``(None, 0.0, None)`` for a
+    room goal, or an object the world does not hold.
     """
-    from haltnav_agent.agent.placement import object_stand_point
+    from haltnav_agent.agent.object_goal import object_reach
 
     if t.goal_object is None or t.goal_object_point is None:
         return None, 0.0, None
-    ox, oy, _ = t.goal_object_point
-    key = t.goal_object.casefold()
-    same = [o for o in objects if o.name.casefold() == key]
-    if not same:
+    hit = object_reach(m, objects, t.goal_object, t.goal_object_point[:2])
+    if hit is None:
         return None, 0.0, None
-    o = min(same, key=lambda o: math.hypot(o.x - ox, o.y - oy))
-    sx, sy = object_stand_point(m, o)
-    level = m.areas[o.area].level if o.area in m.areas else t.goal_object_point[2]
-    return (sx, sy, level), math.hypot(o.x - sx, o.y - sy), (o.x, o.y)
+    reach, gap, o = hit
+    return reach, gap, (o.x, o.y)
 
 
 def run_episode_spec(
