@@ -152,13 +152,19 @@ def _object_target(
     """Where an object goal is reached: ``(stand point, gap to the object, object xy)``.
 
     See :func:`~haltnav_agent.agent.object_goal.object_reach`. ``(None, 0.0, None)`` for a
-    room goal, or an object the world does not hold.
+    room goal, or an object the world does not hold (in the goal area, for a task without the
+    object's point).
     """
     from haltnav_agent.agent.object_goal import object_reach
 
-    if t.goal_object is None or t.goal_object_point is None:
+    if t.goal_object is None:
         return None, 0.0, None
-    hit = object_reach(m, objects, t.goal_object, t.goal_object_point[:2])
+    # Suites made before tasks carried the object's point: the one in the goal area.
+    near = t.goal_object_point or t.goal_point
+    in_goal = (
+        [o for o in objects if o.area == t.goal_area] if t.goal_object_point is None else objects
+    )
+    hit = object_reach(m, in_goal, t.goal_object, (near[0], near[1]))
     if hit is None:
         return None, 0.0, None
     reach, gap, o = hit
