@@ -245,6 +245,10 @@ def test_object_goals_are_measured_to_the_object_mapped_or_searched_for(tasks) -
     assert mapped["rooms_searched"] == 0 and mapped["search_steps"] == 0
     assert hidden["hide_objects"] and hidden["rooms_searched"] >= 1 and hidden["object_found"]
     assert hidden["detections"] >= 1 and hidden["search_steps"] > 0
+    # A suite made before tasks carried the object's point: the object in the goal area.
+    legacy = spec.model_copy(update={"task": task.model_copy(update={"goal_object_point": None})})
+    old = run_episode_spec(legacy, profile="ideal")
+    assert old["goal_object"] == task.goal_object and old["ne"] == pytest.approx(mapped["ne"])
 
 
 def test_report_gives_grounding_accuracy_per_level() -> None:

@@ -150,6 +150,7 @@ class GoalSet:
         object: The object the goal is, if any.
         cost_m: The route cost from the robot when ``find_places`` measured it.
         alternatives: Names of the candidates to try after it, in order.
+        search: The goal is a room to search for ``object`` (the map does not place it).
     """
 
     instruction: str
@@ -160,11 +161,14 @@ class GoalSet:
     object: str | None = None
     cost_m: float | None = None
     alternatives: tuple[str, ...] = ()
+    search: bool = False
     kind: Literal["goal_set"] = "goal_set"
 
     def describe(self) -> str:
         """One line for people: the words, what they grounded to, and the alternatives."""
         what = f"the {self.object} in {self.name}" if self.object else self.name
+        if self.search:
+            what = f"search {self.name} for the {self.object}"
         cost = f", {self.cost_m:.0f} m away" if self.cost_m is not None else ""
         also = f"; then {', '.join(self.alternatives)}" if self.alternatives else ""
         return f"goal {self.instruction!r} -> {what} (level {self.level}{cost}){also}"

@@ -140,6 +140,8 @@ def goal_state(ctx: NavContext) -> str:
     if g is None:
         return NO_GOAL_STATE
     what = f"the {g.object_name} in {g.place.name}" if g.object_name else g.place.name
+    if g.search_object:
+        what = f"search {g.place.name} for the {g.search_object}"
     also = f"; then {', '.join(p.name for p in g.alternatives)}" if g.alternatives else ""
     return f"{what} (area {g.area_id}, level {g.place.level}){also}"
 

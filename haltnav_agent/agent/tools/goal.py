@@ -79,6 +79,7 @@ def commit_places(
             object=first.object_name or search_object,
             cost_m=cost_m,
             alternatives=tuple(p.name for p in rest),
+            search=search_object is not None,
         )
     )
     return goal

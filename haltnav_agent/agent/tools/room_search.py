@@ -123,10 +123,12 @@ def search_room(ctx: NavContext, obj: str, instruction: str, for_goal: bool) -> 
                 }
             )
         else:
-            nxt = next_alternative(ctx) if for_goal else None
-            nxt_name = nxt.place.name if nxt is not None else None
+            left = goal.alternatives if for_goal and goal is not None else ()
+            nxt_name = left[0].name if left else None
             out = out.model_copy(update={"search": "not_found", "next_candidate": nxt_name})
     ctx.events.emit(RoomSearched(aid, area.label, obj, res.status, res.message, nxt_name))
+    if out.search == "not_found" and for_goal:
+        next_alternative(ctx)  # the goal moves on to the next room (or stays: none is left)
     note = f"search for the {obj}: {res.status}"
     ctx.history.append(
         HistoryEntry(index, instruction, None, result.status, aid, note, area_name=area.label)
