@@ -445,7 +445,10 @@ def test_progress_events_live_with_the_events_and_keep_their_old_import() -> Non
 
     assert session.PROGRESS_EVENTS is events.PROGRESS_EVENTS
     kinds = {cls.kind for cls in events.PROGRESS_EVENTS}
-    assert kinds == {"snippet_dispatched", "snippet_ended", "replanned", "map_updated", "finished"}
+    assert kinds == {
+        "snippet_dispatched", "snippet_ended", "replanned", "map_updated", "room_searched",
+        "finished",
+    }  # fmt: skip
 
 
 def test_go_and_navigate_pass_via_and_honour_the_profile() -> None:

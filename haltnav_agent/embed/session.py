@@ -198,7 +198,7 @@ class NavSession:
         return lambda: self._subscribers.remove(fn) if fn in self._subscribers else None
 
     def on_progress(self, fn: Callable[[Event], None]) -> Callable[[], None]:
-        """Receive snippet, replan, map-update and episode-end events (see PROGRESS_EVENTS)."""
+        """Receive snippet, replan, map-update, room-search and episode-end events."""
         return self.subscribe(lambda ev: fn(ev) if isinstance(ev, PROGRESS_EVENTS) else None)
 
     def on_halt(self, fn: Callable[[HaltRaised], None]) -> Callable[[], None]:
