@@ -152,3 +152,21 @@ def test_guided_turns_offer_the_room_list_then_the_search(hidden) -> None:
         "mode": ("search",),
         "object": ("fridge",),
     }
+
+
+def test_rooms_beyond_the_list_are_listed_again_without_those_searched(
+    hidden, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from haltnav_agent.agent.tools import find_places
+
+    monkeypatch.setattr(find_places, "MAX_CANDIDATES", 2)
+    ctx = context(hidden, "bathroom")
+    first = out(call(ctx, "find_places", query="find the fridge"))
+    assert len(first.candidates) == 2 and first.unlisted == 2
+    bathroom = next(c.ref for c in first.candidates if c.area == BATHROOM)
+    call(ctx, "set_goal", candidates=[bathroom])
+    res = out(search(ctx))
+    assert res.search == "not_found" and res.next_candidate is None and res.rooms_left == 2
+    assert "find_places again" in res.to_text()
+    again = out(call(ctx, "find_places", query="find the fridge"))
+    assert BATHROOM not in [c.area for c in again.candidates] and again.unlisted == 1

@@ -32,6 +32,8 @@ import time
 from typing import Any
 
 from haltnav_agent.agent.compose import SimSession, build_sim_session, sim_world
+from haltnav_agent.agent.loop import LoopConfig
+from haltnav_agent.agent.navigator import NavigatorConfig
 from haltnav_agent.agent.object_goal import distance_to_object, object_reach
 from haltnav_agent.agent.object_search import SUCCESS_RADIUS_M, find_object, search_candidates
 from haltnav_agent.detect.sim import SimObjectDetector
@@ -81,15 +83,20 @@ def _dispatcher(
 
 
 def run_dispatcher(
-    map_name: str, per_map: int, seed: int, width: int, height: int
+    map_name: str, per_map: int, seed: int, width: int, height: int, max_iterations: int = 60
 ) -> list[dict[str, object]]:
     """The same draw of tasks as :func:`run`, through the dispatcher."""
     rng = random.Random(f"{seed}:{map_name}")
     opts = {"width": width, "height": height}
+    config = NavigatorConfig(loop=LoopConfig(max_iterations=max_iterations))
     sessions = {
         setting: build_sim_session(
-            map_name, hide_objects=setting == "hidden", seed=seed, sim_options=opts
-        )
+            map_name,
+            hide_objects=setting == "hidden",
+            seed=seed,
+            sim_options=opts,
+            config=config,
+        )  # fmt: skip
         for setting in ("hidden", "mapped")
     }
     full = sessions["mapped"].map
@@ -167,10 +174,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--height", type=int, default=120)
     ap.add_argument("--maps", nargs="*", default=None)
     ap.add_argument("--via", choices=("library", "dispatcher"), default="library")
+    ap.add_argument(
+        "--max-iterations", type=int, default=60, help="The dispatcher's model calls (I_max)."
+    )
     args = ap.parse_args(argv)
     maps = args.maps or [p.stem for p in bundled_maps()]
-    each = run_dispatcher if args.via == "dispatcher" else run
-    rows = [r for m in maps for r in each(m, args.per_map, args.seed, args.width, args.height)]
+    rows = [
+        r
+        for m in maps
+        for r in (
+            run_dispatcher(m, args.per_map, args.seed, args.width, args.height, args.max_iterations)
+            if args.via == "dispatcher"
+            else run(m, args.per_map, args.seed, args.width, args.height)
+        )
+    ]
     for setting in ("hidden", "mapped"):
         res = [r[setting] for r in rows]
         ok = [x for x in res if x["success"]]  # type: ignore[index]

@@ -148,6 +148,7 @@ class NavContext:
         clock: The time belief ages in the model's text are counted to (fixed in snapshots).
         detector: Looks for objects in a search (``dispatch_snippet(mode="search")``).
         search_object: The object the last ``find_places`` listed rooms to search for.
+        search_unlisted: Rooms to search for it beyond those that listing held.
         searches: Each room search of the episode, in order.
         object_position: Where the goal object was found ``(x, y, level)``, once found.
     """
@@ -172,6 +173,7 @@ class NavContext:
     clock: Callable[[], float] = time.time
     detector: ObjectDetector | None = None
     search_object: str | None = None
+    search_unlisted: int = 0
     searches: list[SearchResult] = field(default_factory=list)
     object_position: tuple[float, float, str | None] | None = None
     history: list[HistoryEntry] = field(default_factory=list)

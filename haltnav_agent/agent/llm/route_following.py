@@ -158,6 +158,9 @@ class RouteFollowingLLM:
             return self.rule.then, {}
         if isinstance(out, DispatchOutput):
             call = calls.get(last.tool_call_id)
+            if out.search == "not_found" and not out.next_candidate and out.rooms_left:
+                # The listed rooms are done, more are left: list them.
+                return "find_places", {"query": _query(goal), "k": 5}
             return self._after_dispatch(out, call, results, calls, nxt)
         return nxt
 

@@ -8,8 +8,9 @@ When the words ask for an object the map does not place (``object_asked``: hidde
 mapped), it lists the rooms to search for it instead, in the order
 :func:`~haltnav_agent.agent.object_search.search_candidates` gives (the commonsense prior's
 rooms, nearest first among equals, then the others by route cost; rooms where the belief saw it
-before go first). A search lists up to :data:`MAX_CANDIDATES` rooms whatever ``k`` says: ``k``
-trims alternatives to choose among, a search needs the rooms to try in turn.
+before go first), leaving out the rooms this episode searched for it already. A search lists up
+to :data:`MAX_CANDIDATES` rooms whatever ``k`` says (``k`` trims alternatives to choose among, a
+search needs the rooms to try in turn) and says how many are left; asked again, it lists them.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from haltnav_agent.agent.object_goal import (
     search_candidates,
 )
 from haltnav_agent.agent.toolkit import Offer, Tool, ToolArgs, ToolOutput
-from haltnav_agent.agent.tools.results import FindPlacesOutput, PlaceOption
+from haltnav_agent.agent.tools.results import DispatchOutput, FindPlacesOutput, PlaceOption
 from haltnav_agent.grounding import Candidate, Grounding, Place
 from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.planning.route_cost import ground_from_pose
@@ -93,7 +94,9 @@ def _search_rooms(ctx: NavContext, words: Grounding, obj: str) -> FindPlacesOutp
     ]
     named = [a for a in named_areas(words) if a in m.areas]
     ranked = search_candidates(m, ctx.planner, p, obj)
-    order = list(dict.fromkeys([*seen_in, *named, *ranked]))
+    done = {s.area for s in ctx.searches if s.object.casefold() == key}
+    order = [a for a in dict.fromkeys([*seen_in, *named, *ranked]) if a not in done]
+    ctx.search_unlisted = max(len(order) - MAX_CANDIDATES, 0)
     order = order[:MAX_CANDIDATES]
     g = ground_from_pose(ctx.planner, obj, (p.x, p.y, p.level))
     why = {c.place.area_id: [f"{e.source}: {e.detail}" for e in c.evidence] for c in g.candidates}
@@ -125,6 +128,7 @@ def _search_rooms(ctx: NavContext, words: Grounding, obj: str) -> FindPlacesOutp
         candidates=options,
         message=f"search for the {obj}: the map does not place it",
         search_object=obj,
+        unlisted=ctx.search_unlisted,
     )
 
 
@@ -166,9 +170,11 @@ def find_places(ctx: NavContext, args: FindPlacesArgs) -> FindPlacesOutput:
 def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
     """Offered while no goal is set, with the user's words; not again right after a search.
 
-    A small model given the same words again would only repeat the search it just made.
+    A small model given the same words again would only repeat the search it just made. Also
+    offered when the rooms listed to search are all searched and more are left to list.
     """
-    if ctx.goal is not None or isinstance(last, FindPlacesOutput):
+    more = isinstance(last, DispatchOutput) and last.search == "not_found" and last.rooms_left
+    if (ctx.goal is not None and not more) or isinstance(last, FindPlacesOutput):
         return None
     words = (ctx.instruction,) if ctx.instruction.strip() else ()
     return Offer({"query": words} if words else {}, drop=("k",))

@@ -66,8 +66,12 @@ def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
         return Offer({"success": ("false",)})
     if isinstance(last, DispatchOutput) and reached_goal(ctx, last):
         return Offer({"success": ("true",)})
-    if isinstance(last, DispatchOutput) and last.search == "not_found" and not last.next_candidate:
-        return Offer({"success": ("false",)})  # every candidate room searched
+    if (
+        isinstance(last, DispatchOutput)
+        and last.search == "not_found"
+        and not (last.next_candidate or last.rooms_left)
+    ):
+        return Offer({"success": ("false",)})  # every room searched
     return None
 
 

@@ -72,6 +72,7 @@ class FindPlacesOutput(ToolOutput):
     candidates: list[PlaceOption] = Field(default_factory=list)
     message: str = ""
     search_object: str | None = None
+    unlisted: int = 0
 
     def to_text(self) -> str:
         """The ranked candidates, one per line, and what to do next."""
@@ -81,6 +82,8 @@ class FindPlacesOutput(ToolOutput):
                 f"{len(self.candidates)} room(s) to search, likeliest and nearest first:"
             ]
             lines += [f"{i}. {c.to_text()}" for i, c in enumerate(self.candidates, 1)]
+            if self.unlisted:
+                lines.append(f"({self.unlisted} more room(s) to search after these)")
             lines.append(
                 "next: set_goal with candidates=[refs] in the order to search them, then in "
                 f"each room dispatch_snippet(goal='goal', mode='search', object="
@@ -210,6 +213,7 @@ class DispatchOutput(ToolOutput):
     object_position: list[float | str | None] | None = None
     distance_m: float | None = None
     next_candidate: str | None = None
+    rooms_left: int = 0
 
     @property
     def halted_at(self) -> str | None:
@@ -234,6 +238,8 @@ class DispatchOutput(ToolOutput):
                 f"the goal is now the next candidate, {self.next_candidate}: get_route with "
                 "goal='goal'"
                 if self.next_candidate
+                else f"{self.rooms_left} room(s) not searched yet: find_places again to list them"
+                if self.rooms_left
                 else "no candidate is left: finish with success=false"
             )
             return f"NOT FOUND, saw: {self.reason}; {where}; {then}"

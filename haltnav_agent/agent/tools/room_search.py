@@ -125,7 +125,10 @@ def search_room(ctx: NavContext, obj: str, instruction: str, for_goal: bool) -> 
         else:
             left = goal.alternatives if for_goal and goal is not None else ()
             nxt_name = left[0].name if left else None
-            out = out.model_copy(update={"search": "not_found", "next_candidate": nxt_name})
+            more = ctx.search_unlisted if for_goal and not left else 0
+            out = out.model_copy(
+                update={"search": "not_found", "next_candidate": nxt_name, "rooms_left": more}
+            )
     ctx.events.emit(RoomSearched(aid, area.label, obj, res.status, res.message, nxt_name))
     if out.search == "not_found" and for_goal:
         next_alternative(ctx)  # the goal moves on to the next room (or stays: none is left)

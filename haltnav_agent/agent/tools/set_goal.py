@@ -89,7 +89,11 @@ def prepare(ctx: NavContext, last: ToolOutput | None) -> Offer | None:
 
     Rooms to search for an object are offered as the candidate list, in the listed order.
     """
-    if isinstance(last, FindPlacesOutput) and last.candidates and ctx.goal is None:
+    if (
+        isinstance(last, FindPlacesOutput)
+        and last.candidates
+        and (ctx.goal is None or last.search_object)
+    ):
         refs = tuple(c.ref for c in last.candidates)
         if last.search_object:
             return Offer({"candidates": refs}, drop=("place",))
