@@ -326,6 +326,31 @@ def test_one_named_area_is_still_the_phrase_stage(apartment) -> None:
     assert res.place is not None and res.place.kind == "object"
 
 
+@pytest.mark.parametrize(
+    ("text", "name"),
+    [
+        # Its words also make up a neighbour's code (E1d-F2-COR-03).
+        ("Go to the E1d-F2-03.", "E1d-F2-03"),
+        # "we" is a stop word: only the whole code finds it.
+        ("Take me to E1d-F1-WE.", "E1d-F1-WE"),
+        ("please go to E1d-F2-COR-03 now", "E1d-F2-COR-03"),
+    ],
+)
+def test_a_code_inside_a_sentence_names_its_area(text: str, name: str) -> None:
+    from planning_support import REAL_MAPS
+
+    m = load_map(REAL_MAPS / "shanghaitech_merge_v1.semantic.osm")
+    res = ground(m, text)
+    assert res.status == "resolved" and res.place is not None and res.place.name == name
+
+
+def test_a_code_beside_an_object_leaves_the_object_to_decide(office) -> None:
+    res = ground(office, "I would like to visit office 302 please")
+    assert res.place is not None and res.place.kind == "area" and res.place.name == "office_302"
+    res = ground(office, "the desk in office_302")
+    assert res.place is not None and res.place.kind == "object" and res.place.name == "office_302"
+
+
 # ---- everyday words on buildings of other types (the held-out maps) ----------------------------
 
 

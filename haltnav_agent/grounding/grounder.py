@@ -778,8 +778,11 @@ def _destination(m: OsmAGMap, text: str, level: str | None) -> str | None:
 
     "Go past the A, the B to the C and stop there" names C; "take me to the C through the A"
     names C too: the goal is the last area named that no word marks as one to pass or leave
-    (places in one list share their mark). A text naming one area is left to the phrase stage,
-    which knows kinds, objects and the nearest instance.
+    (places in one list share their mark). A text naming one area by a code ("go to the
+    E1d-F2-03.") names that area: a name with a digit is an identifier, not a description, and
+    its words would also match its neighbours' codes. Any other text naming one area is left to
+    the phrase stage, which knows kinds, objects and the nearest instance ("the fridge in the
+    kitchen", "a meeting room").
     """
     low = normalise(text)
     names: dict[str, str] = {}
@@ -797,7 +800,11 @@ def _destination(m: OsmAGMap, text: str, level: str | None) -> str | None:
                 taken[mt.start() : mt.end()] = [True] * (mt.end() - mt.start())
                 spans.append((mt.start(), mt.end(), n))
     spans.sort()
-    if len({n for _, _, n in spans}) < 2:
+    distinct = {n for _, _, n in spans}
+    if len(distinct) == 1:
+        (n,) = distinct
+        return names[n] if _is_code(n) and not _names_object(m, low) else None
+    if not distinct:
         return None
     goal: str | None = None
     end, passing = 0, False
@@ -809,3 +816,15 @@ def _destination(m: OsmAGMap, text: str, level: str | None) -> str | None:
             goal = n
         end = stop
     return names[goal if goal is not None else spans[-1][2]]
+
+
+def _is_code(name: str) -> bool:
+    return any(ch.isdigit() for ch in name)
+
+
+def _names_object(m: OsmAGMap, low: str) -> bool:
+    """True when the (normalised) text names one of the map's objects."""
+    return any(
+        (n := normalise(o)) and re.search(rf"(?<![a-z0-9]){re.escape(n)}(?![a-z0-9])", low)
+        for o in m.object_index
+    )
