@@ -51,7 +51,8 @@ def test_smollm2_ranks_rooms_where_the_offline_grounder_finds_none(smollm2: LMRa
     from haltnav_agent.resources import bundled_map
 
     m = load_map(bundled_map("home_studio_loft"))
-    text = "I would like a beer"
+    # A need the commonsense prior does not hold (it knows beer is kept in a kitchen).
+    text = "I want to do some pilates"
     assert ground(m, text).status == "unknown"
     g = ground(m, text, ranker=smollm2)
     # What the 135M model prefers is its own business; the ranking is its, one weight each.

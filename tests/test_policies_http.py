@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
@@ -32,13 +33,14 @@ from haltnav_agent.executor.policies.wire import (
     to_robot,
     to_world,
 )
+from haltnav_agent.protocols import LocalPolicy
 from haltnav_agent.testing import GridWorldBackend, two_rooms
-from haltnav_agent.types import Pose, SnippetResult
+from haltnav_agent.types import Observation, Pose, Snippet, SnippetResult
 
 START = Pose(1.0, 1.0, None, 0.0)
 
 
-def _episode(policy: HttpPolicy | BuiltinPolicy, *, closed: bool = False) -> SnippetResult:
+def _episode(policy: LocalPolicy, *, closed: bool = False) -> SnippetResult:
     walls, snippet = two_rooms(closed=closed)
     ex = Executor(GridWorldBackend(walls, width=96, height=72), policy)
     ex.reset(START)
@@ -48,15 +50,30 @@ def _episode(policy: HttpPolicy | BuiltinPolicy, *, closed: bool = False) -> Sni
 # ---- a real episode over loopback -----------------------------------------------------------
 
 
+class _AsOverTheWire:
+    """The built-in policy fed depth as the wire carries it (millimetres), to compare runs."""
+
+    def __init__(self) -> None:
+        self.policy = BuiltinPolicy()
+
+    def reset(self, instruction: str) -> None:
+        self.policy.reset(instruction)
+
+    def act(self, observation: Observation, snippet: Snippet) -> Sequence[int]:
+        depth = decode_depth(encode_depth(observation.depth))
+        return self.policy.act(dataclasses.replace(observation, depth=depth), snippet)
+
+
 def test_episode_end_to_end_matches_the_local_policy() -> None:
-    local = _episode(BuiltinPolicy())
+    local = _episode(_AsOverTheWire())
     with PolicyServer() as server:
         client = HttpPolicy(server.url)
         assert client.health()["policy"] == "builtin"
         remote = _episode(client)
         assert server.session is not None and server.session.requests == remote.steps
     assert remote.status == "arrived" and remote.collisions == 0
-    # Depth travels as millimetres, so the two runs see the same walls: same route.
+    # Both see depth in millimetres (a door's edge can turn on a sub-millimetre difference):
+    # the same observations give the same route.
     assert remote.steps == local.steps
     assert remote.final_pose.x == pytest.approx(local.final_pose.x, abs=1e-6)
 
