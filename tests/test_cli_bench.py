@@ -131,3 +131,11 @@ def test_bench_where_every_episode_errors_exits_1(tmp_path) -> None:
     assert out.exit_code == 1, out.output
     assert "error: all 1 episodes ended in an error" in out.stderr
     assert "cannot reset at (2.00, 4.00)" in out.stderr
+
+
+def test_a_bad_real_maps_folder_is_named_before_anything_runs(tmp_path) -> None:
+    out = CliRunner().invoke(
+        cli, [*ONE, "--real-maps", str(tmp_path / "absent"), "--out", str(tmp_path / "o")]
+    )
+    assert out.exit_code != 0 and "--real-maps" in out.output and "absent" in out.output
+    assert not (tmp_path / "o").exists()

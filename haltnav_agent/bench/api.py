@@ -8,11 +8,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from haltnav_agent.bench.generate import builtin_suite_path
 from haltnav_agent.bench.methods import Observe
 from haltnav_agent.bench.report import ReportFiles, report_markdown, write_report
 from haltnav_agent.bench.runner import EPISODES_FILE, BenchConfig, BenchRun, run_bench
-from haltnav_agent.bench.tasks import check_task_maps, expand_episodes, load_tasks
+from haltnav_agent.bench.suite import load_suite
+from haltnav_agent.bench.tasks import expand_episodes
 from haltnav_agent.errors import OutputError
 from haltnav_agent.executor.sim.profiles import get_profile
 from haltnav_agent.planning.budget import StepBudget
@@ -81,8 +81,11 @@ def run_and_report(
     noise_scale: float = 1.0,
     policy: str = "builtin",
     observe: Observe | None = None,
+    real_maps: str | Path | None = None,
 ) -> BenchReport:
-    """Run ``suite`` (``builtin`` or a JSONL file) and write the report into ``out_dir``.
+    """Run ``suite`` (a suite name or a JSONL file) and write the report into ``out_dir``.
+
+    Suite names are :func:`~haltnav_agent.bench.suite.load_suite`'s.
 
     ``scorer`` (a registry name, with ``scorer_options``) is the full monitor's visual scorer;
     None keeps the default (depth geometry). A task map whose geometry changed since its
@@ -90,6 +93,8 @@ def run_and_report(
     (``realistic`` by default; ``ideal`` is the reference world), its noise times
     ``noise_scale``; ``policy`` the local policy by registry name or URL. ``observe`` watches
     each dispatcher episode that runs (see :class:`~haltnav_agent.bench.runner.BenchConfig`).
+    ``real_maps`` is the folder of the built-in suite's real buildings
+    (:func:`~haltnav_agent.bench.suite.real_maps_dir` says where it is looked for otherwise).
 
     Raises:
         UserError: A bad suite, method, engine or scorer; a task map that cannot be found or
@@ -97,9 +102,8 @@ def run_and_report(
         OutputError: ``out_dir`` or its episode log cannot be written; a report that cannot be
             written is returned as ``write_failed`` instead, with its text.
     """
-    path = builtin_suite_path() if suite == "builtin" else Path(suite)
-    tasks = load_tasks(path)[: limit if limit is not None else None]
-    map_notes = check_task_maps(tasks, path, accept_changed=accept_changed_maps)
+    loaded = load_suite(suite, real_maps=real_maps, accept_changed_maps=accept_changed_maps)
+    tasks = list(loaded.tasks[: limit if limit is not None else None])
     cfg = BenchConfig(
         methods=tuple(methods), levels=tuple(levels), settings=tuple(settings),
         workers=workers, engine=engine, llm=llm, seed=seed, snippet_budget=snippet_budget,
@@ -118,7 +122,9 @@ def run_and_report(
     began = time.perf_counter()
     run = run_bench(tasks, out_dir, cfg, progress=tick)
     meta = {
-        "suite": str(path), "tasks": len(tasks), "episodes": len(run.records),
+        "suite": suite, "tasks": len(tasks),
+        **({"real buildings from": str(loaded.real_maps)} if loaded.real_maps else {}),
+        "episodes": len(run.records),
         "ran now": run.ran, "resumed (already done)": run.skipped,
         "methods": ", ".join(methods), "dispatcher": llm,
         "profile": get_profile(profile, noise_scale).label, "local policy": policy,
@@ -126,7 +132,7 @@ def run_and_report(
         "workers": workers, "seed": seed, "wall time (s)": round(time.perf_counter() - began, 1),
         "success radius": "3.0 m geodesic (strict), STOP = finish(success=true)",
     }  # fmt: skip
-    notes = list(map_notes)
+    notes = list(loaded.notes)
     if run.retried:
         meta["retried (status error before)"] = run.retried
         notes.append(f"retried {run.retried} episode(s) recorded with status error")

@@ -36,11 +36,16 @@ __all__ = [
     "MapTasks",
     "TaskFile",
     "builtin_suite_path",
+    "generate_real_suite",
     "generate_map_tasks",
     "generate_suite",
     "generate_tasks",
     "make_task_file",
+    "real_suite_path",
 ]
+
+# Tasks per real building in the built-in suite: few, as their episodes are long.
+REAL_SUITE_PER_MAP = 4
 
 # Physical tasks per bundled map in the built-in suite (>= 150 in all).
 BUILTIN_SUITE_SIZES: dict[str, int] = {
@@ -88,6 +93,11 @@ class MapTasks:
 def builtin_suite_path() -> Path:
     """Where the checked-in built-in suite lives (inside the package data)."""
     return Path(__file__).resolve().parent / "suites" / "builtin.jsonl"
+
+
+def real_suite_path() -> Path:
+    """The built-in suite's tasks on real buildings (their maps are found by file name)."""
+    return builtin_suite_path().with_name("real.jsonl")
 
 
 def _usable(m: OsmAGMap, excluded: frozenset[str]) -> list[str]:
@@ -389,4 +399,19 @@ def generate_suite(sizes: dict[str, int] | None = None, *, seed: int = 0) -> lis
     for name, n in sizes.items():
         if name in known:
             tasks.extend(generate_tasks(name, n, seed=seed))
+    return tasks
+
+
+def generate_real_suite(
+    maps: Sequence[str | Path], per_map: int = REAL_SUITE_PER_MAP, *, seed: int = 0
+) -> list[BenchTask]:
+    """The built-in suite's real-building tasks: ``per_map`` on each map file.
+
+    Each is recorded by its file name: the maps are not shipped, and
+    :mod:`haltnav_agent.bench.suite` finds them.
+    """
+    tasks: list[BenchTask] = []
+    for ref in maps:
+        path = bundled_map(ref)
+        tasks.extend(generate_tasks(path, per_map, seed=seed, map_name=path.name))
     return tasks

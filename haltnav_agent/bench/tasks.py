@@ -147,8 +147,11 @@ def _resolve_map(ref: str, base: Path) -> str | None:
     return None
 
 
-def load_tasks(path: str | Path) -> list[BenchTask]:
+def load_tasks(path: str | Path, *, maps_dir: str | Path | None = None) -> list[BenchTask]:
     """Read a JSON Lines task file; each task's map is resolved against the file's folder.
+
+    ``maps_dir``, where given, is the folder maps are resolved against instead (a task file
+    shipped apart from its maps).
 
     Raises:
         UserError: The file is missing, a line is not a valid task (its number is named), or
@@ -157,7 +160,7 @@ def load_tasks(path: str | Path) -> list[BenchTask]:
     p = Path(path)
     if not p.is_file():
         raise UserError(f"task file {p} does not exist")
-    base = p.resolve().parent
+    base = Path(maps_dir).resolve() if maps_dir is not None else p.resolve().parent
     resolved: dict[str, str | None] = {}
     tasks: list[BenchTask] = []
     for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1):
@@ -171,10 +174,11 @@ def load_tasks(path: str | Path) -> list[BenchTask]:
             resolved[task.map] = _resolve_map(task.map, base)
         where = resolved[task.map]
         if where is None:
+            where_from = "the maps folder" if maps_dir is not None else "the task file"
             names = ", ".join(m.stem for m in bundled_maps()) or "none"
             raise UserError(
                 f"{p}, line {i}: task {task.task_id!r}: its map {task.map!r} is neither a file "
-                f"relative to the task file (no {base / task.map}) nor a bundled map ({names}); "
+                f"relative to {where_from} (no {base / task.map}) nor a bundled map ({names}); "
                 f"put the map there, or make the tasks again with "
                 f"`haltnav bench-tasks MAP --out {p}`"
             )

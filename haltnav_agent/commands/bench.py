@@ -21,13 +21,20 @@ from haltnav_agent.errors import HaltnavError
 from haltnav_agent.executor.sim.profiles import PROFILE_NAMES
 from haltnav_agent.registry import LLMS, POLICIES
 
+_SUITE_HELP = "builtin (bundled maps and real buildings), bundled, real, or a JSONL task file."
+real_maps_option = click.option(
+    "--real-maps", type=click.Path(file_okay=False), default=None,
+    help="Folder of the built-in suite's real buildings (default: $HALTNAV_REAL_MAPS, else "
+    "../shared/maps/real or shared/maps/real if there; left out when not found).",
+)  # fmt: skip
+
 
 def _csv(value: str) -> tuple[str, ...]:
     return tuple(v.strip() for v in value.split(",") if v.strip())
 
 
 @click.command("bench")
-@click.option("--suite", default="builtin", show_default=True, help="builtin or a JSONL file.")
+@click.option("--suite", default="builtin", show_default=True, help=_SUITE_HELP)
 @click.option("--methods", default="haltnav", show_default=True, help="Comma-separated.")
 @click.option(
     "--levels", default="L0,L1,L2,L2p", show_default=True,
@@ -65,12 +72,13 @@ def _csv(value: str) -> tuple[str, ...]:
     help="Output folder (made if missing); run again with the same one to resume.",
 )  # fmt: skip
 @record_option
+@real_maps_option
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
     limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...],
     profile: str, noise_scale: float, policy: str, seed: int,
     snippet_steps: int | None, snippet_factor: float | None, accept_changed_maps: bool,
-    out_dir: str, record_dir: str | None,
+    out_dir: str, record_dir: str | None, real_maps: str | None,
 ) -> None:  # fmt: skip
     """Run the robustness benchmark and write report.md, report.csv, episodes.json and plots.
 
@@ -100,7 +108,7 @@ def bench_cmd(
                 seed=seed, progress=progress, snippet_budget=budget, scorer=scorer,
                 scorer_options=scorer_options, accept_changed_maps=accept_changed_maps,
                 profile=profile, noise_scale=noise_scale, policy=policy,
-                observe=observe,
+                observe=observe, real_maps=real_maps,
             )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)
@@ -122,7 +130,7 @@ def bench_cmd(
 
 
 @click.command("bench-sweep")
-@click.option("--suite", default="builtin", show_default=True, help="builtin or a JSONL file.")
+@click.option("--suite", default="builtin", show_default=True, help=_SUITE_HELP)
 @click.option("--methods", default="haltnav,haltnav_no_monitor,haltnav_collision",
               show_default=True, help="Comma-separated.")  # fmt: skip
 @click.option("--levels", default="L0,L1,L2", show_default=True)
@@ -142,9 +150,10 @@ def bench_cmd(
     "--out", "out_dir", default="bench-sweep", show_default=True,
     help="Output folder; each scale runs (and resumes) in scale_<k> under it.",
 )  # fmt: skip
+@real_maps_option
 def bench_sweep_cmd(
     suite: str, methods: str, levels: str, settings: str, profile: str, scales: str,
-    workers: int, limit: int | None, seed: int, out_dir: str,
+    workers: int, limit: int | None, seed: int, out_dir: str, real_maps: str | None,
 ) -> None:  # fmt: skip
     """Run the benchmark at each noise scale and write sweep.csv and sr_vs_noise.png."""
     from haltnav_agent.bench.sweep import run_sweep
@@ -159,6 +168,7 @@ def bench_sweep_cmd(
         res = run_sweep(
             suite, out_dir, ks, profile=profile, methods=_csv(methods), levels=_csv(levels),
             settings=_csv(settings), workers=workers, limit=limit, seed=seed,
+            real_maps=real_maps,
         )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)
