@@ -20,8 +20,8 @@ from collections.abc import Sequence
 from typing import Any
 
 from haltnav_agent.detect.common import detection_from_box
-from haltnav_agent.errors import BackendError, UserError
-from haltnav_agent.rvh.http_scorer import encode_png_data_url, post_chat
+from haltnav_agent.errors import BackendError
+from haltnav_agent.rvh.http_scorer import VisionChat, choice_text
 from haltnav_agent.types import DetectionResult, ObjectDetection, Observation
 
 __all__ = ["OpenAIObjectDetector", "parse_presence"]
@@ -79,7 +79,7 @@ def _box(raw: Any, width: int, height: int) -> tuple[float, ...] | None:
     return (x0, y0, x1, y1)
 
 
-class OpenAIObjectDetector:
+class OpenAIObjectDetector(VisionChat):
     """Detects objects with any OpenAI-compatible vision chat model.
 
     Args:
@@ -104,22 +104,11 @@ class OpenAIObjectDetector:
         max_tokens: int = 120,
         name: str = "openai",
     ) -> None:
-        if not base_url.startswith(("http://", "https://")):
-            raise UserError(
-                f"OpenAIObjectDetector: base_url must be http(s)://..., got {base_url!r}"
-            )
-        if not timeout_s > 0:
-            raise UserError(f"OpenAIObjectDetector: timeout_s must be > 0, got {timeout_s}")
-        self.model = model
-        self.url = base_url.rstrip("/") + "/chat/completions"
-        self.api_key = api_key
-        self.timeout_s = timeout_s
-        self.max_image_side = max_image_side
-        self.max_tokens = max_tokens
+        super().__init__(
+            "OpenAIObjectDetector", model, base_url=base_url, api_key=api_key,
+            timeout_s=timeout_s, max_image_side=max_image_side, max_tokens=max_tokens,
+        )  # fmt: skip
         self.name = name
-        self.calls = 0
-        self.failures = 0
-        self.last_error: str | None = None
 
     def _scale(self, width: int, height: int) -> float:
         side = max(width, height)
@@ -134,21 +123,7 @@ class OpenAIObjectDetector:
         h, w = observation.rgb.shape[:2]
         k = self._scale(w, h)
         question = QUESTION.format(name=name, w=round(w * k), h=round(h * k))
-        url = encode_png_data_url(observation.rgb, self.max_image_side)
-        return {
-            "model": self.model,
-            "messages": [
-                {
-                    "role": "user",
-                    "content": [
-                        {"type": "text", "text": question},
-                        {"type": "image_url", "image_url": {"url": url}},
-                    ],
-                }
-            ],
-            "temperature": 0,
-            "max_tokens": self.max_tokens,
-        }
+        return self.chat_body(observation.rgb, question)
 
     def detect(self, observation: Observation, names: Sequence[str]) -> DetectionResult:
         """Ask about each name; a failure gives ``status="error"`` and no detections."""
@@ -156,22 +131,12 @@ class OpenAIObjectDetector:
         k = self._scale(w, h)
         found: list[ObjectDetection] = []
         for name in names:
-            self.calls += 1
             try:
-                choice = post_chat(
-                    self.url,
-                    self.request_body(observation, name),
-                    api_key=self.api_key,
-                    timeout_s=self.timeout_s,
-                )
-                content = (choice.get("message") or {}).get("content") or ""
-                if isinstance(content, list):
-                    content = "".join(p.get("text", "") for p in content if isinstance(p, dict))
-                present, conf, box = parse_presence(str(content), round(w * k), round(h * k))
+                text = choice_text(self.ask(self.request_body(observation, name)))
+                present, conf, box = parse_presence(text, round(w * k), round(h * k))
             except (BackendError, ValueError) as exc:
-                self.failures += 1
-                self.last_error = str(exc)
-                return DetectionResult(tuple(found), self.name, "error", self.last_error)
+                self.note_failure(str(exc))
+                return DetectionResult(tuple(found), self.name, "error", str(exc))
             if not present:
                 continue
             if box is None:

@@ -143,7 +143,80 @@ def post_chat(
     return choice
 
 
-class OpenAIVisionScorer:
+def choice_text(choice: dict[str, Any]) -> str:
+    """The text of a chat completion's choice (some servers return content parts)."""
+    content = (choice.get("message") or {}).get("content") or ""
+    if isinstance(content, list):
+        content = "".join(p.get("text", "") for p in content if isinstance(p, dict))
+    return str(content)
+
+
+class VisionChat:
+    """An OpenAI-compatible vision chat endpoint: a frame and a question in, the answer out.
+
+    The scorer and the object detector that ask such a server share it.
+
+    Attributes:
+        calls: Requests made.
+        failures: Requests that failed (each caller says what a failure gives).
+        last_error: The cause of the latest failure.
+    """
+
+    def __init__(
+        self,
+        who: str,
+        model: str,
+        *,
+        base_url: str,
+        api_key: str | None,
+        timeout_s: float,
+        max_image_side: int | None,
+        max_tokens: int,
+    ) -> None:
+        if not base_url.startswith(("http://", "https://")):
+            raise UserError(f"{who}: base_url must be http(s)://..., got {base_url!r}")
+        if not timeout_s > 0:
+            raise UserError(f"{who}: timeout_s must be > 0, got {timeout_s}")
+        self.model = model
+        self.url = base_url.rstrip("/") + "/chat/completions"
+        self.api_key = api_key
+        self.timeout_s = timeout_s
+        self.max_image_side = max_image_side
+        self.max_tokens = max_tokens
+        self.calls = 0
+        self.failures = 0
+        self.last_error: str | None = None
+
+    def chat_body(self, rgb: npt.NDArray[np.uint8], question: str) -> dict[str, Any]:
+        """A chat-completions request: the question and the frame, greedy."""
+        image = {"url": encode_png_data_url(rgb, self.max_image_side)}
+        return {
+            "model": self.model,
+            "messages": [
+                {
+                    "role": "user",
+                    "content": [
+                        {"type": "text", "text": question},
+                        {"type": "image_url", "image_url": image},
+                    ],
+                }
+            ],
+            "temperature": 0,
+            "max_tokens": self.max_tokens,
+        }
+
+    def ask(self, body: dict[str, Any]) -> dict[str, Any]:
+        """POST ``body``; the answer's first choice (see :func:`post_chat` for the errors)."""
+        self.calls += 1
+        return post_chat(self.url, body, api_key=self.api_key, timeout_s=self.timeout_s)
+
+    def note_failure(self, why: str) -> None:
+        """Count a failed request and keep its cause."""
+        self.failures += 1
+        self.last_error = why
+
+
+class OpenAIVisionScorer(VisionChat):
     """Scores traversability with any OpenAI-compatible vision chat model.
 
     Args:
@@ -176,26 +249,17 @@ class OpenAIVisionScorer:
         max_tokens: int = 120,
         name: str = "openai-vision",
     ) -> None:
-        if not base_url.startswith(("http://", "https://")):
-            raise UserError(f"OpenAIVisionScorer: base_url must be http(s)://..., got {base_url!r}")
+        super().__init__(
+            "OpenAIVisionScorer", model, base_url=base_url, api_key=api_key,
+            timeout_s=timeout_s, max_image_side=max_image_side, max_tokens=max_tokens,
+        )  # fmt: skip
         if answer not in ("json", "logprobs"):
             raise UserError(
                 f"OpenAIVisionScorer: answer must be 'json' or 'logprobs', not {answer!r}"
             )
-        if not timeout_s > 0:
-            raise UserError(f"OpenAIVisionScorer: timeout_s must be > 0, got {timeout_s}")
-        self.model = model
-        self.url = base_url.rstrip("/") + "/chat/completions"
-        self.api_key = api_key
-        self.timeout_s = timeout_s
         self.answer = answer
-        self.max_image_side = max_image_side
-        self.max_tokens = max_tokens
         self.name = name
         self._template = load_prompt(prompt_file)
-        self.calls = 0
-        self.failures = 0
-        self.last_error: str | None = None
 
     def request_body(
         self, rgb: npt.NDArray[np.uint8], snippet: Snippet, pose: Pose
@@ -204,23 +268,7 @@ class OpenAIVisionScorer:
         question = render_question(self._template, snippet, pose)
         if self.answer == "json":
             question = f"{question}\n{_JSON_INSTRUCTION}"
-        body: dict[str, Any] = {
-            "model": self.model,
-            "messages": [
-                {
-                    "role": "user",
-                    "content": [
-                        {"type": "text", "text": question},
-                        {
-                            "type": "image_url",
-                            "image_url": {"url": encode_png_data_url(rgb, self.max_image_side)},
-                        },
-                    ],
-                }
-            ],
-            "temperature": 0,
-            "max_tokens": self.max_tokens,
-        }
+        body = self.chat_body(rgb, question)
         if self.answer == "logprobs":
             body.update(logprobs=True, top_logprobs=10, max_tokens=1)
         return body
@@ -230,23 +278,15 @@ class OpenAIVisionScorer:
     ) -> TraversabilityScore:
         """Ask the server; on any failure return the neutral score with ``status="error"``."""
         del depth
-        self.calls += 1
         try:
-            completion = self._post(self.request_body(rgb, snippet, pose))
-            return self._judge(completion)
+            return self._judge(self.ask(self.request_body(rgb, snippet, pose)))
         except BackendError as exc:
             return self._failed(exc.message)
 
     # -- internals --------------------------------------------------------------------------
 
-    def _post(self, body: dict[str, Any]) -> dict[str, Any]:
-        return post_chat(self.url, body, api_key=self.api_key, timeout_s=self.timeout_s)
-
     def _judge(self, choice: dict[str, Any]) -> TraversabilityScore:
-        content = (choice.get("message") or {}).get("content") or ""
-        if isinstance(content, list):  # some servers return content parts
-            content = "".join(p.get("text", "") for p in content if isinstance(p, dict))
-        content = str(content)
+        content = choice_text(choice)
         if self.answer == "logprobs":
             probs = self._yes_no_logprobs(choice)
             if probs is not None:
@@ -291,8 +331,7 @@ class OpenAIVisionScorer:
         return (p_yes, p_no) if p_yes + p_no > 0 else None
 
     def _failed(self, why: str) -> TraversabilityScore:
-        self.failures += 1
-        self.last_error = why
+        self.note_failure(why)
         return TraversabilityScore(
             score=0.5,
             explanation=f"vision server failed ({why}); not judging",
