@@ -120,3 +120,27 @@ def test_a_long_route_description_keeps_its_goal_for_find_places() -> None:
     q = _query(words)
     assert len(q) <= QUERY_CHARS and q.endswith("stop in the kitchen.")
     assert not q.startswith(" ") and _query("take me to the kitchen") == "take me to the kitchen"
+
+
+def test_more_rooms_to_pass_than_get_route_takes_are_spread_not_refused() -> None:
+    from haltnav_agent.agent.llm.route_following import spread
+    from haltnav_agent.agent.tools.get_route import MAX_VIA
+
+    rooms = [f"r{i}" for i in range(14)]
+    kept = spread(rooms, MAX_VIA)
+    assert len(kept) == MAX_VIA and kept[0] == "r0" and kept[-1] == "r13"
+    assert kept == sorted(kept, key=rooms.index)  # in the described order
+    assert spread(rooms[:3], MAX_VIA) == rooms[:3]
+    # A description past more rooms than the tool takes (the bundled maps have no route past
+    # more than five, so the route's rooms are named three times over): the episode drives,
+    # it is not refused by the tool's own limit.
+    s = build_sim_session("office_floor", monitor="none")
+    route = s.planner.route("office_311", "lab_vision")
+    names = [s.map.areas[a].label for a in route.areas[1:-1]]
+    assert len(names) > 2
+    words = "Go past " + ", ".join(f"the {n}" for n in names * 3) + " to the lab vision."
+    ep = s.navigator.run(_goal_in(s.map, "lab_vision", words), start="office_311")
+    calls = [c for m in ep.transcript if isinstance(m, AssistantMessage) for c in m.tool_calls]
+    vias = [c.arguments["via"] for c in calls if c.name == "get_route" and c.arguments.get("via")]
+    assert vias and all(len(v) <= MAX_VIA for v in vias)
+    assert ep.success, ep.message

@@ -29,6 +29,7 @@ from haltnav_agent.agent.tools import (
     make_toolbox,
 )
 from haltnav_agent.agent.tools.find_places import QUERY_CHARS
+from haltnav_agent.agent.tools.get_route import MAX_VIA
 from haltnav_agent.grounding import ground
 from haltnav_agent.messages import (
     AssistantMessage,
@@ -177,7 +178,7 @@ class RouteFollowingLLM:
         )
         via = rooms_to_pass(self.map, goal) if self.map is not None and not dropped else []
         if via:
-            args["via"] = via
+            args["via"] = spread(via, MAX_VIA)
         avoid = kinds_to_avoid(goal)
         if avoid:
             args["avoid"] = avoid
@@ -396,6 +397,21 @@ def rooms_to_pass(m: OsmAGMap, instruction: str) -> list[str]:
         if not out or out[-1] != aid:
             out.append(aid)
     return out
+
+
+def spread(items: Sequence[str], k: int) -> list[str]:
+    """At most ``k`` of ``items``, evenly spaced and in order, the first and the last kept.
+
+    A route description can name more rooms than ``get_route`` takes (a 250 m trip over two
+    floors names 16); pinning the route at evenly spaced ones keeps it on the described way.
+    """
+    n = len(items)
+    if n <= k:
+        return list(items)
+    if k <= 1:
+        return list(items[-1:]) if k == 1 else []
+    picks = sorted({round(i * (n - 1) / (k - 1)) for i in range(k)})
+    return [items[i] for i in picks]
 
 
 # "avoid the stairs", "without the lift", "not by the elevator"; "take the lift" avoids stairs.
