@@ -356,6 +356,31 @@ def test_door_in_the_side_wall_of_a_corridor(along: float, off: float) -> None:
         assert open_s.evidence["way_m"] >= math.hypot(along, off) - 0.2
 
 
+def test_a_door_seen_along_its_wall_gets_no_verdict_open_or_shut() -> None:
+    # fixid's F1-24: the robot 0.38 m off the corridor wall saw the 0.8 m door 3.5 m ahead in
+    # five image columns and called it "blocked 2.9 m ahead, 0.0 m free" while it stood open
+    # (the only door of the goal room: the episode ended no_route). This clean corridor is
+    # judged right even so; a few columns are too few to trust on a real map, so no verdict.
+    quads: list[Quad] = [
+        (-20.0, 0.0, -0.4, 0.0, 0.0, 2.6),
+        (0.4, 0.0, 20.0, 0.0, 0.0, 2.6),
+        (-20.0, 1.8, 20.0, 1.8, 0.0, 2.6),
+        (-20.0, -4.0, 20.0, -4.0, 0.0, 2.6),
+    ]
+    door: Quad = (-0.4, 0.0, 0.4, 0.0, 0.0, 2.0)
+    pose = Pose(3.5, 0.38, yaw=math.atan2(-0.38, -3.5))
+    snip = Snippet("turn into the room", Target(0.0, -0.6), "side", ((-0.4, 0.0), (0.4, 0.0)))
+    scorer = DepthGeometryScorer()
+    for world in (quads, [*quads, door]):
+        res = scorer.score(RGB, render_depth(pose, world), snip, pose)
+        assert res.status == "unavailable" and res.evidence["unavailable"] == "edge_on"
+        assert res.score == 0.5, res.explanation
+    # Turned towards it from closer, the same door is judged, open and shut.
+    near = Pose(0.6, 0.9, yaw=math.atan2(-0.9, -0.6))
+    assert scorer.score(RGB, render_depth(near, quads), snip, near).score >= 0.5
+    assert scorer.score(RGB, render_depth(near, [*quads, door]), snip, near).score < 0.5
+
+
 def test_robot_by_a_wall_corner_facing_past_the_way_is_not_judged_blocked() -> None:
     # Semantic-map bench task 003: just through a door, the robot stands 0.45 m from the
     # corner of a room (x >= -0.36, y <= -0.27) and faces along the room's side wall; the door

@@ -15,7 +15,9 @@ cells, and through hidden cells whose hiding point is not at the passage (the ro
 round what hides them and judge again from closer), but never through cells beyond the passage
 line hidden by something at the passage itself (a closed door, a box or people in the opening:
 the passage is seen blocked), nor outside the view, nor across the passage line beside the
-opening. The **free
+opening. An opening seen so nearly along its wall that it spans fewer than ``min_opening_px``
+image columns gets no verdict (``unavailable``, ``edge_on``): its jambs hide the way through
+whether it is open or shut, and the robot turns into it before it drives through. The **free
 width** is ``2 c`` for the largest ``c`` with such a path. An open door leaves the cells just
 beyond it seen free; a closed door hides them.
 
@@ -120,6 +122,15 @@ def _opening_axes(
     return mid, u, n, width
 
 
+def _opening_columns(view: PassageView, cam: CameraModel) -> float | None:
+    """How many image columns the passage segment spans; None when an end is not ahead."""
+    ends = (view.end_a, view.end_b)
+    if min(e[0] for e in ends) <= 0.05:
+        return None
+    a, b = (cam.cx - cam.fx * e[1] / e[0] for e in ends)
+    return abs(a - b)
+
+
 class DepthGeometryScorer:
     """Judges from depth alone whether the robot fits through to the target passage.
 
@@ -153,6 +164,9 @@ class DepthGeometryScorer:
             the passage, may lie outside the view: standing by a wall corner, the robot turns
             to look before it drives there, and what stands there says nothing about the
             passage (a robot 0.4 m from a corner, facing past the way, was judged blocked).
+        min_opening_px: An opening spanning fewer image columns than this gets no verdict
+            (``edge_on``): seen along its wall, a few columns cannot tell a way through from a
+            jamb (a robot 0.4 m off a corridor wall saw a 0.8 m door 3.5 m ahead in 6 columns).
         name: The scorer's name in scores and monitor statistics.
     """
 
@@ -179,6 +193,7 @@ class DepthGeometryScorer:
         passage_wall_m: float = 0.5,
         opening_slack_m: float = 0.2,
         look_round_m: float = 1.0,
+        min_opening_px: float = 12.0,
         name: str = "depth",
     ) -> None:
         positive = {
@@ -193,11 +208,11 @@ class DepthGeometryScorer:
             if not value > 0:
                 raise UserError(f"DepthGeometryScorer: {arg} must be > 0, got {value}")
         if min(margin_m, lateral_slack_m, detour_m, passage_wall_m, opening_slack_m) < 0 or (
-            look_round_m < 0
+            min(look_round_m, min_opening_px) < 0
         ):
             raise UserError(
                 "DepthGeometryScorer: margin_m, lateral_slack_m, detour_m, passage_wall_m,"
-                " opening_slack_m and look_round_m must be >= 0"
+                " opening_slack_m, look_round_m and min_opening_px must be >= 0"
             )
         if row_step < 1 or col_step < 1 or min_points_per_bin < 1:
             raise UserError("DepthGeometryScorer: row_step, col_step, min_points_per_bin >= 1")
@@ -226,6 +241,7 @@ class DepthGeometryScorer:
         self.passage_wall_m = passage_wall_m
         self.opening_slack_m = opening_slack_m
         self.look_round_m = look_round_m
+        self.min_opening_px = min_opening_px
 
     @property
     def needed_width_m(self) -> float:
@@ -274,6 +290,16 @@ class DepthGeometryScorer:
                 return self._neutral(
                     f"{view.kind} is {behind:.1f} m behind its line: cannot judge it from here",
                     "behind_passage",
+                )
+            span = _opening_columns(view, cam)
+            if span is not None and span < self.min_opening_px:
+                # Seen along its wall, the opening spans too few image columns to show a way
+                # through it: its jambs hide the room beyond whether it is open or shut. No
+                # verdict; the robot turns into it, and the scorer judges it from in front.
+                return self._neutral(
+                    f"{view.kind} is seen edge-on ({span:.0f} image columns): cannot judge it "
+                    "from here",
+                    "edge_on",
                 )
             way = self._way(fwd, left, keep, z, slope_x, cam, view, half, target)
             free_w, nearest, unseen_w, n_points = (
