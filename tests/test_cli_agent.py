@@ -338,3 +338,17 @@ def test_chat_with_record_ends_cleanly_without_an_episode(tmp_path: Path) -> Non
     )
     assert out.exit_code == 0, out.output
     assert (tmp_path / "rec").is_dir() and not list((tmp_path / "rec").iterdir())
+
+
+def test_run_takes_a_registered_detector_with_its_options() -> None:
+    base = ["run", "home_studio_loft", "--goal", "find the fridge", "--hide-objects"]
+    # The options reach the detector's constructor, which names what is wrong.
+    out = CliRunner().invoke(
+        cli, [*base, "--detector", "openai", "--detector-arg", "model=vlm",
+              "--detector-arg", "base_url=ftp://nowhere"],
+    )  # fmt: skip
+    assert out.exit_code == 2 and "OpenAIObjectDetector: base_url must be http(s)" in out.output
+    out = CliRunner().invoke(cli, [*base, "--detector-arg", "seed"])
+    assert out.exit_code == 2 and "--detector-arg" in out.output
+    out = CliRunner().invoke(cli, [*base, "--detector", "nosuch"])
+    assert out.exit_code == 2 and "sim" in out.output

@@ -233,6 +233,8 @@ def open_chat(
     belief: str | None = None,
     belief_policy: str | None = None,
     hide_objects: bool = False,
+    detector: str = "sim",
+    detector_options: Mapping[str, Any] | None = None,
 ) -> ChatSession:
     """A chat over a simulator session, with the robot placed at ``start`` (or the first room).
 
@@ -240,7 +242,8 @@ def open_chat(
     :func:`~haltnav_agent.agent.runner.make_dispatcher`; ``scorer`` (a registry name, with
     ``scorer_options``) is the full monitor's visual scorer; ``belief`` a shared belief store
     and ``belief_policy`` its TOML policy; ``hide_objects`` keeps the objects in the simulator
-    but not in the dispatcher's map.
+    but not in the dispatcher's map; ``detector`` (a registry name, with ``detector_options``)
+    looks for objects in room searches.
     """
     from haltnav_agent.agent.compose import build_sim_session
     from haltnav_agent.agent.runner import make_dispatcher, resolve_start
@@ -252,7 +255,8 @@ def open_chat(
     session = build_sim_session(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
         config=d.config, scorer=scorer, scorer_options=scorer_options, belief=belief,
-        belief_policy=belief_policy, hide_objects=hide_objects,
+        belief_policy=belief_policy, hide_objects=hide_objects, detector=detector,
+        detector_options=detector_options,
     )  # fmt: skip
     m = session.map
     if start is None:

@@ -291,6 +291,7 @@ def build_sim_session(
     hide_objects: bool = False,
     detector: str | ObjectDetector | None = "sim",
     sim_options: Mapping[str, Any] | None = None,
+    detector_options: Mapping[str, Any] | None = None,
 ) -> SimSession:
     """A Navigator in the built-in simulator, with closed doors at ``obstacles``.
 
@@ -316,6 +317,7 @@ def build_sim_session(
         detector: The object detector of room searches: a registry name (built over the
             simulator's objects and ``seed`` where it takes them), a detector, or None.
         sim_options: More simulator options (``width``, ``height`` ...).
+        detector_options: Constructor options of a named detector.
 
     Raises:
         BeliefStoreError: The store cannot be opened.
@@ -342,7 +344,9 @@ def build_sim_session(
     pol = build_policy(policy, seed=seed)
     det = (
         OBJECT_DETECTORS.build(
-            detector, optional={"objects": world.simulator.world.objects, "seed": seed or 0}
+            detector,
+            optional={"objects": world.simulator.world.objects, "seed": seed or 0},
+            **dict(detector_options or {}),
         )
         if isinstance(detector, str)
         else detector

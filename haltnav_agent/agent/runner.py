@@ -256,6 +256,8 @@ def run_episode(
     belief_policy: str | None = None,
     hide_objects: bool = False,
     observers: Sequence[Callable[[Navigator], object]] = (),
+    detector: str = "sim",
+    detector_options: Mapping[str, Any] | None = None,
 ) -> EpisodeRun:
     """Build a simulator session and run one episode to ``goal``.
 
@@ -289,6 +291,8 @@ def run_episode(
             written map then holds only the objects the robot found.
         observers: Each is called with the navigator before the episode (to subscribe a
             recorder or a viewer to its events).
+        detector: The object detector of room searches, by registry name.
+        detector_options: Its constructor options (``model``, ``base_url`` for ``openai``).
 
     Raises:
         UserError: An unknown profile, or a place to pass or area to avoid not in the map.
@@ -302,7 +306,7 @@ def run_episode(
         map_ref, llm=d.llm, llm_options=d.options, monitor=monitor, obstacles=obstacles,
         policy=policy, seed=seed, config=_with_budget(d.config, snippet_budget), scorer=scorer,
         scorer_options=scorer_options, belief=belief, belief_policy=belief_policy,
-        hide_objects=hide_objects,
+        hide_objects=hide_objects, detector=detector, detector_options=detector_options,
     )  # fmt: skip
     session.planner.profile = robot
     if echo is not None:

@@ -13,6 +13,7 @@ import click
 from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.commands.common import (
     belief_option,
+    detector_options,
     episode_exit_code,
     exit_after_writes,
     fail,
@@ -49,6 +50,8 @@ class EpisodeOptions:
     belief: str | None
     belief_policy: str | None
     hide_objects: bool
+    detector: str
+    detector_args: tuple[str, ...]
 
     def kwargs(self) -> dict[str, Any]:
         """Keyword arguments of :func:`run_episode` and :func:`open_chat`.
@@ -61,6 +64,7 @@ class EpisodeOptions:
         out = asdict(self)
         out["obstacles"] = out.pop("obstacle")
         out["scorer_options"] = parse_options(out.pop("scorer_args"), what="--scorer-arg")
+        out["detector_options"] = parse_options(out.pop("detector_args"), what="--detector-arg")
         return out
 
 
@@ -125,6 +129,7 @@ def _episode_options(fn: F) -> F:
             "--hide-objects", is_flag=True,
             help="Keep the objects in the simulator but not in the dispatcher's map.",
         ),
+        detector_options(),
     ]  # fmt: skip
     out: Any = command
     for opt in reversed(options):

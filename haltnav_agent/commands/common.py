@@ -21,7 +21,7 @@ import click
 from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.errors import HaltnavError, OutputError
 from haltnav_agent.outputs import WriteOutcome
-from haltnav_agent.registry import SCORERS
+from haltnav_agent.registry import OBJECT_DETECTORS, SCORERS
 
 __all__ = [
     "EXIT_FAILED",
@@ -125,21 +125,40 @@ def recording_options(fn: F) -> F:
     return record_option(fn)
 
 
-def scorer_options(default: str | None) -> Callable[[F], F]:
-    """``--scorer NAME`` (a registered scorer) and its ``--scorer-arg KEY=VALUE`` options."""
+def _part_options(
+    flag: str, registry: Any, default: str | None, what: str, example: str
+) -> Callable[[F], F]:
+    """``--FLAG NAME`` (a registered part) and its repeatable ``--FLAG-arg KEY=VALUE``."""
 
     def add(fn: F) -> F:
         fn = click.option(
-            "--scorer-arg", "scorer_args", multiple=True, metavar="KEY=VALUE",
-            help="Option of --scorer (repeatable), e.g. weights=head.safetensors.",
+            f"--{flag}-arg", f"{flag}_args", multiple=True, metavar="KEY=VALUE",
+            help=f"Option of --{flag} (repeatable), e.g. {example}.",
         )(fn)  # fmt: skip
-        what = "Visual scorer of the full monitor (default: depth geometry)."
         return click.option(
-            "--scorer", type=RegistryChoice(SCORERS), default=default,
-            show_default=default is not None, help=what if default is None else "The scorer.",
+            f"--{flag}", type=RegistryChoice(registry), default=default,
+            show_default=default is not None, help=what,
         )(fn)  # fmt: skip
 
     return add
+
+
+def scorer_options(default: str | None) -> Callable[[F], F]:
+    """``--scorer NAME`` (a registered scorer) and its ``--scorer-arg KEY=VALUE`` options."""
+    what = "Visual scorer of the full monitor (default: depth geometry)."
+    return _part_options(
+        "scorer", SCORERS, default, what if default is None else "The scorer.",
+        "weights=head.safetensors",
+    )  # fmt: skip
+
+
+def detector_options() -> Callable[[F], F]:
+    """``--detector NAME`` (a registered object detector) and its ``--detector-arg`` options."""
+    return _part_options(
+        "detector", OBJECT_DETECTORS, "sim",
+        "Object detector of room searches (sim: the simulator's objects the camera sees).",
+        "base_url=http://127.0.0.1:8000/v1",
+    )  # fmt: skip
 
 
 def fail(exc: HaltnavError, code: int = EXIT_USAGE) -> NoReturn:
