@@ -39,8 +39,10 @@ from haltnav_agent.agent.object_search import SUCCESS_RADIUS_M, find_object, sea
 from haltnav_agent.detect.sim import SimObjectDetector
 from haltnav_agent.executor.executor import Executor
 from haltnav_agent.executor.policies.builtin import BuiltinPolicy
+from haltnav_agent.osmag.model import OsmAGMap
 from haltnav_agent.osmag.placement import start_pose
 from haltnav_agent.resources import bundled_maps
+from haltnav_agent.types import Pose
 
 
 def _dispatcher(
@@ -82,6 +84,22 @@ def _dispatcher(
     }
 
 
+def _draws(
+    full: OsmAGMap, names: list[str], per_map: int, rng: random.Random
+) -> list[tuple[str, set[str], Pose]]:
+    """Objects to find, each with the rooms holding it and a start in a room that does not."""
+    out = []
+    for name in rng.sample(names, min(per_map, len(names))):
+        holders = {o.area for o in full.objects if o.name == name}
+        rooms = [
+            a.id
+            for a in full.leaf_areas()
+            if a.area_type == "room" and a.id not in holders and full.passages_of(a.id)
+        ]
+        out.append((name, holders, start_pose(full, rng.choice(rooms))))
+    return out
+
+
 def run_dispatcher(
     map_name: str, per_map: int, seed: int, width: int, height: int, max_iterations: int = 60
 ) -> list[dict[str, object]]:
@@ -102,14 +120,7 @@ def run_dispatcher(
     full = sessions["mapped"].map
     names = sorted({o.name for o in full.objects})
     rows = []
-    for name in rng.sample(names, min(per_map, len(names))):
-        holders = {o.area for o in full.objects if o.name == name}
-        rooms = [
-            a.id
-            for a in full.leaf_areas()
-            if a.area_type == "room" and a.id not in holders and full.passages_of(a.id)
-        ]
-        start = start_pose(full, rng.choice(rooms))
+    for name, holders, start in _draws(full, names, per_map, rng):
         row: dict[str, object] = {"map": map_name, "object": name, "start": start.as_list()}
         for setting, session in sessions.items():
             order = search_candidates(session.map, session.planner, start, name)
@@ -128,14 +139,7 @@ def run(map_name: str, per_map: int, seed: int, width: int, height: int) -> list
     assert full is not None
     names = sorted({o.name for o in full.objects})
     rows = []
-    for name in rng.sample(names, min(per_map, len(names))):
-        holders = {o.area for o in full.objects if o.name == name}
-        rooms = [
-            a.id
-            for a in full.leaf_areas()
-            if a.area_type == "room" and a.id not in holders and full.passages_of(a.id)
-        ]
-        start = start_pose(full, rng.choice(rooms))
+    for name, holders, start in _draws(full, names, per_map, rng):
         row: dict[str, object] = {"map": map_name, "object": name, "start": start.as_list()}
         for setting, world in (("hidden", hidden), ("mapped", None)):
             w = world or sim_world(map_name, width=width, height=height)
