@@ -221,3 +221,21 @@ def test_the_refs_find_places_lists_are_values_set_goal_may_take_next_turn() -> 
     session(llm).navigator.run("take me to the fridge", start="study")
     first, second = (r.settings.allowed_values["place"] for r in llm.requests[:2])
     assert "fridge in kitchen" not in first and "fridge in kitchen" in second
+
+
+def test_each_room_searched_earns_the_dispatcher_more_calls() -> None:
+    from haltnav_agent.agent.episode import Episode
+
+    def search(per_room: int) -> Episode:
+        loop = LoopConfig(max_iterations=10, calls_per_room_searched=per_room)
+        s = build_sim_session(
+            "home_apartment", hide_objects=True, config=NavigatorConfig(loop=loop)
+        )
+        return s.navigator.run("find the printer", start="hallway")
+
+    # The printer is in the third room searched: 15 calls, more than I_max = 10.
+    flat = search(0)
+    assert flat.status == "step_budget" and flat.llm_calls == 10 and not flat.object_found
+    grown = search(6)
+    assert grown.success and grown.object_found and grown.llm_calls > 10
+    assert grown.rooms_searched is not None and len(grown.rooms_searched) >= 2

@@ -10,6 +10,7 @@ it: redispatching to a dead policy server only burns the iteration budget).
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -49,6 +50,10 @@ class LoopConfig:
 
     Attributes:
         max_iterations: Model calls allowed (the paper's I_max).
+        calls_per_room_searched: Model calls each finished room search adds to
+            ``max_iterations``: a search for an object the map does not place visits rooms one by
+            one, about five calls each, so a large building's search would spend I_max on its
+            first dozen rooms.
         max_tokens: Prompt plus completion tokens allowed.
         max_consecutive_errors: Error results in a row (malformed or invalid calls) allowed.
         max_backend_failures: Snippets in a row that a backend or remote policy failed
@@ -63,6 +68,7 @@ class LoopConfig:
     """
 
     max_iterations: int = 60
+    calls_per_room_searched: int = 6
     max_tokens: int = 400_000
     max_consecutive_errors: int = 4
     max_backend_failures: int = 3
@@ -73,6 +79,10 @@ class LoopConfig:
     guided: bool = False
 
     def __post_init__(self) -> None:
+        if self.calls_per_room_searched < 0:
+            raise UserError(
+                f"calls_per_room_searched must be >= 0, got {self.calls_per_room_searched}"
+            )
         if self.max_backend_failures < 1:
             raise UserError(f"max_backend_failures must be >= 1, got {self.max_backend_failures}")
 
@@ -195,7 +205,9 @@ def run_loop(
             status, message, calls, prompt_tokens, completion_tokens, tuple(transcript)
         )
 
-    for iteration in range(config.max_iterations):
+    for iteration in itertools.count():
+        if iteration >= _call_budget(ctx, config):
+            break
         if ctx.cancel.is_set():
             return result("cancelled", "cancelled by the host application")
         task = task_message(ctx, prompts, goal, config.subgraph_hops)
@@ -282,5 +294,9 @@ def run_loop(
                 "env_step_budget", f"the robot's step budget ({ctx.max_total_steps}) ran out"
             )
     return result(
-        "step_budget", f"the dispatcher's iteration budget ({config.max_iterations}) ran out"
+        "step_budget", f"the dispatcher's iteration budget ({_call_budget(ctx, config)}) ran out"
     )
+
+
+def _call_budget(ctx: NavContext, config: LoopConfig) -> int:
+    return config.max_iterations + config.calls_per_room_searched * len(ctx.searches)
