@@ -38,6 +38,7 @@ from haltnav_agent.types import (
     Snippet,
     Target,
     TraversabilityScore,
+    Wait,
 )
 
 __all__ = [
@@ -517,7 +518,8 @@ def check_monitor(monitor: object) -> None:
                 o = Observation(rgb=o.rgb, depth=o.depth, pose=o.pose, collided=collided, step=step)
                 d = monitor.check(o, snip)
                 where = f"step {step} ({label}, collided={collided})"
-                assert isinstance(d, Continue | Halt), f"{where}: returned {type(d).__name__}"
+                kind = type(d).__name__
+                assert isinstance(d, Continue | Halt | Wait), f"{where}: returned {kind}"
                 if isinstance(d, Halt):
                     assert d.kind == "halt" and d.halt_kind in ("collision", "visual"), where
                     assert isinstance(d.reason, str) and d.reason.strip(), f"{where}: no reason"

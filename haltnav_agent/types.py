@@ -58,6 +58,7 @@ __all__ = [
     "Target",
     "TraversabilityScore",
     "VERBS",
+    "Wait",
     "finite_value",
     "object_key",
     "pair_key",
@@ -242,6 +243,7 @@ class SnippetResult:
             :class:`~haltnav_agent.errors.BackendError`: which backend (its URL or name, or
             ``"backend"`` when it did not say); None otherwise. The dispatcher loop ends the
             episode after a few of these in a row.
+        waited: Stand-still steps the monitor asked for (:class:`Wait`), counted in ``steps``.
     """
 
     status: SnippetStatus
@@ -254,6 +256,7 @@ class SnippetResult:
     message: str = ""
     stop_called: bool = False
     backend_error: str | None = None
+    waited: int = 0
 
     @property
     def path_length_m(self) -> float:
@@ -292,7 +295,26 @@ class Halt:
     kind: Literal["halt"] = "halt"
 
 
-Decision = Continue | Halt
+@dataclass(frozen=True)
+class Wait:
+    """Hold still this step and look again: the way looks blocked, perhaps only for a moment.
+
+    The monitor's patience (a person in the doorway steps aside, a noisy frame is followed by a
+    clean one): the executor sends no policy action but one stand-still step (time passes, the
+    world moves, the camera looks again), then asks the monitor again. A monitor bounds its own
+    waiting and ends it with :class:`Continue` (the way cleared) or :class:`Halt` (it did not).
+
+    Attributes:
+        reason: A short account (what looks blocked, how long the robot has waited).
+        waited: Stand-still steps so far in this wait, this one included.
+    """
+
+    reason: str = ""
+    waited: int = 1
+    kind: Literal["wait"] = "wait"
+
+
+Decision = Continue | Halt | Wait
 
 
 @dataclass(frozen=True)

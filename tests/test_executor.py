@@ -19,6 +19,7 @@ from haltnav_agent.types import (
     SnippetResult,
     StepEvent,
     Target,
+    Wait,
 )
 
 F, L, R, S = Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT, Action.STOP
@@ -113,6 +114,31 @@ def test_halt_from_monitor_stops_the_chunk_cooperatively() -> None:
     assert r.status == "halted" and r.halt is halt
     assert r.steps == 2 and r.message == "the door looks closed"
     assert mon.resets == 1 and mon.checks == [1, 2]  # once per backend step, no more
+
+
+def test_a_wait_holds_the_robot_still_until_the_monitor_lets_it_go() -> None:
+    # The monitor waits on the 2nd and 3rd checks (a person in the doorway), then lets go.
+    mon = FunctionMonitor(
+        lambda obs, snip, n: Wait("someone in the door") if n in (2, 3) else (Continue())
+    )
+    be = _backend()
+    policy = ScriptedPolicy([[F, F, F, F]], then=[F])
+    ex = Executor(be, policy, monitor=mon)
+    ex.reset(Pose(0.0, 0.0))
+    r = ex.run(_snippet(4.0, radius=0.3))
+    # Two STOPs were sent as stand-still steps after the second FORWARD, and the policy's
+    # chunk went on after them: the robot was held, not turned round or stopped.
+    assert be.actions[:5] == [F, F, S, S, F]
+    assert r.waited == 2 and r.status == "arrived" and r.steps == len(be.actions)
+    assert r.final_pose.x == pytest.approx(4.0, abs=0.3)
+
+
+def test_a_wait_never_outlasts_the_step_budget() -> None:
+    mon = FunctionMonitor(lambda obs, snip, n: Wait("blocked?"))
+    ex = Executor(_backend(), ScriptedPolicy([], then=[F]), monitor=mon)
+    ex.reset(Pose(0.0, 0.0))
+    r = ex.run(_snippet(4.0, max_steps=6))
+    assert r.status == "budget_exhausted" and r.steps == 6 and r.waited == 5
 
 
 def test_monitor_is_checked_after_every_step_of_a_chunk() -> None:

@@ -12,6 +12,7 @@ from haltnav_agent.protocols import Monitor
 from haltnav_agent.rvh.depth_scorer import DepthGeometryScorer
 from haltnav_agent.rvh.monitor import (
     MONITOR_KINDS,
+    PATIENCE,
     CollisionOnlyMonitor,
     HaltingMonitor,
     NullMonitor,
@@ -24,9 +25,11 @@ from haltnav_agent.testing import (
     box_walls,
     check_monitor,
     check_scorer,
+    two_rooms,
 )
 from haltnav_agent.types import (
     Continue,
+    Decision,
     Halt,
     Observation,
     Pose,
@@ -34,6 +37,7 @@ from haltnav_agent.types import (
     SnippetResult,
     Target,
     TraversabilityScore,
+    Wait,
 )
 
 SNIP = Snippet(
@@ -284,14 +288,20 @@ def test_full_monitor_halts_before_a_closed_door_in_the_grid_world() -> None:
     m = make_monitor("full")
     m.reset(SNIP)
     o = be.reset(Pose(-0.5, 0.0))
-    for _ in range(20):
+    held = 0
+    for _ in range(20 + PATIENCE.steps):
         d = m.check(o, SNIP)
         if isinstance(d, Halt):
             break
-        o = be.step(1)
+        held += isinstance(d, Wait)
+        o = be.step(0 if isinstance(d, Wait) else 1)  # the executor holds still on a Wait
     assert isinstance(d, Halt) and d.halt_kind == "visual" and d.passage == "door-7"
-    # It halts as soon as the door is within the 4 m scoring range, long before touching it.
-    assert d.evidence["passage_distance_m"] == pytest.approx(3.5, abs=0.01)
+    # It sees the door closed as soon as it is within the 4 m scoring range, long before
+    # touching it, holds still through its patience, and halts once the door looks closed from
+    # a second viewpoint, half a metre on.
+    assert held == PATIENCE.steps == d.evidence["waited_steps"]
+    assert d.evidence["confirmed_from_m"] == pytest.approx(PATIENCE.confirm_view_m, abs=0.01)
+    assert d.evidence["passage_distance_m"] == pytest.approx(3.0, abs=0.01)
     assert d.evidence["free_width_m"] == 0.0
 
 
@@ -299,7 +309,8 @@ def test_monitors_on_the_simulator_with_the_builtin_policy() -> None:
     # home_apartment: the robot is in the hallway, 3 m east of the study door (in the hallway's
     # south wall), and must go through it; the monitor sees the door from up to 73 degrees off
     # its normal. The open door must not halt the full monitor; a closed door or a box in front
-    # of it halts it visually at once, while collision-only halting lets the policy wander.
+    # of it halts it visually once it stayed blocked through the monitor's patience, while
+    # collision-only halting lets the policy wander.
     from haltnav_agent.executor.executor import Executor
     from haltnav_agent.executor.policies.builtin import BuiltinPolicy
     from haltnav_agent.executor.sim.obstacles import BoxSpec
@@ -335,8 +346,11 @@ def test_monitors_on_the_simulator_with_the_builtin_policy() -> None:
         assert res.status == "halted" and res.halt is not None, (scene, res)
         assert res.halt.halt_kind == "visual" and res.halt.passage == door.id
         # Seen 73 degrees off its normal, part of the opening is hidden behind its own frame
-        # (it might be open there); a few steps on, the robot sees it all.
-        assert res.steps <= 6, (scene, res.steps)
+        # (it might be open there); a few steps on, the robot sees it all, holds still through
+        # the monitor's patience, and halts when a second viewpoint sees it blocked too, before
+        # it touches anything.
+        assert res.steps - res.waited <= 20, (scene, res.steps)
+        assert res.waited == PATIENCE.steps and res.collisions == 0
     wander = run_with("collision", "box")
     assert wander.halt is None or wander.halt.halt_kind == "collision"
     assert wander.steps > 20
@@ -389,3 +403,98 @@ def test_open_door_seen_from_behind_through_a_side_room_does_not_halt() -> None:
     assert res.halt is None, res.halt
     assert res.status == "arrived", res.message
     assert any(p.x > 4.5 and 2.5 < p.y < 7.0 for p in res.trajectory)  # it did walk into R
+
+
+# ---- patience: a blocked view must persist before a visual halt ---------------------------------
+
+
+def _decisions(monitor: HaltingMonitor, n: int) -> list[str]:
+    """The kinds of ``n`` successive decisions on the same in-range view."""
+    monitor.reset(SNIP)
+    return [monitor.check(obs(i), SNIP).kind for i in range(1, n + 1)]
+
+
+def test_a_person_who_steps_aside_causes_a_wait_not_a_halt() -> None:
+    # Blocked for 4 frames (someone stands in the doorway), then clear: held, never halted.
+    m = HaltingMonitor(ScriptedScorer([0.1, 0.1, 0.1, 0.1, 0.9]), patience_steps=6)
+    assert _decisions(m, 7) == ["wait"] * 4 + ["continue"] * 3
+    st = m.stats()
+    assert st.visual_halts == 0 and st.waits == 4 and st.waits_cleared == 1
+
+
+def test_a_persistent_blockage_halts_after_the_patience() -> None:
+    m = HaltingMonitor(ScriptedScorer([0.1]), patience_steps=3)
+    m.reset(SNIP)
+    got = [m.check(obs(i), SNIP) for i in range(1, 5)]
+    assert [d.kind for d in got] == ["wait", "wait", "wait", "halt"]
+    halt = got[-1]
+    assert isinstance(halt, Halt) and halt.halt_kind == "visual" and halt.passage == "door-7"
+    assert halt.evidence["waited_steps"] == 3 and "after 3 held frames" in halt.reason
+
+
+def test_a_flickering_view_halts_once_the_snippet_waiting_budget_is_spent() -> None:
+    flicker = [0.1, 0.1, 0.9, 0.1, 0.1, 0.1]
+    m = HaltingMonitor(ScriptedScorer(flicker), patience_steps=3, patience_budget_steps=4)
+    assert _decisions(m, 6) == ["wait", "wait", "continue", "wait", "wait", "halt"]
+
+
+def test_no_patience_halts_on_the_first_blocked_frame() -> None:
+    assert _decisions(HaltingMonitor(ScriptedScorer([0.1]), patience_steps=0), 1) == ["halt"]
+    assert make_monitor("full").patience_steps == PATIENCE.steps  # type: ignore[attr-defined]
+    with pytest.raises(UserError, match="patience"):
+        HaltingMonitor(patience_steps=-1)
+
+
+def _half_open_door(opened_deg: float) -> tuple[GridWorldBackend, Snippet]:
+    """``two_rooms`` with a 1.2 m door whose leaf is swung ``opened_deg`` into the robot's room.
+
+    The leaf is hinged at the north jamb (90: wide open; 60: its tip stands in the approach and
+    half the width is free).
+    """
+    walls, snip = two_rooms(door_width=1.2)
+    hinge_y = 2.6
+    a = math.radians(opened_deg)
+    tip = (4.0 - 1.2 * math.sin(a), hinge_y - 1.2 * math.cos(a))
+    return GridWorldBackend([*walls, Wall(4.0, hinge_y, *tip, 2.1)], width=160, height=120), snip
+
+
+def _drive_east(be: GridWorldBackend, snip: Snippet, y: float, steps: int) -> list[Decision]:
+    m = make_monitor("full")
+    m.reset(snip)
+    o = be.reset(Pose(1.0, y))
+    out = []
+    for _ in range(steps):
+        d = m.check(o, snip)
+        out.append(d)
+        if isinstance(d, Halt):
+            break
+        o = be.step(0 if isinstance(d, Wait) else 1)
+    return out
+
+
+def test_a_half_open_door_wide_enough_is_passed_without_waiting() -> None:
+    # Half of the 1.2 m opening is free (0.6 m, the robot needs 0.45 m): no wait, no halt all
+    # the way from 3 m off to the door, on the free side of the leaf.
+    be, snip = _half_open_door(60.0)
+    got = _drive_east(be, snip, y=1.65, steps=10)
+    assert [d.kind for d in got] == ["continue"] * 10
+    assert be.pose.x == pytest.approx(3.5, abs=0.05)
+    # A leaf swung only 20 degrees leaves 7 cm: a blockage that persists, so it halts.
+    be, snip = _half_open_door(20.0)
+    got = _drive_east(be, snip, y=1.65, steps=10 + PATIENCE.steps)
+    assert got[-1].kind == "halt" and sum(d.kind == "wait" for d in got) == PATIENCE.steps
+
+
+def test_a_blockage_that_a_second_viewpoint_sees_clear_is_forgotten() -> None:
+    # Blocked through the whole wait; from 0.3 m on still blocked (too near the first view to
+    # count), from 0.6 m on clear: the jamb seen at an angle hid the opening. No halt.
+    m = HaltingMonitor(ScriptedScorer([0.1] * 4 + [0.9]), patience_steps=2, confirm_view_m=0.5)
+    m.reset(SNIP)
+    poses = [Pose(0.0, 0.0)] * 3 + [Pose(0.3, 0.0), Pose(0.6, 0.0), Pose(0.9, 0.0)]
+    got = [m.check(obs(i, pose=p), SNIP).kind for i, p in enumerate(poses, start=1)]
+    assert got == ["wait", "wait", "continue", "continue", "continue", "continue"]
+    # The same blockage, still blocked from 0.6 m on, halts there.
+    m = HaltingMonitor(ScriptedScorer([0.1]), patience_steps=2, confirm_view_m=0.5)
+    m.reset(SNIP)
+    got = [m.check(obs(i, pose=p), SNIP).kind for i, p in enumerate(poses[:5], start=1)]
+    assert got == ["wait", "wait", "continue", "continue", "halt"]

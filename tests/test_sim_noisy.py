@@ -131,6 +131,25 @@ def test_a_walker_never_steps_onto_the_robot() -> None:
         assert math.hypot(w.x - 4.7, w.y - 2.0) > sim.robot_radius + 0.26
 
 
+def test_a_walker_kept_waiting_by_a_robot_that_stands_still_steps_aside_and_walks_on() -> None:
+    m = two_rooms(door=(1.0, 3.0))
+    sim = Simulator(m, width=48, height=36)
+    events = WorldEvents(
+        walking_people=1, walk_speed_m_s=1.0, step_seconds=0.5, doorway_pause_steps=0
+    )
+    nb = NoisyBackend(sim, Profile("walk", world=events), seed=5, route_passages=["P"])
+    nb.reset(Pose(6.0, 2.0, None, math.pi))  # the robot holds still in the east room
+    w = nb.walkers[0]
+    w.x, w.y, w.waypoints = 4.6, 2.0, [(7.5, 2.0)]  # its way runs through the robot
+    seen = []
+    for _ in range(8):
+        nb.step(Action.STOP)
+        seen.append((w.x, w.y))
+        assert math.hypot(w.x - 6.0, w.y - 2.0) > sim.robot_radius + 0.26
+    # It stepped off the robot's line and got past it instead of waiting for ever.
+    assert max(abs(y - 2.0) for _, y in seen) > 0.5 and seen[-1][0] > 6.5
+
+
 def test_a_door_closes_when_the_robot_comes_near() -> None:
     sim = _sim()
     nb = NoisyBackend(sim, "ideal", seed=6)

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from haltnav_agent.bench.halt_causes import CauseTagger, Scene, false_by_cause
 from haltnav_agent.bench.metrics import EpisodeTrace, score_episode
 from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec, ObstacleSpec
 from haltnav_agent.errors import UserError
@@ -146,6 +147,26 @@ def _false_halts(halts: list[Halt], spec: EpisodeSpec, t: BenchTask) -> int:
     return sum(1 for h in halts if blocked is None or (h.passage not in (None, blocked)))
 
 
+def _scene_of(backend: Any, sim: Any, clutter: list[str]) -> Callable[[], Scene]:
+    """The true scene now: robot, walkers, clutter and the task's obstacles (doors left out)."""
+
+    def scene() -> Scene:
+        walkers = tuple((w.x, w.y) for w in getattr(backend, "walkers", ()))
+        walker_ids = {w.obstacle_id for w in getattr(backend, "walkers", ())}
+        pts: dict[str, tuple[float, float]] = {
+            oid: (float(o.x), float(o.y))
+            for oid, o in sim.obstacles.items()
+            if hasattr(o, "x") and oid not in walker_ids
+        }
+        return Scene(
+            robot=sim.pose, walkers=walkers,
+            clutter=tuple(pts[o] for o in clutter if o in pts),
+            obstacles=tuple(xy for o, xy in pts.items() if o not in clutter),
+        )  # fmt: skip
+
+    return scene
+
+
 def run_episode_spec(
     spec: EpisodeSpec,
     *,
@@ -229,14 +250,20 @@ def run_episode_spec(
             "replans": 0, "invalidated": 0, "llm_calls": 0, "tokens": 0,
         }  # fmt: skip
         halts: list[Halt] = []
+        causes: list[str] = []
     else:
         cfg = NavigatorConfig(max_total_steps=max_steps)
         if snippet_budget is not None:
             cfg = replace(cfg, snippet_budget=snippet_budget)
         with_scorer = scorer if method.monitor == "full" else None
         monitor = build_monitor(method.monitor, scorer=with_scorer, scorer_options=scorer_options)
+        blocked = t.obstacle.passage if (spec.setting == "O" and t.obstacle is not None) else None
+        tagger = None if monitor is None else CauseTagger(
+            monitor, _scene_of(backend, sim, clutter),
+            lambda pid: m.passages[pid].midpoint if pid in m.passages else None, blocked,
+        )  # fmt: skip
         nav = Navigator(
-            m, backend, local_policy, build_llm(llm, m, llm_options), monitor, planner=planner,
+            m, backend, local_policy, build_llm(llm, m, llm_options), tagger, planner=planner,
             config=cfg,
         )  # fmt: skip
         if observe is not None:
@@ -251,6 +278,7 @@ def run_episode_spec(
             "llm_calls": ep.llm_calls, "tokens": ep.tokens,
         }  # fmt: skip
         halts = [r.halt for r in ep.snippet_results if r.halt is not None]
+        causes = list(tagger.causes) if tagger is not None else []
     seconds = time.perf_counter() - began
     noisy: dict[str, Any] = {}
     if backend is not sim:
@@ -282,6 +310,8 @@ def run_episode_spec(
         "profile": prof.label, "clutter": len(clutter),
         "halt_kinds": [h.halt_kind for h in halts],
         "false_halts": _false_halts(halts, spec, t),
+        "halt_causes": causes,
+        "false_halt_causes": false_by_cause(causes),
         **_recovery_cost(local_policy),
         **noisy,
     }  # fmt: skip

@@ -24,6 +24,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from haltnav_agent.bench.halt_causes import HALT_CAUSES
 from haltnav_agent.outputs import ensure_dir, write_image, write_text
 
 __all__ = ["CSV_COLUMNS", "ReportFiles", "report_markdown", "summarise", "write_report"]
@@ -154,17 +155,22 @@ def _halt_lines(records: list[dict[str, Any]]) -> list[str]:
         a["false"] += float(r.get("false_halts") or 0)
         a["recovery"] += float(r.get("recovery_steps") or 0)
         a["fixes"] += float(r.get("relocalisations") or 0)
+        for cause, count in (r.get("false_halt_causes") or {}).items():
+            a[f"false:{cause}"] += float(count)
     if not acc:
         return []
-    out = ["", "Halts by kind and recovery cost (per episode):", "",
+    causes = [c for c in HALT_CAUSES if c != "blocked"]
+    out = ["", "Halts by kind, false halts by cause and recovery cost (per episode; a cause is "
+           "what stood on the way when the halt fired):", "",
            "| method | setting | episodes | collision halts | visual halts | false halts | "
-           "recovery steps | re-localisations |",
-           "|---|---|---:|---:|---:|---:|---:|---:|"]  # fmt: skip
+           + "".join(f"false: {c} | " for c in causes) + "recovery steps | re-localisations |",
+           "|---|---|---:|---:|---:|---:|" + "---:|" * len(causes) + "---:|---:|"]  # fmt: skip
     for (meth, st), a in sorted(acc.items()):
         n = max(a["episodes"], 1.0)
+        by_cause = "".join(f"{a['false:' + c] / n:.2f} | " for c in causes)
         out.append(
             f"| {meth} | {st} | {int(a['episodes'])} | {a['collision'] / n:.2f} | "
-            f"{a['visual'] / n:.2f} | {a['false'] / n:.2f} | {a['recovery'] / n:.1f} | "
+            f"{a['visual'] / n:.2f} | {a['false'] / n:.2f} | {by_cause}{a['recovery'] / n:.1f} | "
             f"{a['fixes'] / n:.1f} |"
         )
     return out

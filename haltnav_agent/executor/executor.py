@@ -6,7 +6,12 @@ else, so a halt always wins over the other endings of that step.
 
 Endings, in the order they are checked after a step: the monitor's :class:`Halt` (``halted``),
 arrival within :attr:`Snippet.arrive_radius` of the target on its level (``arrived``, see
-``stop_on_arrival``), the step budget (``budget_exhausted``). Before each step the cancel event is
+``stop_on_arrival``), the step budget (``budget_exhausted``). A monitor's :class:`Wait` (its
+patience: the way looks blocked, perhaps only for a moment) holds the robot: instead of the
+policy's next action the executor sends one STOP to the backend as a stand-still step (time
+passes, the camera looks again; it counts as a step and in :attr:`SnippetResult.waited`) and asks
+the monitor again, until it answers otherwise. A backend whose action space has no STOP cannot
+stand still on request, so there a Wait counts as Continue. Before each step the cancel event is
 checked (``stopped``, message ``cancelled``). A STOP from the policy ends the snippet ``arrived``
 when the robot is within the radius, else ``stopped``; STOP is not sent to the backend (the robot
 already stands still between discrete actions) and does not count as a step; a policy that
@@ -37,6 +42,7 @@ from haltnav_agent.types import (
     SnippetResult,
     SnippetStatus,
     StepEvent,
+    Wait,
 )
 
 __all__ = ["Executor", "arrived_at"]
@@ -62,6 +68,7 @@ class _Run:
     trajectory: list[Pose]
     steps: int = 0
     collisions: int = 0
+    waited: int = 0
 
 
 class Executor:
@@ -180,7 +187,20 @@ class Executor:
                     return ended
 
     def _step(self, run: _Run, action: int, budget: int) -> SnippetResult | None:
-        """One backend step and the checks after it; a result when the snippet ended."""
+        """One backend step, the checks after it and the monitor's waits; a result if it ended."""
+        can_hold = Action.STOP in self.backend.action_space.allowed
+        while True:
+            ended, wait = self._one_step(run, action, budget)
+            if ended is not None or wait is None or not can_hold:
+                return ended
+            run.waited += 1
+            if self._cancelled():
+                return self._end(run, "stopped", message="cancelled")
+            action = Action.STOP  # stand still and look again
+
+    def _one_step(
+        self, run: _Run, action: int, budget: int
+    ) -> tuple[SnippetResult | None, Wait | None]:
         try:
             obs = self.backend.step(action)
         except BackendError as e:
@@ -202,15 +222,19 @@ class Executor:
                 )
             )
         # The monitor hook: the only call site, once per backend step.
+        wait: Wait | None = None
         if self.monitor is not None:
             decision = self.monitor.check(obs, run.snippet)
             if isinstance(decision, Halt):
-                return self._end(run, "halted", halt=decision, message=decision.reason)
+                return self._end(run, "halted", halt=decision, message=decision.reason), None
+            if isinstance(decision, Wait):
+                wait = decision
         if self.stop_on_arrival and arrived_at(obs.pose, run.snippet):
-            return self._end(run, "arrived", message="reached the target")
+            return self._end(run, "arrived", message="reached the target"), None
         if run.steps >= budget:
-            return self._end(run, "budget_exhausted", message=f"no arrival in {budget} steps")
-        return None
+            msg = f"no arrival in {budget} steps"
+            return self._end(run, "budget_exhausted", message=msg), None
+        return None, wait
 
     def _on_stop(self, run: _Run) -> SnippetResult:
         if arrived_at(run.obs.pose, run.snippet):
@@ -269,4 +293,5 @@ class Executor:
             message=message,
             stop_called=stop_called,
             backend_error=backend_error,
+            waited=run.waited,
         )

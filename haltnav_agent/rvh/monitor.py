@@ -9,6 +9,20 @@ replans). The executor calls :meth:`HaltingMonitor.check` after every step and s
 The visual term is only evaluated while the target passage is *ahead and in range* (midpoint
 within ``max_score_distance_m`` and inside the field of view), so clutter far away or behind the
 robot never halts it, and at most once every ``score_every_n`` steps, so slow scorers fit.
+
+Patience (``patience_steps``, on in the ``full`` preset: :data:`PATIENCE`): a blocked verdict
+first answers :class:`~haltnav_agent.types.Wait`, so the executor holds the robot still and the
+monitor scores every held frame; the first clear verdict ends the wait (a person stepped out of
+the doorway, a noisy frame was followed by a clean one) and the snippet goes on. Only a way that
+stays blocked for ``patience_steps`` held frames halts, so the dispatcher invalidates a passage
+only on a blockage that persisted. ``patience_budget_steps`` bounds the waiting of one snippet
+(a way that flickers between blocked and clear halts once it is spent). The held frames are
+scored from one viewpoint, so a way that stayed blocked through them is judged once more from
+another (``confirm_view_m``, on in the ``full`` preset): the robot drives on (the policy's own
+actions) while every step is scored, and the monitor halts at the first blocked verdict from
+at least that far from where it held; a clear verdict on the way forgets the blockage (a box
+or a door jamb seen at an angle hid an opening that a nearer view shows; the pose estimate
+had drifted and put the map's door beside the opening the camera sees).
 """
 
 from __future__ import annotations
@@ -26,14 +40,25 @@ from haltnav_agent.protocols import Monitor, Scorer
 from haltnav_agent.registry import MONITORS
 from haltnav_agent.rvh.depth_scorer import DepthGeometryScorer
 from haltnav_agent.rvh.geometry import passage_view
-from haltnav_agent.types import Continue, Decision, Halt, Observation, Snippet, TraversabilityScore
+from haltnav_agent.types import (
+    Continue,
+    Decision,
+    Halt,
+    Observation,
+    Pose,
+    Snippet,
+    TraversabilityScore,
+    Wait,
+)
 
 __all__ = [
     "MONITOR_KINDS",
     "CollisionOnlyMonitor",
     "HaltingMonitor",
+    "PATIENCE",
     "MonitorStats",
     "NullMonitor",
+    "Patience",
     "ScorerStats",
     "full_monitor",
     "make_monitor",
@@ -43,6 +68,27 @@ _log = logging.getLogger(__name__)
 
 # Stateless, so one shared default instance is safe.
 _DEFAULT_SCORER = DepthGeometryScorer()
+
+
+@dataclass(frozen=True)
+class Patience:
+    """How long the full monitor waits for a blocked-looking way to clear before it halts.
+
+    Attributes:
+        confirm_view_m: How far from where it held the robot must see the way still blocked.
+        steps: Held frames a blockage must persist through (at the realistic profile's 0.4 s
+            per step, 15 steps are 6 s: longer than a person stands in a doorway, 3.2 s, plus the
+            time to walk out of view; short beside a robot's mission).
+        budget_steps: Held frames one snippet may spend waiting in all.
+    """
+
+    steps: int = 15
+    budget_steps: int = 45
+    confirm_view_m: float = 0.5
+
+
+PATIENCE = Patience()
+"""The ``full`` preset's patience (``haltnav run/bench``); ``patience_steps=0`` turns it off."""
 
 
 @dataclass(frozen=True)
@@ -80,6 +126,8 @@ class MonitorStats:
             not ahead within range.
         collision_halts: Halts by the collision term.
         visual_halts: Halts by the visual term.
+        waits: Held frames the visual term asked for (patience).
+        waits_cleared: Waits that ended with the way clear (no halt).
         scorers: Per-scorer statistics.
     """
 
@@ -88,6 +136,8 @@ class MonitorStats:
     visual_out_of_range: int = 0
     collision_halts: int = 0
     visual_halts: int = 0
+    waits: int = 0
+    waits_cleared: int = 0
     scorers: tuple[ScorerStats, ...] = ()
 
 
@@ -109,6 +159,12 @@ class HaltingMonitor:
         visual_confirmations: Consecutive blocked scores needed for a visual halt.
         score_target_legs: Also score legs that end at a point rather than a passage (such a
             halt has no passage to invalidate).
+        patience_steps: Held frames a blocked verdict must persist through before a visual
+            halt (0: halt at once); see the module docstring.
+        patience_budget_steps: Held frames one snippet may spend waiting (default: three
+            waits' worth).
+        confirm_view_m: After a wait, the way must also look blocked from a viewpoint this far
+            from where the robot held (0: halt right after the wait).
     """
 
     def __init__(
@@ -125,6 +181,9 @@ class HaltingMonitor:
         fov_margin_deg: float = 5.0,
         visual_confirmations: int = 1,
         score_target_legs: bool = False,
+        patience_steps: int = 0,
+        patience_budget_steps: int | None = None,
+        confirm_view_m: float = 0.0,
     ) -> None:
         if collision_window_k < 1:
             raise UserError(f"collision_window_k must be >= 1, got {collision_window_k}")
@@ -141,6 +200,14 @@ class HaltingMonitor:
             )
         if not 0.0 <= min_score_distance_m < max_score_distance_m:
             raise UserError("need 0 <= min_score_distance_m < max_score_distance_m")
+        budget = 3 * patience_steps if patience_budget_steps is None else patience_budget_steps
+        if confirm_view_m < 0.0:
+            raise UserError(f"confirm_view_m must be >= 0, got {confirm_view_m}")
+        if patience_steps < 0 or budget < 0:
+            raise UserError(
+                f"patience_steps and patience_budget_steps must be >= 0, got {patience_steps} "
+                f"and {budget}"
+            )
         if scorer is None:
             scorers: tuple[Scorer, ...] = ()
         elif isinstance(scorer, Sequence):
@@ -163,6 +230,13 @@ class HaltingMonitor:
         self.fov_margin_deg = fov_margin_deg
         self.visual_confirmations = visual_confirmations
         self.score_target_legs = score_target_legs
+        self.patience_steps = patience_steps
+        self.patience_budget_steps = budget
+        self.confirm_view_m = confirm_view_m
+        self._held_at: Pose | None = None
+        self._held_waited = 0
+        self._waiting = 0
+        self._waited = 0
         self.last_scores: tuple[TraversabilityScore, ...] = ()
         self.last_error: str | None = None
         self._window: deque[bool] = deque(maxlen=collision_window_k)
@@ -180,6 +254,9 @@ class HaltingMonitor:
         self._checks = 0
         self._since_eval = self.score_every_n
         self._blocked_run = 0
+        self._waiting = 0
+        self._waited = 0
+        self._held_at = None
         self.last_scores = ()
 
     def check(self, observation: Observation, snippet: Snippet) -> Decision:
@@ -203,6 +280,8 @@ class HaltingMonitor:
                     "pose": observation.pose.as_list(),
                 },
             )
+        if self._waiting or self._held_at is not None:
+            return self._recheck(observation, snippet)
         if not self.scorers or self._checks <= self.min_steps_before_visual:
             return Continue()
         self._since_eval += 1
@@ -224,6 +303,8 @@ class HaltingMonitor:
             visual_out_of_range=self._out_of_range,
             collision_halts=self._collision_halts,
             visual_halts=self._visual_halts,
+            waits=self._waits,
+            waits_cleared=self._waits_cleared,
             scorers=tuple(self._scorer_stats.values()),
         )
 
@@ -231,6 +312,7 @@ class HaltingMonitor:
         """Zero the statistics."""
         self._n_checks = self._evaluations = self._out_of_range = 0
         self._collision_halts = self._visual_halts = 0
+        self._waits = self._waits_cleared = 0
         self._scorer_stats: dict[str, ScorerStats] = {
             s.name: ScorerStats(s.name) for s in self.scorers
         }
@@ -289,20 +371,48 @@ class HaltingMonitor:
         )
         return res
 
+    def _recheck(self, obs: Observation, snippet: Snippet) -> Decision:
+        """A held or confirming frame: score it at once (no cadence); out of range ends a wait."""
+        if not self._passage_in_range(obs, snippet):
+            self._waiting = 0
+            self._out_of_range += 1
+            return Continue()
+        self._since_eval = 0
+        return self._visual(obs, snippet)
+
     def _visual(self, obs: Observation, snippet: Snippet) -> Decision:
         self._evaluations += 1
         results = tuple(self._run_scorer(s, obs, snippet) for s in self.scorers)
         self.last_scores = results
         valid = [r for r in results if r.status == "ok"]
         if not valid:
-            return Continue()
+            # No verdict on a held frame: hold on (bounded), the next frame may judge.
+            return self._wait("no scorer could judge the frame") if self._waiting else (Continue())
         worst = min(valid, key=lambda r: r.score)
         if worst.score >= self.score_threshold_tau_s:
             self._blocked_run = 0
+            self._held_at = None
+            if self._waiting:
+                self._waiting = 0
+                self._waits_cleared += 1
             return Continue()
         self._blocked_run += 1
         if self._blocked_run < self.visual_confirmations:
             return Continue()
+        patient = self._waiting < self.patience_steps and self._waited < self.patience_budget_steps
+        if self._held_at is None and patient:
+            return self._wait(f"{worst.scorer}: {worst.explanation}")
+        waited, self._waiting = self._waiting, 0
+        moved = 0.0
+        if self.confirm_view_m > 0.0:
+            if self._held_at is None:
+                self._held_at = obs.pose  # drive on and judge again from elsewhere
+                self._held_waited = waited
+                return Continue()
+            moved = obs.pose.distance_to(self._held_at.x, self._held_at.y)
+            if moved + 1e-6 < self.confirm_view_m:
+                return Continue()
+            waited, self._held_at = self._held_waited, None
         self._visual_halts += 1
         evidence: dict[str, Any] = dict(worst.evidence)
         evidence.update(
@@ -310,15 +420,30 @@ class HaltingMonitor:
             scores={r.scorer: round(float(r.score), 4) for r in results},
             tau_s=self.score_threshold_tau_s,
             pose=obs.pose.as_list(),
+            waited_steps=waited,
+            confirmed_from_m=round(moved, 3),
         )
+        held = f" (still blocked after {waited} held frames)" if waited else ""
+        if moved:
+            held = held[:-1] + f" and {moved:.1f} m on)" if held else f" (and {moved:.1f} m on)"
         return Halt(
             halt_kind="visual",
-            reason=f"{worst.scorer}: {worst.explanation}",
+            reason=f"{worst.scorer}: {worst.explanation}{held}",
             score=float(worst.score),
             passage=snippet.target_passage,
             step=obs.step,
             evidence=evidence,
         )
+
+    def _wait(self, why: str) -> Decision:
+        """Hold one more frame, or halt-free Continue when the wait is used up with no verdict."""
+        if self._waiting >= self.patience_steps or self._waited >= self.patience_budget_steps:
+            self._waiting = 0
+            return Continue()
+        self._waiting += 1
+        self._waited += 1
+        self._waits += 1
+        return Wait(reason=f"waiting for the way to clear: {why}", waited=self._waiting)
 
 
 class CollisionOnlyMonitor(HaltingMonitor):
@@ -352,7 +477,13 @@ class NullMonitor:
 
 
 def full_monitor(**kwargs: Any) -> Monitor:
-    """The full RVH monitor; ``scorer=`` may also be names, comma-separated (``"depth,people"``)."""
+    """The full RVH monitor with :data:`PATIENCE`.
+
+    ``scorer=`` may also be names, comma-separated (``"depth,people"``).
+    """
+    kwargs.setdefault("patience_steps", PATIENCE.steps)
+    kwargs.setdefault("patience_budget_steps", PATIENCE.budget_steps)
+    kwargs.setdefault("confirm_view_m", PATIENCE.confirm_view_m)
     scorer = kwargs.pop("scorer", _DEFAULT_SCORER)
     if isinstance(scorer, str):  # names from the CLI: "depth" or "depth,people"
         from haltnav_agent.rvh.scorers import make_scorers

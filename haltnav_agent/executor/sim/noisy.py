@@ -9,7 +9,10 @@ dispatcher's area membership and ``at_goal``, the policy, the monitor's geometry
 from the estimate; the benchmark's metrics read :attr:`NoisyBackend.true_trajectory` instead.
 
 Walking people go from door to door on the robot's route and stand in doorways for a while; a
-walker that would step onto the robot waits (people give way). A door can be scheduled to close
+walker that would step onto the robot waits (people give way), and one kept waiting for
+``_SIDESTEP_AFTER`` steps steps aside, out of the robot's way, as people do when a robot stands
+still in front of them (else a robot that waits for the person and a person who waits for the
+robot would stand there for ever). A door can be scheduled to close
 when the robot first comes near it (a door closing after the plan was made).
 """
 
@@ -37,6 +40,8 @@ from haltnav_agent.types import Action, ActionSpace, Observation, Pose
 __all__ = ["NoisyBackend", "Walker"]
 
 _PERSON_R = 0.26
+_SIDESTEP_AFTER = 2  # steps a walker gives way before it steps aside
+_SIDESTEP_M = 0.8  # how far aside it steps
 
 
 @dataclass
@@ -50,6 +55,7 @@ class Walker:
         waypoints: Passage midpoints still to walk to, in order.
         pause: Steps left standing where it is.
         obstacle_id: Its obstacle in the simulator.
+        giving_way: Steps in a row it has waited for the robot.
     """
 
     x: float
@@ -58,6 +64,7 @@ class Walker:
     waypoints: list[tuple[float, float]] = field(default_factory=list)
     pause: int = 0
     obstacle_id: str | None = None
+    giving_way: int = 0
 
 
 class NoisyBackend:
@@ -305,12 +312,35 @@ class NoisyBackend:
             k = 1.0 if d <= stride else stride / d
             nx, ny = w.x + (tx - w.x) * k, w.y + (ty - w.y) * k
             if not self._free_for_person(nx, ny, w.level, robot):
-                continue  # gives way to the robot
+                w.giving_way += 1  # gives way to the robot, then steps aside
+                if w.giving_way >= _SIDESTEP_AFTER and self._step_aside(w, i, robot, tx, ty):
+                    w.giving_way = 0
+                continue
+            w.giving_way = 0
             w.x, w.y = nx, ny
             if k == 1.0:
                 w.waypoints.pop(0)
                 w.pause = wv.doorway_pause_steps  # stands in the doorway for a while
             self._place(w, i)
+
+    def _step_aside(self, w: Walker, i: int, robot: Pose, tx: float, ty: float) -> bool:
+        """Move ``w`` sideways off its line to ``(tx, ty)``, to whichever side is free."""
+        d = math.hypot(tx - w.x, ty - w.y)
+        if d < 1e-6 or w.obstacle_id is None:
+            return False
+        ux, uy = -(ty - w.y) / d, (tx - w.x) / d  # left of its heading
+        self.sim.remove_obstacle(w.obstacle_id)  # so it does not collide with itself
+        w.obstacle_id = None
+        moved = False
+        for side in (1.0, -1.0):
+            x, y = w.x + side * _SIDESTEP_M * ux, w.y + side * _SIDESTEP_M * uy
+            if self._free_for_person(x, y, w.level, robot) and not self.sim.world.collides(
+                x, y, w.level, _PERSON_R
+            ):
+                w.x, w.y, moved = x, y, True
+                break
+        self._place(w, i)
+        return moved
 
     def _remove_walkers(self) -> None:
         for w in self.walkers:
