@@ -81,7 +81,7 @@ class Monitor(Protocol):
         ...
 
     def check(self, observation: Observation, snippet: Snippet) -> Decision:
-        """Continue or Halt."""
+        """Continue, Wait (hold still and look again) or Halt."""
         ...
 
 

@@ -498,3 +498,13 @@ def test_a_blockage_that_a_second_viewpoint_sees_clear_is_forgotten() -> None:
     m.reset(SNIP)
     got = [m.check(obs(i, pose=p), SNIP).kind for i, p in enumerate(poses[:5], start=1)]
     assert got == ["wait", "wait", "continue", "continue", "halt"]
+
+
+def test_the_first_bumps_of_a_snippet_make_the_robot_wait_then_bumping_on_halts() -> None:
+    m = HaltingMonitor(None, bump_wait_steps=2)
+    m.reset(SNIP)
+    flags = [True, True, True, False, False, True, True, True]
+    got = [m.check(obs(i, f), SNIP).kind for i, f in enumerate(flags, start=1)]
+    # Three bumps: hold two frames (the window starts afresh), then three more bumps halt.
+    assert got == ["continue"] * 2 + ["wait"] * 2 + ["continue"] * 3 + ["halt"]
+    assert m.stats().collision_halts == 1 and m.stats().waits == 2

@@ -22,7 +22,10 @@ another (``confirm_view_m``, on in the ``full`` preset): the robot drives on (th
 actions) while every step is scored, and the monitor halts at the first blocked verdict from
 at least that far from where it held; a clear verdict on the way forgets the blockage (a box
 or a door jamb seen at an angle hid an opening that a nearer view shows; the pose estimate
-had drifted and put the map's door beside the opening the camera sees).
+had drifted and put the map's door beside the opening the camera sees). The collision term is
+patient once per snippet too (``bump_wait_steps``): the first time the collision window fills,
+the robot holds still that long (a person it bumped into steps aside), the window starts
+afresh, and only bumping on halts.
 """
 
 from __future__ import annotations
@@ -76,6 +79,7 @@ class Patience:
 
     Attributes:
         confirm_view_m: How far from where it held the robot must see the way still blocked.
+        bump_wait_steps: Held frames after the collision window first fills in a snippet.
         steps: Held frames a blockage must persist through (at the realistic profile's 0.4 s
             per step, 15 steps are 6 s: longer than a person stands in a doorway, 3.2 s, plus the
             time to walk out of view; short beside a robot's mission).
@@ -85,6 +89,7 @@ class Patience:
     steps: int = 15
     budget_steps: int = 45
     confirm_view_m: float = 0.5
+    bump_wait_steps: int = 8
 
 
 PATIENCE = Patience()
@@ -165,6 +170,8 @@ class HaltingMonitor:
             waits' worth).
         confirm_view_m: After a wait, the way must also look blocked from a viewpoint this far
             from where the robot held (0: halt right after the wait).
+        bump_wait_steps: The first time in a snippet the collision term would halt, hold this
+            many frames instead and start the window afresh (0: halt at once).
     """
 
     def __init__(
@@ -184,6 +191,7 @@ class HaltingMonitor:
         patience_steps: int = 0,
         patience_budget_steps: int | None = None,
         confirm_view_m: float = 0.0,
+        bump_wait_steps: int = 0,
     ) -> None:
         if collision_window_k < 1:
             raise UserError(f"collision_window_k must be >= 1, got {collision_window_k}")
@@ -201,8 +209,11 @@ class HaltingMonitor:
         if not 0.0 <= min_score_distance_m < max_score_distance_m:
             raise UserError("need 0 <= min_score_distance_m < max_score_distance_m")
         budget = 3 * patience_steps if patience_budget_steps is None else patience_budget_steps
-        if confirm_view_m < 0.0:
-            raise UserError(f"confirm_view_m must be >= 0, got {confirm_view_m}")
+        if confirm_view_m < 0.0 or bump_wait_steps < 0:
+            raise UserError(
+                f"confirm_view_m and bump_wait_steps must be >= 0, got {confirm_view_m} and "
+                f"{bump_wait_steps}"
+            )
         if patience_steps < 0 or budget < 0:
             raise UserError(
                 f"patience_steps and patience_budget_steps must be >= 0, got {patience_steps} "
@@ -233,6 +244,9 @@ class HaltingMonitor:
         self.patience_steps = patience_steps
         self.patience_budget_steps = budget
         self.confirm_view_m = confirm_view_m
+        self.bump_wait_steps = bump_wait_steps
+        self._bump_hold = 0
+        self._bump_waited = False
         self._held_at: Pose | None = None
         self._held_waited = 0
         self._waiting = 0
@@ -257,6 +271,8 @@ class HaltingMonitor:
         self._waiting = 0
         self._waited = 0
         self._held_at = None
+        self._bump_hold = 0
+        self._bump_waited = False
         self.last_scores = ()
 
     def check(self, observation: Observation, snippet: Snippet) -> Decision:
@@ -264,8 +280,15 @@ class HaltingMonitor:
         self._checks += 1
         self._n_checks += 1
         self._window.append(bool(observation.collided))
+        if self._bump_hold:
+            return self._hold_after_bumps()
         bumps = sum(self._window)
         if bumps >= self.collision_threshold_tau_c:
+            if self.bump_wait_steps and not self._bump_waited:
+                self._bump_waited = True
+                self._window.clear()
+                self._bump_hold = self.bump_wait_steps
+                return self._hold_after_bumps()
             self._collision_halts += 1
             return Halt(
                 halt_kind="collision",
@@ -370,6 +393,12 @@ class HaltingMonitor:
             total_ms=old.total_ms + ms,
         )
         return res
+
+    def _hold_after_bumps(self) -> Decision:
+        self._bump_hold -= 1
+        self._waits += 1
+        waited = self.bump_wait_steps - self._bump_hold
+        return Wait(reason="bumped into something: waiting for it to move", waited=waited)
 
     def _recheck(self, obs: Observation, snippet: Snippet) -> Decision:
         """A held or confirming frame: score it at once (no cadence); out of range ends a wait."""
@@ -484,6 +513,7 @@ def full_monitor(**kwargs: Any) -> Monitor:
     kwargs.setdefault("patience_steps", PATIENCE.steps)
     kwargs.setdefault("patience_budget_steps", PATIENCE.budget_steps)
     kwargs.setdefault("confirm_view_m", PATIENCE.confirm_view_m)
+    kwargs.setdefault("bump_wait_steps", PATIENCE.bump_wait_steps)
     scorer = kwargs.pop("scorer", _DEFAULT_SCORER)
     if isinstance(scorer, str):  # names from the CLI: "depth" or "depth,people"
         from haltnav_agent.rvh.scorers import make_scorers
