@@ -150,6 +150,25 @@ def test_a_walker_kept_waiting_by_a_robot_that_stands_still_steps_aside_and_walk
     assert max(abs(y - 2.0) for _, y in seen) > 0.5 and seen[-1][0] > 6.5
 
 
+def test_a_walker_on_a_one_door_route_walks_through_the_door_not_stands_in_it() -> None:
+    m = two_rooms(door=(1.0, 3.0))
+    sim = Simulator(m, width=48, height=36)
+    events = WorldEvents(
+        walking_people=1, walk_speed_m_s=1.0, step_seconds=0.5, doorway_pause_steps=2
+    )
+    nb = NoisyBackend(sim, Profile("walk", world=events), seed=4, route_passages=["P"])
+    nb.reset(Pose(1.0, 0.6, None, 0.0))
+    w = nb.walkers[0]
+    at_door = 0
+    for _ in range(40):
+        nb.step(Action.STOP)
+        at_door += math.hypot(w.x - 4.0, w.y - 2.0) < 0.3
+    # It spends a few pauses in the doorway, most of its time in the rooms on either side.
+    assert at_door < 20
+    centres = [m.areas[a].centroid for a in m.passages["P"].areas]
+    assert w.waypoints and all(p in [*centres, (4.0, 2.0)] for p in w.waypoints)
+
+
 def test_a_door_closes_when_the_robot_comes_near() -> None:
     sim = _sim()
     nb = NoisyBackend(sim, "ideal", seed=6)

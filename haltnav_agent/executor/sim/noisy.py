@@ -303,8 +303,7 @@ class NoisyBackend:
                 w.pause -= 1
                 continue
             if not w.waypoints:
-                pts = [(p[0], p[1]) for p in self._route_points() if p[2] == w.level]
-                w.waypoints = pts[::-1] if len(pts) > 1 else pts
+                w.waypoints = self._walk_back(w.level)
                 if not w.waypoints:
                     continue
             tx, ty = w.waypoints[0]
@@ -322,6 +321,25 @@ class NoisyBackend:
                 w.waypoints.pop(0)
                 w.pause = wv.doorway_pause_steps  # stands in the doorway for a while
             self._place(w, i)
+
+    def _walk_back(self, level: str | None) -> list[tuple[float, float]]:
+        """A walker's next round: the route's doors on its level in reverse order.
+
+        With a single door it walks through it between the centres of the two areas it joins
+        (standing in it for ever would be a blockage, not a walker).
+        """
+        pts = [(p[0], p[1]) for p in self._route_points() if p[2] == level]
+        if len(pts) != 1:
+            return pts[::-1]
+        door = next(
+            (self.map.passages[pid] for pid in self.route_passages if pid in self.map.passages
+             and (self.map.passages[pid].midpoint == pts[0])),
+            None,
+        )  # fmt: skip
+        if door is None or len(door.areas) < 2:
+            return pts
+        a, b = (self.map.areas[x].centroid for x in door.areas[:2])
+        return [a, pts[0], b, pts[0]]
 
     def _step_aside(self, w: Walker, i: int, robot: Pose, tx: float, ty: float) -> bool:
         """Move ``w`` sideways off its line to ``(tx, ty)``, to whichever side is free."""
