@@ -360,7 +360,7 @@ def test_a_door_seen_along_its_wall_gets_no_verdict_open_or_shut() -> None:
     # fixid's F1-24: the robot 0.38 m off the corridor wall saw the 0.8 m door 3.5 m ahead in
     # five image columns and called it "blocked 2.9 m ahead, 0.0 m free" while it stood open
     # (the only door of the goal room: the episode ended no_route). This clean corridor is
-    # judged right even so; a few columns are too few to trust on a real map, so no verdict.
+    # judged right even so; below three sampled columns (jamb, gap, jamb) no verdict.
     quads: list[Quad] = [
         (-20.0, 0.0, -0.4, 0.0, 0.0, 2.6),
         (0.4, 0.0, 20.0, 0.0, 0.0, 2.6),

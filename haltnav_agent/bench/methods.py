@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from haltnav_agent.bench.halt_causes import CauseTagger, Scene, false_by_cause
 from haltnav_agent.bench.metrics import EpisodeTrace, score_episode
 from haltnav_agent.bench.tasks import BenchTask, EpisodeSpec, ObstacleSpec
 from haltnav_agent.errors import UserError
@@ -171,6 +172,26 @@ def _object_target(
     return reach, gap, (o.x, o.y)
 
 
+def _scene_of(backend: Any, sim: Any, clutter: list[str]) -> Callable[[], Scene]:
+    """The true scene now: robot, walkers, clutter and the task's obstacles (doors left out)."""
+
+    def scene() -> Scene:
+        walkers = tuple((w.x, w.y) for w in getattr(backend, "walkers", ()))
+        walker_ids = {w.obstacle_id for w in getattr(backend, "walkers", ())}
+        pts: dict[str, tuple[float, float]] = {
+            oid: (float(o.x), float(o.y))
+            for oid, o in sim.obstacles.items()
+            if hasattr(o, "x") and oid not in walker_ids
+        }
+        return Scene(
+            robot=sim.pose, walkers=walkers,
+            clutter=tuple(pts[o] for o in clutter if o in pts),
+            obstacles=tuple(xy for o, xy in pts.items() if o not in clutter),
+        )  # fmt: skip
+
+    return scene
+
+
 def run_episode_spec(
     spec: EpisodeSpec,
     *,
@@ -261,6 +282,7 @@ def run_episode_spec(
             "replans": 0, "invalidated": 0, "llm_calls": 0, "tokens": 0,
         }  # fmt: skip
         halts: list[Halt] = []
+        causes: list[str] = []
     else:
         cfg = NavigatorConfig(max_total_steps=max_steps)
         if snippet_budget is not None:
@@ -268,8 +290,13 @@ def run_episode_spec(
         with_scorer = scorer if method.monitor == "full" else None
         monitor = build_monitor(method.monitor, scorer=with_scorer, scorer_options=scorer_options)
         detector = SimObjectDetector(sim.world.objects, seed=_episode_seed(spec))
+        blocked = t.obstacle.passage if (spec.setting == "O" and t.obstacle is not None) else None
+        tagger = None if monitor is None else CauseTagger(
+            monitor, _scene_of(backend, sim, clutter),
+            lambda pid: m.passages[pid].midpoint if pid in m.passages else None, blocked,
+        )  # fmt: skip
         nav = Navigator(
-            m, backend, local_policy, build_llm(llm, m, llm_options), monitor, planner=planner,
+            m, backend, local_policy, build_llm(llm, m, llm_options), tagger, planner=planner,
             config=cfg, detector=detector,
         )  # fmt: skip
         if observe is not None:
@@ -287,6 +314,7 @@ def run_episode_spec(
             "search_steps": ep.search_steps,
         }  # fmt: skip
         halts = [r.halt for r in ep.snippet_results if r.halt is not None]
+        causes = list(tagger.causes) if tagger is not None else []
     seconds = time.perf_counter() - began
     noisy: dict[str, Any] = {}
     if backend is not sim:
@@ -321,6 +349,8 @@ def run_episode_spec(
         "profile": prof.label, "clutter": len(clutter),
         "halt_kinds": [h.halt_kind for h in halts],
         "false_halts": _false_halts(halts, spec, t),
+        "halt_causes": causes,
+        "false_halt_causes": false_by_cause(causes),
         **_recovery_cost(local_policy),
         **noisy,
     }  # fmt: skip
