@@ -296,3 +296,22 @@ def test_history_lines_name_the_area_not_its_id(session) -> None:
     area = ctx.robot_area()
     assert area is not None and session.map.areas[area].label != area
     assert f"now in {session.map.areas[area].label}" in line and area not in line
+
+
+def test_a_visual_halt_from_a_room_the_passage_does_not_touch_is_not_acted_on(session) -> None:
+    from haltnav_agent.agent.tools.dispatch_snippet import _strayed
+    from haltnav_agent.types import Halt
+
+    # fixid's F1-24: on the way to the goal room's door the policy turned into the room beside
+    # it; from there the door is behind a wall, and invalidating it cut the goal off.
+    ctx = context(session)
+    m = ctx.map
+    door = next(p for p in m.passages.values() if p.name == "hallway/study")
+    beside = next(a.id for a in m.leaf_areas() if a.id not in door.areas and a.area_type == "room")
+    seen = Halt(halt_kind="visual", reason="depth: blocked", score=0.0, passage=door.id)
+    why = _strayed(ctx, seen, door.id, beside)
+    assert why is not None and m.areas[beside].label in why and door.id in why
+    for area in door.areas:  # from either side of the door, the halt is about it
+        assert _strayed(ctx, seen, door.id, area) is None
+    bumps = Halt(halt_kind="collision", reason="3 collisions", score=3.0, passage=door.id)
+    assert _strayed(ctx, bumps, door.id, beside) is None  # bumps are evidence wherever

@@ -17,6 +17,7 @@ from haltnav_agent.agent.tools.results import DispatchOutput, RouteOutput
 from haltnav_agent.agent.tools.room_search import search_room
 from haltnav_agent.errors import ToolRetry
 from haltnav_agent.grounding import ground
+from haltnav_agent.types import Halt
 
 __all__ = ["TOOL", "DispatchArgs", "dispatch_snippet"]
 
@@ -100,6 +101,27 @@ def _glance(ctx: NavContext, target: str | None, index: int) -> None:
             ctx.events.emit(MapUpdated("invalidated passage", p.id, why))
 
 
+def _strayed(
+    ctx: NavContext, halt: Halt | None, passage_id: str | None, area: str | None
+) -> str | None:
+    """Why a visual halt says nothing about its passage, or None when it does.
+
+    The policy may turn into a neighbouring room on the way to a door; judged from there, the
+    way to the door is blocked by a wall, and invalidating the door would cut off the goal for
+    nothing. Such a halt ends the snippet as ``stopped``: the dispatcher plans again from where
+    the robot is.
+    """
+    if halt is None or halt.halt_kind != "visual" or passage_id is None or area is None:
+        return None
+    p = ctx.map.passages.get(passage_id)
+    if p is None or area in p.areas or area not in ctx.map.areas:
+        return None
+    return (
+        f"the robot turned into {ctx.map.areas[area].label}, which passage {passage_id} does "
+        "not touch: the visual check from there says nothing about it; plan again from here"
+    )
+
+
 def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
     """Hand one door-to-door snippet to the executor and wait until it ends.
 
@@ -170,7 +192,14 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
         reason=result.message,
         at_goal=ctx.at_goal(),
     )
-    if result.halt is not None:
+    strayed = _strayed(ctx, result.halt, snippet.target_passage, now)
+    if result.halt is not None and strayed is not None:
+        h = result.halt
+        ctx.halts.append(h)
+        ctx.events.emit(HaltRaised(h.halt_kind, h.reason, h.passage, h.score))
+        note = f"{h.halt_kind} halt not acted on: {strayed}"
+        out = out.model_copy(update={"status": "stopped", "reason": f"{strayed} ({h.reason})"})
+    elif result.halt is not None:
         h = result.halt
         ctx.halts.append(h)
         ctx.events.emit(HaltRaised(h.halt_kind, h.reason, h.passage, h.score))
