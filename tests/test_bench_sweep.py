@@ -42,9 +42,13 @@ def test_bad_scales_are_refused_before_anything_runs(tmp_path) -> None:
 
 def test_the_report_counts_halts_by_kind_false_halts_and_recovery() -> None:
     recs = [
-        _rec("haltnav", "B", 1.0, halt_kinds=["visual"], false_halts=1, recovery_steps=24),
+        _rec(
+            "haltnav", "B", 1.0, halt_kinds=["visual"], false_halts=1, recovery_steps=24,
+            false_halt_causes={"walker": 1},
+        ),
         _rec("haltnav", "O", 1.0, halt_kinds=["collision", "visual"], false_halts=0),
-    ]
+    ]  # fmt: skip
     md = report_markdown(recs)
-    assert "| haltnav | B | 1 | 0.00 | 1.00 | 1.00 | 24.0 | 0.0 |" in md
-    assert "| haltnav | O | 1 | 1.00 | 1.00 | 0.00 | 0.0 | 0.0 |" in md
+    # Kinds, false halts, false halts by cause (walker, clutter, obstacle, none), recoveries.
+    assert "| haltnav | B | 1 | 0.00 | 1.00 | 1.00 | 1.00 | 0.00 | 0.00 | 0.00 | 24.0 | 0.0 |" in md
+    assert "| haltnav | O | 1 | 1.00 | 1.00 | 0.00 | 0.00 | 0.00 | 0.00 | 0.00 | 0.0 | 0.0 |" in md
