@@ -398,3 +398,24 @@ def test_initials_and_roots_reach_the_room() -> None:
     assert _name(office, "I need to speak to human resources") == "HR Office"
     school = load_map(bundled_map("school"), strict=True)
     assert _name(school, "I need to talk to a counsellor") == "Counselling Room"
+
+
+def test_a_route_description_that_ends_at_an_object_grounds_to_the_object() -> None:
+    # The bench's L0 instructions end "..., and stop at the <object>": the object in the last
+    # room named, not the room's middle (nor a search, the map places it).
+    from haltnav_agent.agent.object_goal import object_asked
+
+    m = load_map(bundled_map("home_bungalow_l"), strict=True)
+    text = (
+        "Leave the bedroom 3 through the door into the hallway, then turn right and go through "
+        "the door into the study, then go straight and go through the door into the hallway, "
+        "then turn right and go through the door into the guest room, and stop at the ironing "
+        "board."
+    )
+    g = ground(m, text)
+    assert g.status == "resolved" and g.place is not None and g.place.kind == "object"
+    assert g.place.object_name == "ironing board" and g.place.name == "guest_room"
+    assert object_asked(m, text, g) is None
+    # Named beside another room, a mapped object is still no search: the room is the goal.
+    beside = "go to the family room and stop at the ironing board"
+    assert object_asked(m, beside) is None

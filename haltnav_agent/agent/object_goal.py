@@ -130,7 +130,9 @@ def object_asked(m: OsmAGMap, query: str, grounding: Grounding | None = None) ->
         if hit and (best is None or n > best[0]):
             best = (n, name)
     if best is not None:
-        return best[1]
+        # A mapped object is never searched for: the words went to the area they name, beside it.
+        placed = {name.casefold() for name in m.object_index}
+        return None if best[1].casefold() in placed else best[1]
     if named_areas(g):
         return None
     mt = _FIND.search(query)

@@ -757,8 +757,11 @@ def _ground(m: OsmAGMap, query: str, tolerance_m: float, opts: _Opts) -> Groundi
     dest = _destination(m, ref, level)
     if dest is not None:
         named = m.areas_named(dest, level)
-        if len(named) == 1:
+        if len(named) == 1 and not _names_object_in(m, normalise(ref), named[0].id):
             return _area_grounding(m, named[0], raw, Evidence("name", dest, NAME_WEIGHT))
+        if len(named) == 1:
+            # "... into the guest room, and stop at the ironing board": the object in it.
+            return _phrase(m, raw, ref, level, opts)
         return _phrase(m, raw, dest, level, opts)
     return _phrase(m, raw, ref, level, opts)
 
@@ -824,7 +827,14 @@ def _is_code(name: str) -> bool:
 
 def _names_object(m: OsmAGMap, low: str) -> bool:
     """True when the (normalised) text names one of the map's objects."""
+    return _names_object_in(m, low, None)
+
+
+def _names_object_in(m: OsmAGMap, low: str, area_id: str | None) -> bool:
+    """True when the (normalised) text names an object the map places (in ``area_id``)."""
     return any(
-        (n := normalise(o)) and re.search(rf"(?<![a-z0-9]){re.escape(n)}(?![a-z0-9])", low)
-        for o in m.object_index
+        (area_id is None or area_id in holders)
+        and (n := normalise(o))
+        and re.search(rf"(?<![a-z0-9]){re.escape(n)}(?![a-z0-9])", low)
+        for o, holders in m.object_index.items()
     )
