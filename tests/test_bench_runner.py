@@ -265,3 +265,20 @@ def test_report_gives_grounding_accuracy_per_level() -> None:
     assert rows["L0"]["grounding"] == 100.0 and rows["L2p"]["grounding"] == 50.0
     assert rows["L2p"]["sr_B"] == 100.0  # driven as well; understood half as often
     assert "| Grounding |" in report_markdown(recs)
+
+
+def test_the_bench_takes_a_registered_detector_with_its_options(tasks) -> None:
+    from haltnav_agent.bench.methods import run_episode_spec
+    from haltnav_agent.bench.runner import EpisodeSettings, resume_key
+    from haltnav_agent.bench.tasks import EpisodeSpec
+
+    spec = EpisodeSpec(task=tasks[1], level="L2", setting="B", method="haltnav")
+    # A detector that misses everything: the search goes on past the room holding the desk.
+    blind = run_episode_spec(
+        spec, profile="ideal", hide_objects=True, detector_options={"miss_rate": 1.0}
+    )
+    assert blind["hide_objects"] and not blind["object_found"] and blind["sr"] == 0.0
+    assert blind["rooms_searched"] >= 2
+    plain = EpisodeSettings(hide_objects=True)
+    other = EpisodeSettings(hide_objects=True, detector_options={"miss_rate": 1.0})
+    assert resume_key(spec, plain) != resume_key(spec, other)  # resume runs it again

@@ -83,6 +83,8 @@ def run_and_report(
     observe: Observe | None = None,
     real_maps: str | Path | None = None,
     hide_objects: bool = False,
+    detector: str = "sim",
+    detector_options: Mapping[str, Any] | None = None,
 ) -> BenchReport:
     """Run ``suite`` (a suite name or a JSONL file) and write the report into ``out_dir``.
 
@@ -96,7 +98,8 @@ def run_and_report(
     each dispatcher episode that runs (see :class:`~haltnav_agent.bench.runner.BenchConfig`).
     ``real_maps`` is the folder of the built-in suite's real buildings
     (:func:`~haltnav_agent.bench.suite.real_maps_dir` says where it is looked for otherwise).
-    ``hide_objects`` keeps the objects in the world but not in the dispatcher's map.
+    ``hide_objects`` keeps the objects in the world but not in the dispatcher's map;
+    ``detector`` (a registry name, with ``detector_options``) looks for objects in room searches.
 
     Raises:
         UserError: A bad suite, method, engine or scorer; a task map that cannot be found or
@@ -111,7 +114,8 @@ def run_and_report(
         workers=workers, engine=engine, llm=llm, seed=seed, snippet_budget=snippet_budget,
         scorer=scorer, scorer_options=scorer_options, profile=profile,
         noise_scale=noise_scale, policy=policy,
-        observe=observe, hide_objects=hide_objects,
+        observe=observe, hide_objects=hide_objects, detector=detector,
+        detector_options=detector_options,
     )  # fmt: skip
     total = sum(1 for _ in expand_episodes(tasks, cfg.methods, cfg.levels, cfg.settings))
     count = {"n": 0}
@@ -130,7 +134,8 @@ def run_and_report(
         "ran now": run.ran, "resumed (already done)": run.skipped,
         "methods": ", ".join(methods), "dispatcher": llm,
         "profile": get_profile(profile, noise_scale).label, "local policy": policy,
-        **({"visual scorer": scorer} if scorer is not None else {}), "engine": engine,
+        **({"visual scorer": scorer} if scorer is not None else {}),
+        **({"object detector": detector} if detector != "sim" else {}), "engine": engine,
         "workers": workers, "seed": seed, "wall time (s)": round(time.perf_counter() - began, 1),
         "success radius": "3.0 m geodesic (strict), STOP = finish(success=true)",
     }  # fmt: skip

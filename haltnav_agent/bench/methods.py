@@ -206,6 +206,8 @@ def run_episode_spec(
     policy: str = "builtin",
     observe: Observe | None = None,
     hide_objects: bool = False,
+    detector: str = "sim",
+    detector_options: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run one episode and score it; returns the episode record (JSON-ready).
 
@@ -214,14 +216,14 @@ def run_episode_spec(
     (a name or a :class:`Profile`); ``policy`` the local policy by registry name or URL.
     ``observe`` is called with the navigator and the episode key before a dispatcher episode
     runs (map-free methods have no navigator and are not observed). ``hide_objects`` keeps the
-    objects in the world but not in the dispatcher's map (it searches with the ``sim``
-    detector). An object goal's SR, SPL, OS and NE are measured to the object
-    (:func:`_object_target`), a room goal's to the task's goal point.
+    objects in the world but not in the dispatcher's map (it searches with ``detector``, a
+    registry name with ``detector_options``). An object goal's SR, SPL, OS and NE are measured
+    to the object (:func:`_object_target`), a room goal's to the task's goal point.
     """
     from haltnav_agent.agent.compose import build_llm, build_monitor, build_policy, shared_world
     from haltnav_agent.agent.navigator import Navigator, NavigatorConfig
-    from haltnav_agent.detect.sim import SimObjectDetector
     from haltnav_agent.executor.executor import Executor
+    from haltnav_agent.registry import OBJECT_DETECTORS
 
     if spec.method not in METHODS:
         raise UserError(f"unknown method {spec.method!r}; choose from {', '.join(METHODS)}")
@@ -289,7 +291,11 @@ def run_episode_spec(
             cfg = replace(cfg, snippet_budget=snippet_budget)
         with_scorer = scorer if method.monitor == "full" else None
         monitor = build_monitor(method.monitor, scorer=with_scorer, scorer_options=scorer_options)
-        detector = SimObjectDetector(sim.world.objects, seed=_episode_seed(spec))
+        finder = OBJECT_DETECTORS.build(
+            detector,
+            optional={"objects": sim.world.objects, "seed": _episode_seed(spec)},
+            **dict(detector_options or {}),
+        )
         blocked = t.obstacle.passage if (spec.setting == "O" and t.obstacle is not None) else None
         tagger = None if monitor is None else CauseTagger(
             monitor, _scene_of(backend, sim, clutter),
@@ -297,7 +303,7 @@ def run_episode_spec(
         )  # fmt: skip
         nav = Navigator(
             m, backend, local_policy, build_llm(llm, m, llm_options), tagger, planner=planner,
-            config=cfg, detector=detector,
+            config=cfg, detector=finder,
         )  # fmt: skip
         if observe is not None:
             observe(nav, spec.key)

@@ -76,6 +76,9 @@ class BenchConfig:
         policy: The local policy by registry name or URL.
         hide_objects: Keep the objects in the world but not in the dispatcher's map: object
             goals are searched for (a suite dimension: records carry it, resume tells it apart).
+        detector: The object detector of room searches by registry name (``sim``: the
+            simulator's objects the camera sees, with its noise).
+        detector_options: Its constructor options.
         observe: Called with each dispatcher episode's navigator and episode key before it runs
             (a recorder); it must pickle (a module-level function or a partial of one) to reach
             the workers. Episodes resumed from the log do not run, so it never sees them.
@@ -98,6 +101,8 @@ class BenchConfig:
     policy: str = "builtin"
     observe: Observe | None = None
     hide_objects: bool = False
+    detector: str = "sim"
+    detector_options: Mapping[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -219,6 +224,8 @@ class EpisodeSettings:
     policy: str = "builtin"
     observe: Observe | None = None
     hide_objects: bool = False
+    detector: str = "sim"
+    detector_options: Mapping[str, Any] | None = None
 
     @classmethod
     def of(cls, cfg: BenchConfig) -> EpisodeSettings:
@@ -226,7 +233,7 @@ class EpisodeSettings:
         return cls(
             cfg.llm, dict(cfg.llm_options or {}), cfg.max_steps, cfg.snippet_budget,
             cfg.scorer, dict(cfg.scorer_options or {}), cfg.profile, cfg.noise_scale, cfg.policy,
-            cfg.observe, cfg.hide_objects,
+            cfg.observe, cfg.hide_objects, cfg.detector, dict(cfg.detector_options or {}),
         )  # fmt: skip
 
 
@@ -251,6 +258,8 @@ def resume_key(spec: EpisodeSpec, settings: EpisodeSettings) -> str:
         what["policy"] = st.policy
     if st.hide_objects:
         what["hide_objects"] = True
+    if (st.detector, dict(st.detector_options or {})) != ("sim", {}):
+        what["detector"] = [st.detector, dict(st.detector_options or {})]
     # default=str: an option that is no JSON value (a path) still counts by its text.
     text = json.dumps(what, sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -264,7 +273,8 @@ def _run(spec_json: str, settings: EpisodeSettings) -> str:
             spec, llm=st.llm, llm_options=st.llm_options, max_steps=st.max_steps,
             snippet_budget=st.snippet_budget, scorer=st.scorer, scorer_options=st.scorer_options,
             profile=get_profile(st.profile, st.noise_scale), policy=st.policy, observe=st.observe,
-            hide_objects=st.hide_objects,
+            hide_objects=st.hide_objects, detector=st.detector,
+            detector_options=st.detector_options,
         )  # fmt: skip
     except Exception as exc:  # one broken episode is recorded as such, not a lost run
         rec = {

@@ -12,6 +12,7 @@ from haltnav_agent.commands.choices import RegistryChoice
 from haltnav_agent.commands.common import (
     EXIT_FAILED,
     EXIT_OUTPUT,
+    detector_options,
     fail,
     record_option,
     scorer_options,
@@ -77,12 +78,14 @@ def _csv(value: str) -> tuple[str, ...]:
 )  # fmt: skip
 @record_option
 @real_maps_option
+@detector_options()
 def bench_cmd(
     suite: str, methods: str, levels: str, settings: str, workers: int, engine: str,
     limit: int | None, llm: str, scorer: str | None, scorer_args: tuple[str, ...],
     profile: str, noise_scale: float, policy: str, seed: int, hide_objects: bool,
     snippet_steps: int | None, snippet_factor: float | None, accept_changed_maps: bool,
-    out_dir: str, record_dir: str | None, real_maps: str | None,
+    out_dir: str, record_dir: str | None, real_maps: str | None, detector: str,
+    detector_args: tuple[str, ...],
 ) -> None:  # fmt: skip
     """Run the robustness benchmark and write report.md, report.csv, episodes.json and plots.
 
@@ -96,6 +99,7 @@ def bench_cmd(
     started = time.perf_counter()
     try:
         scorer_options = parse_options(scorer_args, what="--scorer-arg")
+        detector_options = parse_options(detector_args, what="--detector-arg")
         budget = StepBudget.from_options(
             snippet_steps, snippet_factor, min_steps=SNIPPET_STEP_BUDGET
         )
@@ -113,6 +117,7 @@ def bench_cmd(
                 scorer_options=scorer_options, accept_changed_maps=accept_changed_maps,
                 profile=profile, noise_scale=noise_scale, policy=policy,
                 observe=observe, real_maps=real_maps, hide_objects=hide_objects,
+                detector=detector, detector_options=detector_options,
             )  # fmt: skip
     except HaltnavError as exc:
         fail(exc)
