@@ -35,7 +35,19 @@ def test_the_tagger_passes_decisions_on_and_counts_false_halts_by_cause() -> Non
     o = Observation(np.zeros((2, 2, 3), np.uint8), None, ROBOT)
     tagger.reset(snip)
     assert [tagger.check(o, snip) for _ in range(3)] == [Continue(), halt, Continue()]
-    assert tagger.causes == ["walker"] and inner.resets == 1
+    assert tagger.causes == ["walker"] and tagger.passages == ["p"] and inner.resets == 1
     assert false_by_cause(["walker", "blocked", "none", "walker"]) == {
         "walker": 2, "clutter": 0, "obstacle": 0, "none": 1,
     }  # fmt: skip
+
+
+def test_false_halts_by_cause_add_up_to_the_false_halts() -> None:
+    from haltnav_agent.bench.methods import _false_causes, _is_false
+
+    # O setting, door "d" blocked: a halt there is a detection; one on a leg to a point may be
+    # the task's obstacle inside an area (not false); one before another door is false.
+    causes, passages = ["blocked", "none", "walker"], ["d", None, "e"]
+    assert _false_causes(causes, passages, "d") == ["walker"]
+    assert sum(_is_false(p, "d") for p in passages) == 1
+    # B setting: every halt is false, whatever it was tagged.
+    assert _false_causes(causes, passages, None) == causes

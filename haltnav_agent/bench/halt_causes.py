@@ -104,6 +104,7 @@ class CauseTagger:
         self._midpoint = midpoint
         self.blocked_passage = blocked_passage
         self.causes: list[HaltCause] = []
+        self.passages: list[str | None] = []  # each tagged halt's passage, beside its cause
 
     def __getattr__(self, name: str) -> Any:
         # look_at, stats and the like come from the wrapped monitor.
@@ -120,6 +121,7 @@ class CauseTagger:
             pid = decision.passage
             mid = self._midpoint(pid) if pid is not None else None
             self.causes.append(halt_cause(self._scene(), pid, mid, self.blocked_passage))
+            self.passages.append(pid)
         return decision
 
 

@@ -141,10 +141,30 @@ def _recovery_cost(policy: Any) -> dict[str, int]:
     return {"recovery_steps": int(steps), "rescans": int(rescans)}
 
 
+def _blocked(spec: EpisodeSpec, t: BenchTask) -> str | None:
+    return t.obstacle.passage if (spec.setting == "O" and t.obstacle is not None) else None
+
+
+def _is_false(passage: str | None, blocked: str | None) -> bool:
+    """A halt where the way was passable: every halt in B; in O, one before another passage.
+
+    In O a halt on a leg to a point (no passage) may be the task's obstacle inside an area, so
+    it is not counted false.
+    """
+    return blocked is None or passage not in (None, blocked)
+
+
+def _false_causes(
+    causes: Sequence[str], passages: Sequence[str | None], blocked: str | None
+) -> list[str]:
+    """The causes of the false halts only: the by-cause columns add up to the false halts."""
+    return [c for c, pid in zip(causes, passages, strict=True) if _is_false(pid, blocked)]
+
+
 def _false_halts(halts: list[Halt], spec: EpisodeSpec, t: BenchTask) -> int:
-    """Halts where the way was passable: every halt in B; in O, those not at the blocked door."""
-    blocked = t.obstacle.passage if (spec.setting == "O" and t.obstacle is not None) else None
-    return sum(1 for h in halts if blocked is None or (h.passage not in (None, blocked)))
+    """The false halts of an episode (:func:`_is_false`)."""
+    blocked = _blocked(spec, t)
+    return sum(1 for h in halts if _is_false(h.passage, blocked))
 
 
 def _object_target(
@@ -285,6 +305,7 @@ def run_episode_spec(
         }  # fmt: skip
         halts: list[Halt] = []
         causes: list[str] = []
+        false_causes: list[str] = []
     else:
         cfg = NavigatorConfig(max_total_steps=max_steps)
         if snippet_budget is not None:
@@ -296,7 +317,7 @@ def run_episode_spec(
             optional={"objects": sim.world.objects, "seed": _episode_seed(spec)},
             **dict(detector_options or {}),
         )
-        blocked = t.obstacle.passage if (spec.setting == "O" and t.obstacle is not None) else None
+        blocked = _blocked(spec, t)
         tagger = None if monitor is None else CauseTagger(
             monitor, _scene_of(backend, sim, clutter),
             lambda pid: m.passages[pid].midpoint if pid in m.passages else None, blocked,
@@ -321,6 +342,8 @@ def run_episode_spec(
         }  # fmt: skip
         halts = [r.halt for r in ep.snippet_results if r.halt is not None]
         causes = list(tagger.causes) if tagger is not None else []
+        if tagger is not None:
+            false_causes = _false_causes(tagger.causes, tagger.passages, blocked)
     seconds = time.perf_counter() - began
     noisy: dict[str, Any] = {}
     if backend is not sim:
@@ -356,7 +379,7 @@ def run_episode_spec(
         "halt_kinds": [h.halt_kind for h in halts],
         "false_halts": _false_halts(halts, spec, t),
         "halt_causes": causes,
-        "false_halt_causes": false_by_cause(causes),
+        "false_halt_causes": false_by_cause(false_causes),
         **_recovery_cost(local_policy),
         **noisy,
     }  # fmt: skip
