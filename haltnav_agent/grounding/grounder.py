@@ -757,12 +757,12 @@ def _ground(m: OsmAGMap, query: str, tolerance_m: float, opts: _Opts) -> Groundi
     dest = _destination(m, ref, level)
     if dest is not None:
         named = m.areas_named(dest, level)
-        if len(named) == 1 and not _names_object_in(m, normalise(ref), named[0].id):
-            return _area_grounding(m, named[0], raw, Evidence("name", dest, NAME_WEIGHT))
-        if len(named) == 1:
+        if len(named) != 1:
+            return _phrase(m, raw, dest, level, opts)
+        if _names_object(m, normalise(ref), named[0].id):
             # "... into the guest room, and stop at the ironing board": the object in it.
             return _phrase(m, raw, ref, level, opts)
-        return _phrase(m, raw, dest, level, opts)
+        return _area_grounding(m, named[0], raw, Evidence("name", dest, NAME_WEIGHT))
     return _phrase(m, raw, ref, level, opts)
 
 
@@ -825,12 +825,7 @@ def _is_code(name: str) -> bool:
     return any(ch.isdigit() for ch in name)
 
 
-def _names_object(m: OsmAGMap, low: str) -> bool:
-    """True when the (normalised) text names one of the map's objects."""
-    return _names_object_in(m, low, None)
-
-
-def _names_object_in(m: OsmAGMap, low: str, area_id: str | None) -> bool:
+def _names_object(m: OsmAGMap, low: str, area_id: str | None = None) -> bool:
     """True when the (normalised) text names an object the map places (in ``area_id``)."""
     return any(
         (area_id is None or area_id in holders)

@@ -128,7 +128,7 @@ def _opening_columns(view: PassageView, cam: CameraModel) -> float | None:
     ends = (view.end_a, view.end_b)
     if min(e[0] for e in ends) <= 0.05:
         return None
-    a, b = (cam.cx - cam.fx * e[1] / e[0] for e in ends)
+    a, b = (cam.column_of_bearing(math.atan2(e[1], e[0])) for e in ends)
     return abs(a - b)
 
 

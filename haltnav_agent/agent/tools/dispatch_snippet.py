@@ -101,9 +101,7 @@ def _glance(ctx: NavContext, target: str | None, index: int) -> None:
             ctx.events.emit(MapUpdated("invalidated passage", p.id, why))
 
 
-def _strayed(
-    ctx: NavContext, halt: Halt | None, passage_id: str | None, area: str | None
-) -> str | None:
+def _strayed(ctx: NavContext, halt: Halt, passage_id: str | None, area: str | None) -> str | None:
     """Why a visual halt says nothing about its passage, or None when it does.
 
     The policy may turn into a neighbouring room on the way to a door; judged from there, the
@@ -111,7 +109,7 @@ def _strayed(
     nothing. Such a halt ends the snippet as ``stopped``: the dispatcher plans again from where
     the robot is.
     """
-    if halt is None or halt.halt_kind != "visual" or passage_id is None or area is None:
+    if halt.halt_kind != "visual" or passage_id is None or area is None:
         return None
     p = ctx.map.passages.get(passage_id)
     if p is None or area in p.areas or area not in ctx.map.areas:
@@ -192,26 +190,24 @@ def dispatch_snippet(ctx: NavContext, args: DispatchArgs) -> DispatchOutput:
         reason=result.message,
         at_goal=ctx.at_goal(),
     )
-    strayed = _strayed(ctx, result.halt, snippet.target_passage, now)
-    if result.halt is not None and strayed is not None:
+    if result.halt is not None:
         h = result.halt
         ctx.halts.append(h)
         ctx.events.emit(HaltRaised(h.halt_kind, h.reason, h.passage, h.score))
-        note = f"{h.halt_kind} halt not acted on: {strayed}"
-        out = out.model_copy(update={"status": "stopped", "reason": f"{strayed} ({h.reason})"})
-    elif result.halt is not None:
-        h = result.halt
-        ctx.halts.append(h)
-        ctx.events.emit(HaltRaised(h.halt_kind, h.reason, h.passage, h.score))
-        note = f"{h.halt_kind} halt: {h.reason}"
-        out = out.model_copy(
-            update={
-                "halt_kind": h.halt_kind,
-                "reason": h.reason,
-                "passage": h.passage or snippet.target_passage,
-                "evidence": _scalar_evidence(dict(h.evidence)),
-            }
-        )
+        strayed = _strayed(ctx, h, snippet.target_passage, now)
+        if strayed is not None:
+            note = f"{h.halt_kind} halt not acted on: {strayed}"
+            out = out.model_copy(update={"status": "stopped", "reason": f"{strayed} ({h.reason})"})
+        else:
+            note = f"{h.halt_kind} halt: {h.reason}"
+            out = out.model_copy(
+                update={
+                    "halt_kind": h.halt_kind,
+                    "reason": h.reason,
+                    "passage": h.passage or snippet.target_passage,
+                    "evidence": _scalar_evidence(dict(h.evidence)),
+                }
+            )
     if result.status == "arrived" and snippet.target_passage is not None:
         _passed(ctx, snippet.target_passage, index)
     _glance(ctx, snippet.target_passage, index)
